@@ -1,0 +1,35 @@
+# Quick start:  make demo   (set up + run the main job)   |   make test   (set up + run the tests)
+PY      ?= python3
+VENV    ?= .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+TSTAMP  := $(VENV)/.installed-test
+
+.PHONY: setup setup-test demo test bench clean
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e .
+	touch $@
+
+$(TSTAMP): $(STAMP)
+	@# pySCATMECH (NIST SCATMECH) compiles from source; where it cannot be built the suite
+	@# still runs against the frozen reference tables in tests/reference/.
+	$(BIN)/pip install -q -e '.[test]' || { echo "WARNING: pySCATMECH could not be built; live oracle tests will skip"; $(BIN)/pip install -q -e '.[test-core]'; }
+	touch $@
+
+setup: $(STAMP)
+setup-test: $(TSTAMP)
+
+demo: $(STAMP)
+	$(BIN)/pbrdf-fit demo --out reports/demo
+
+test: $(TSTAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(TSTAMP)
+	$(BIN)/python benchmarks/model_eval.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache

@@ -1,0 +1,33 @@
+"""pbrdf_fit — fit, check and export physically valid polarimetric BRDF / emission models.
+
+Public API (DESIGN §11)::
+
+    import pbrdf_fit as pf
+    pf.enable_x64()
+    m = pf.model("priest_germer", shadowing="torrance_sparrow", bulk=("lambertian",))
+    F = pf.mueller_brdf(m, params, theta_i, theta_r, phi, wavelength)   # (..., 4, 4), sr⁻¹
+"""
+
+from ._jax import enable_x64
+from .errors import ConfigError, DataError, FitError, ModelError, PbrdfError
+from .model import PRESETS, Model, model, mueller_brdf
+from .physics.facets import DISTRIBUTIONS
+from .physics.shadowing import SHADOWING
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "enable_x64",
+    "model",
+    "mueller_brdf",
+    "Model",
+    "PRESETS",
+    "DISTRIBUTIONS",
+    "SHADOWING",
+    "PbrdfError",
+    "ModelError",
+    "ConfigError",
+    "DataError",
+    "FitError",
+    "__version__",
+]

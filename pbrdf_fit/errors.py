@@ -1,0 +1,27 @@
+"""Error hierarchy of pbrdf_fit.
+
+Every error message follows one recipe: what failed, which name, the bad value, what is allowed,
+and (where useful) what to do next.
+"""
+
+__all__ = ["PbrdfError", "ModelError", "ConfigError", "DataError", "FitError"]
+
+
+class PbrdfError(Exception):
+    """Base class of every error raised deliberately by pbrdf_fit."""
+
+
+class ModelError(PbrdfError, ValueError):
+    """A model, preset, option, parameter or geometry is invalid."""
+
+
+class ConfigError(PbrdfError, ValueError):
+    """A run configuration is invalid."""
+
+
+class DataError(PbrdfError, ValueError):
+    """Input data (a file, a column, a row) is invalid."""
+
+
+class FitError(PbrdfError, RuntimeError):
+    """A fit could not be carried out or did not produce a usable result."""

@@ -1,0 +1,41 @@
+"""Strict test configuration: float64 on, seeds fixed, warnings are errors (pyproject)."""
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pbrdf_fit as pf
+
+pf.enable_x64()
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED_DATA = ROOT.parent / "shared" / "data"
+REFERENCE = Path(__file__).resolve().parent / "reference"
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261213)
+
+
+@pytest.fixture(scope="session")
+def shared_data():
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"shared measured data not found at {SHARED_DATA} (a user checkout)")
+    return SHARED_DATA
+
+
+def have_scatmech() -> bool:
+    try:
+        import pySCATMECH.brdf  # noqa: F401
+    except Exception:
+        return False
+    return True
+
+
+requires_scatmech = pytest.mark.skipif(
+    not have_scatmech() and os.environ.get("PBRDF_REQUIRE_SCATMECH") != "1",
+    reason="pySCATMECH is not installed; the frozen tables in tests/reference/ cover this check",
+)
