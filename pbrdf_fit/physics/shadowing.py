@@ -69,7 +69,9 @@ def _g_torrance_sparrow(g, dist, r, p):
 
 
 def _cot(c, s):
-    return c / jnp.maximum(s, 1e-300)
+    """cot θ with sin θ floored at 1e-100 (θ = 0 gives cot = 1e100, where every Λ is 0); the
+    floor keeps d(cot)/d(sin) = −cos/sin² finite (1e200) instead of inf·0 = NaN."""
+    return c / jnp.maximum(s, 1e-100)
 
 
 def _g_smith_separable(g, dist, r, p):
