@@ -10,7 +10,7 @@ Public API (DESIGN §11)::
 
 from ._jax import enable_x64
 from .errors import ConfigError, DataError, FitError, ModelError, PbrdfError
-from .model import PRESETS, Model, model, mueller_brdf
+from .models import PRESETS, Model, model, mueller_brdf
 from .physics.facets import DISTRIBUTIONS
 from .physics.shadowing import SHADOWING
 

@@ -19,7 +19,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_presets(args) -> int:
-    from .model.presets import PRESETS, model
+    from .models.presets import PRESETS, model
 
     for name, preset in PRESETS.items():
         m = model(name)

@@ -14,8 +14,8 @@ import numpy as np
 
 from . import __version__
 from ._io_util import atomic_path, write_text_atomic
-from .model import mueller_brdf
-from .model.presets import model
+from .models import mueller_brdf
+from .models.presets import model
 
 __all__ = ["DEMO_MATERIALS", "run_demo"]
 

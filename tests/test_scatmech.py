@@ -14,7 +14,7 @@ import pytest
 from jax.scipy.special import erfc
 
 import pbrdf_fit as pf
-from pbrdf_fit.model.terms import internal_hemispherical_reflectance
+from pbrdf_fit.models.terms import internal_hemispherical_reflectance
 from pbrdf_fit.physics import fresnel
 from conftest import REFERENCE, requires_scatmech
 from tolerances import BRDF_F00_REL, BRDF_NORM_ABS, FRESNEL_ABS, SUBSURFACE_RATIO_SPREAD

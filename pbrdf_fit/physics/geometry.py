@@ -115,7 +115,7 @@ def facet_rotation_angles(g: Geometry):
     The facet s-axis is s_l = unit(h × k_i); ηi = atan2(s_l·p_i, s_l·s_i) and
     ηr = atan2(s_l·p_r, s_l·s_r). Undefined at exact backscatter (h ∥ k_i), where any value is
     returned; the model itself does not use these angles (it uses the non-singular dyadic form in
-    :mod:`pbrdf_fit.model.terms`), they are provided for reference implementations and reports.
+    :mod:`pbrdf_fit.models.terms`), they are provided for reference implementations and reports.
     """
     k_i, s_i, p_i, _, s_r, p_r = beam_bases(g)
     h = (g.hx, g.hy, g.hz)
