@@ -55,3 +55,36 @@ def specular_rotation_form(N, ti, tr, ph, D, G=1.0):
     M = rot(-eta_r) @ fresnel_mr(N, cb) @ rot(eta_i)
     scale = D(t2) * G / (4 * np.cos(ti) * np.cos(tr))
     return scale[..., None, None] * M
+
+
+def brute_force_first_row(model, params, theta_i, s, n):
+    """r_0, r_1 by a product Gauss–Legendre rule in (μ = cos θr, φ) with breakpoints around the
+    specular lobe (width ~6 s in θ; in φ, 16 s max(cos θi, 2s)/sin θi and four times that) — the
+    scheme of reference/make_scatmech_dhr.py with the azimuthal width made grazing-aware, applied
+    to pbrdf_fit values. Independent of the package's
+    half-vector rule. Returns (r0, r1)."""
+    import pbrdf_fit as pf
+
+    ti = float(theta_i)
+    lo, hi = max(ti - 6 * s, 0.0), min(ti + 6 * s, np.pi / 2)
+    mu_edges = sorted({0.0, np.cos(hi), np.cos(lo), 1.0})
+    mus, wmus = [], []
+    for a, b in zip(mu_edges[:-1], mu_edges[1:]):
+        if b > a:
+            x, w = np.polynomial.legendre.leggauss(n)
+            mus.append(0.5 * (b - a) * x + 0.5 * (a + b))
+            wmus.append(0.5 * (b - a) * w)
+    mu, wmu = np.concatenate(mus), np.concatenate(wmus)
+    # azimuthal lobe width ≈ 2 cos β · s / sin θr (cos β = cos θi at specular; narrow at grazing)
+    d = np.pi if ti < 1e-9 else min(np.pi, 16 * s * max(np.cos(ti), 2 * s) / np.sin(ti))
+    edges = sorted({0.0, np.pi, *(x for x in (d, 4 * d) if x < np.pi)})
+    phs, wphs = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        x, w = np.polynomial.legendre.leggauss(2 * n)
+        phs.append(0.5 * (b - a) * x + 0.5 * (a + b))
+        wphs.append(0.5 * (b - a) * w)
+    ph, wph = np.concatenate(phs), 2 * np.concatenate(wphs)
+    tr = np.arccos(mu)
+    F = np.asarray(pf.mueller_brdf(model, params, ti, tr[:, None], ph[None, :]))
+    W = (mu * wmu)[:, None] * wph[None, :]
+    return np.sum(F[..., 0, 0] * W), np.sum(F[..., 0, 1] * W)

@@ -43,6 +43,8 @@ __all__ = [
     "N_SPEC",
     "K_SPEC",
     "internal_hemispherical_reflectance",
+    "external_hemispherical_reflectance",
+    "transmittance_column",
 ]
 
 _PI = math.pi
@@ -211,14 +213,19 @@ def internal_hemispherical_reflectance(n):
     kink at the critical angle. SCATMECH's ``Diffuse_Subsurface_BRDF_Model`` evaluates the same
     r_i with a 0.2° rectangle rule.
     """
+    n = jnp.asarray(n)
+    return 1.0 - (1.0 - external_hemispherical_reflectance(n)) / (n * n)
+
+
+def external_hemispherical_reflectance(n):
+    """r_e = ∫₀^{π/2} R_ext(θ) sin 2θ dθ for a lossless medium of index n (48-node Gauss–Legendre)."""
     n = jnp.asarray(n)[..., None]
     rs, rp = fresnel.reflection_coefficients(n + 0j, jnp.cos(_GL_THETA))
     R = 0.5 * (jnp.abs(rs) ** 2 + jnp.abs(rp) ** 2)
-    r_e = jnp.sum(R * _GL_WEIGHT, axis=-1)
-    return 1.0 - (1.0 - r_e) / (n[..., 0] ** 2)
+    return jnp.sum(R * _GL_WEIGHT, axis=-1)
 
 
-def _transmittance_row(n, c):
+def transmittance_column(n, c):
     """((Ts + Tp)/2, (Ts − Tp)/2): first column of M_T(θ) for real index n."""
     m = fresnel.transmission_mueller(jnp.asarray(n) + 0j, c)
     return m[..., 0, 0], m[..., 1, 0]
@@ -252,8 +259,8 @@ class PolarizedBulk(Term):
     def components(self, g, p):
         n, rho = p["n"], p["rho_B"]
         K = _BULK_VARIANTS[self.variant](n, rho)
-        ti0, ti1 = _transmittance_row(n, safe_cos(g.ci))
-        tr0, tr1 = _transmittance_row(n, safe_cos(g.cr))
+        ti0, ti1 = transmittance_column(n, safe_cos(g.ci))
+        tr0, tr1 = transmittance_column(n, safe_cos(g.cr))
         return {
             (0, 0): K * tr0 * ti0,
             (0, 1): K * tr0 * ti1,

@@ -43,13 +43,16 @@ _SQRT_PI = math.sqrt(math.pi)
 
 @dataclass(frozen=True)
 class Distribution:
-    """A facet distribution: ``D(tan2, cos_th, roughness)`` and optional Smith ``Λ(cot, r)``."""
+    """A facet distribution: ``D(tan2, cos_th, roughness)``, optional Smith ``Λ(cot, r)``, and
+    ``slope_scale(r)``, the slope |tan θh| below which about half of the facets lie (used by the
+    half-vector quadrature to place its nodes)."""
 
     name: str
     roughness: ParamSpec
     D: Callable
     smith_lambda: Callable | None
     doc: str
+    slope_scale: Callable = lambda r: r
 
 
 def _rough(name, doc):
@@ -102,7 +105,8 @@ def _lambda_ggx(cot, alpha):
 DISTRIBUTIONS: Registry[Distribution] = Registry("facet distribution")
 for _d in (
     Distribution("gaussian", _rough("sigma", "one-axis RMS slope σ (Priest–Germer)"), _d_gaussian,
-                 _lambda_gaussian, "Gaussian slope distribution (Priest–Germer)"),
+                 _lambda_gaussian, "Gaussian slope distribution (Priest–Germer)",
+                 lambda s: math.sqrt(2.0) * s),
     Distribution("beckmann", _rough("alpha", "Beckmann α = √2 σ (surface RMS slope)"), _d_beckmann,
                  _lambda_beckmann, "Beckmann distribution"),
     Distribution("ggx", _rough("alpha", "GGX / Trowbridge–Reitz width α"), _d_ggx, _lambda_ggx,

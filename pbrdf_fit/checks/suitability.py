@@ -1,0 +1,292 @@
+"""Suitability tests T0–T3 (DESIGN §7; paper §4.1–4.3).
+
+Each test returns a :class:`TestResult` with its worst case (value, θ, λ), pass/fail, the
+tolerance used and the integration error at the worst case. ``SuitabilityReport`` collects them
+for reports and exports (``to_dict``).
+
+A *material* for T2/T3 is a wavelength grid and parameters that broadcast against it: values of
+shape ``(n_λ,)`` (or scalars) — e.g. the output of a spectral interpolation. The θ grid defaults to
+0° … 89.9°; the worst grid point is then refined on a finer local grid, so the reported worst
+angle is not limited to the grid spacing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..errors import ModelError
+from ..hemisphere.dhr import hemispherical_reflectance
+from ..hemisphere.emissivity import dolp, emissivity_from_first_row, polarized_bound
+
+__all__ = ["TestResult", "SuitabilityReport", "t0_index_plausibility", "t1_reference_dhr",
+           "t2_interpolated_dhr", "t3_emission_polarization", "run_suitability",
+           "DEFAULT_THETA_DEG"]
+
+DEFAULT_THETA_DEG = np.concatenate([np.arange(0.0, 89.0, 1.0), [89.0, 89.5, 89.9]])
+
+
+@dataclass
+class TestResult:
+    """Outcome of one suitability test (worst case first, then the verdict)."""
+
+    name: str
+    passed: bool
+    worst_value: float
+    worst_theta_deg: float | None
+    worst_wavelength_um: float | None
+    tolerance: float
+    criterion: str
+    integration_error: float = 0.0
+    details: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return _jsonable(asdict(self))
+
+    def summary(self) -> str:
+        where = []
+        if self.worst_theta_deg is not None:
+            where.append(f"θ = {self.worst_theta_deg:.3f}°")
+        if self.worst_wavelength_um is not None:
+            where.append(f"λ = {self.worst_wavelength_um:.4g} µm")
+        verdict = "PASS" if self.passed else "FAIL"
+        return (f"{self.name}: {verdict} — worst {self.worst_value:.6g} at {', '.join(where)} "
+                f"({self.criterion}, tol {self.tolerance:g})")
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return x
+
+
+@dataclass
+class SuitabilityReport:
+    """All tests run on one material; ``passed`` only if every test passed."""
+
+    results: list[TestResult]
+
+    @property
+    def passed(self) -> bool:
+        return all(r.passed for r in self.results)
+
+    def __getitem__(self, name: str) -> TestResult:
+        for r in self.results:
+            if r.name.split()[0] == name or r.name == name:
+                return r
+        raise KeyError(f"no test {name!r}; have {[r.name for r in self.results]}")
+
+    def to_dict(self) -> dict:
+        return {"passed": self.passed, "tests": [r.to_dict() for r in self.results]}
+
+    def summary(self) -> str:
+        return "\n".join(r.summary() for r in self.results)
+
+
+# -- T0 ------------------------------------------------------------------------------------------
+def t0_index_plausibility(n_fit, k_fit, wavelength, n_lit, k_lit, n_sigma=None, k_sigma=None,
+                          max_z=3.0, rel_range=0.1) -> TestResult:
+    """Fitted n, k against literature values at the same wavelengths.
+
+    With literature uncertainties (``n_sigma``, ``k_sigma``) the score is |fit − lit|/σ and must
+    be ≤ ``max_z``; without them the relative deviation |fit − lit|/max(|lit|, 0.01) must be
+    ≤ ``rel_range`` (scored as a z-like ratio deviation/rel_range ≤ 1). Worst over λ and n/k.
+    """
+    wl = np.atleast_1d(np.asarray(wavelength, float))
+    arrs = [np.broadcast_to(np.asarray(a, float), wl.shape) for a in (n_fit, k_fit, n_lit, k_lit)]
+    n_fit, k_fit, n_lit, k_lit = arrs
+    scores = {}
+    for label, fit, lit, sig in (("n", n_fit, n_lit, n_sigma), ("k", k_fit, k_lit, k_sigma)):
+        if sig is not None:
+            s = np.broadcast_to(np.asarray(sig, float), wl.shape)
+            if np.any(s <= 0):
+                raise ModelError(f"T0: literature uncertainty of {label} must be > 0, got {s.min()}")
+            scores[label] = (np.abs(fit - lit) / s, max_z, "z")
+        else:
+            dev = np.abs(fit - lit) / np.maximum(np.abs(lit), 0.01)
+            scores[label] = (dev / rel_range, 1.0, "relative/range")
+    worst_label = max(scores, key=lambda k: np.max(scores[k][0] / scores[k][1]))
+    vals, lim, kind = scores[worst_label]
+    i = int(np.argmax(vals))
+    passed = all(np.all(v <= lim_) for v, lim_, _ in scores.values())
+    return TestResult(
+        "T0 index plausibility", bool(passed), float(vals[i]), None, float(wl[i]), float(lim),
+        f"{worst_label}: {kind} score ≤ {lim:g}",
+        details={"n_fit": n_fit, "k_fit": k_fit, "n_lit": n_lit, "k_lit": k_lit,
+                 "wavelength_um": wl, "worst_parameter": worst_label})
+
+
+# -- T1 ------------------------------------------------------------------------------------------
+def t1_reference_dhr(model, params, wavelengths, dhr_lab, dhr_lab_sigma, theta_lab_deg=8.0,
+                     n_sigma=2.0, rtol=1e-7) -> TestResult:
+    """DHR of the fitted (not interpolated) model at each reference λ and θ_lab vs the sphere.
+
+    Passes if |DHR_model − DHR_lab| ≤ n_sigma · sqrt(σ_lab² + err_int²) at every λk.
+    ``params`` broadcast against ``wavelengths`` (one parameter set per reference wavelength).
+    """
+    wl = np.atleast_1d(np.asarray(wavelengths, float))
+    lab = np.broadcast_to(np.asarray(dhr_lab, float), wl.shape)
+    sig = np.broadcast_to(np.asarray(dhr_lab_sigma, float), wl.shape)
+    if np.any(sig <= 0):
+        raise ModelError(f"T1: DHR uncertainty must be > 0 (got {sig.min()}); pass the sphere's "
+                         f"stated uncertainty")
+    res = hemispherical_reflectance(model, _per_wavelength(params, wl), math.radians(theta_lab_deg),
+                                    wl, rtol=rtol)
+    dhr = np.broadcast_to(np.asarray(res.value)[..., 0], wl.shape)
+    err = np.broadcast_to(np.asarray(res.error)[..., 0], wl.shape)
+    z = np.abs(dhr - lab) / np.sqrt(sig**2 + err**2)
+    i = int(np.argmax(z))
+    return TestResult(
+        "T1 reference DHR", bool(np.all(z <= n_sigma)), float(z[i]), float(theta_lab_deg),
+        float(wl[i]), float(n_sigma), "|DHR_model − DHR_lab| / σ ≤ tol",
+        integration_error=float(err[i]),
+        details={"wavelength_um": wl, "dhr_model": dhr, "dhr_lab": lab, "dhr_lab_sigma": sig,
+                 "rule": res.rule, "order": res.order})
+
+
+def _per_wavelength(params, wl):
+    out = {}
+    for k, v in params.items():
+        a = np.asarray(v, float)
+        if a.ndim and a.shape[-1] not in (1, wl.shape[-1]):
+            raise ModelError(f"parameter {k!r} has {a.shape[-1]} values on its last axis but there "
+                             f"are {wl.shape[-1]} wavelengths")
+        out[k] = a
+    return out
+
+
+def _first_row_grid(model, params, wavelengths, theta_deg, rtol):
+    """r (n_θ, n_λ, 4) and its error on the θ × λ grid."""
+    wl = np.atleast_1d(np.asarray(wavelengths, float))
+    th = np.radians(np.asarray(theta_deg, float))
+    p = {k: np.asarray(v, float)[None, ...] if np.ndim(v) else v
+         for k, v in _per_wavelength(params, wl).items()}
+    res = hemispherical_reflectance(model, p, th[:, None], wl[None, :], rtol=rtol)
+    shape = (th.size, wl.size, 4)
+    return (np.broadcast_to(np.asarray(res.value), shape), np.broadcast_to(np.asarray(res.error), shape),
+            res)
+
+
+def _refine(theta_deg, i, score_fn):
+    """Refine the worst grid angle on a local grid of 41 points between its neighbours."""
+    th = np.asarray(theta_deg, float)
+    lo = th[max(i - 1, 0)]
+    hi = th[min(i + 1, th.size - 1)]
+    local = np.linspace(lo, hi, 41)
+    vals = score_fn(local)
+    j = int(np.argmax(vals))
+    return float(local[j]), float(vals[j])
+
+
+# -- T2 ------------------------------------------------------------------------------------------
+def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-7,
+                        refine=True) -> TestResult:
+    """0 ≤ DHR(θ, λ) and the polarized-input bound r_0 + |r⃗| ≤ 1 for all θ in [0°, 90°), all λ.
+
+    The score is max(r_0 + |r⃗| − 1, −r_0) (≤ 0 is physical); passes if ≤ ``tol``. The reported
+    worst value is r_0 + |r⃗| (or r_0 when negativity is the worse violation).
+    """
+    theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
+    wl = np.atleast_1d(np.asarray(wavelengths, float))
+    r, err, res = _first_row_grid(model, params, wl, theta_deg, rtol)
+    bound = polarized_bound(r)
+    score = np.maximum(bound - 1.0, -r[..., 0])
+    it, il = np.unravel_index(int(np.argmax(score)), score.shape)
+    worst_theta, worst_score = float(theta_deg[it]), float(score[it, il])
+    if refine:
+        p_l = {k: (np.asarray(v, float)[..., il] if np.ndim(v) else v)
+               for k, v in _per_wavelength(params, wl).items()}
+
+        def fn(local):
+            rr, _, _ = _first_row_grid(model, {k: np.atleast_1d(v) for k, v in p_l.items()},
+                                       wl[il:il + 1], local, rtol)
+            return np.maximum(polarized_bound(rr)[:, 0] - 1.0, -rr[:, 0, 0])
+
+        t_ref, s_ref = _refine(theta_deg, it, fn)
+        if s_ref > worst_score:
+            worst_theta, worst_score = t_ref, s_ref
+    negative = worst_score == float(-r[it, il, 0]) and r[it, il, 0] < 0
+    value = worst_score + (0.0 if negative else 1.0)
+    if negative:
+        value = -worst_score
+    return TestResult(
+        "T2 interpolated DHR", bool(worst_score <= tol), float(value), worst_theta, float(wl[il]),
+        float(tol), "0 ≤ r_0 and r_0 + |r⃗| ≤ 1 + tol", integration_error=float(np.max(err)),
+        details={"max_dhr": float(np.max(r[..., 0])), "min_dhr": float(np.min(r[..., 0])),
+                 "max_polarized_bound": float(np.max(bound)), "rule": res.rule,
+                 "order": res.order, "converged": bool(res.converged)})
+
+
+# -- T3 ------------------------------------------------------------------------------------------
+def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-7,
+                             refine=True) -> TestResult:
+    """e0 > 0 and DoLP(e) ≤ 1 for all θ, λ. e0 ≤ 0 is a failure in itself (DoLP undefined).
+
+    Score per point: DoLP − 1 where e0 > 0, +inf where e0 ≤ 0 (reported as the e0 value).
+    """
+    theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
+    wl = np.atleast_1d(np.asarray(wavelengths, float))
+    r, err, res = _first_row_grid(model, params, wl, theta_deg, rtol)
+    e = np.asarray(emissivity_from_first_row(r))
+    d = dolp(e)
+    bad_e0 = e[..., 0] <= 0
+    if np.any(bad_e0):
+        # the most negative e0 is the worst case
+        idx = np.unravel_index(int(np.argmin(np.where(bad_e0, e[..., 0], np.inf))), bad_e0.shape)
+        return TestResult(
+            "T3 emission polarization", False, float(e[idx][0]), float(theta_deg[idx[0]]),
+            float(wl[idx[1]]), float(tol), "e0 > 0 (here e0 ≤ 0: emission undefined)",
+            integration_error=float(np.max(err)),
+            details={"failure": "e0 <= 0", "n_points_e0_nonpositive": int(bad_e0.sum()),
+                     "max_dolp_where_defined": float(np.max(np.where(bad_e0, 0.0, d)))})
+    it, il = np.unravel_index(int(np.argmax(d)), d.shape)
+    worst_theta, worst = float(theta_deg[it]), float(d[it, il])
+    if refine:
+        p_l = {k: (np.asarray(v, float)[..., il] if np.ndim(v) else v)
+               for k, v in _per_wavelength(params, wl).items()}
+
+        def fn(local):
+            rr, _, _ = _first_row_grid(model, {k: np.atleast_1d(v) for k, v in p_l.items()},
+                                       wl[il:il + 1], local, rtol)
+            return dolp(np.asarray(emissivity_from_first_row(rr)))[:, 0]
+
+        t_ref, s_ref = _refine(theta_deg, it, fn)
+        if s_ref > worst:
+            worst_theta, worst = t_ref, s_ref
+    if not math.isfinite(worst):
+        return TestResult("T3 emission polarization", False, -0.0, worst_theta, float(wl[il]),
+                          float(tol), "e0 > 0 (here e0 ≤ 0 found on refinement)",
+                          integration_error=float(np.max(err)))
+    return TestResult(
+        "T3 emission polarization", bool(worst <= 1.0 + tol), worst, worst_theta, float(wl[il]),
+        float(tol), "DoLP(e) ≤ 1 + tol with e0 > 0", integration_error=float(np.max(err)),
+        details={"min_e0": float(np.min(e[..., 0])), "rule": res.rule, "order": res.order})
+
+
+def run_suitability(model, params, wavelengths, *, theta_lab_deg=8.0, dhr_lab=None,
+                    dhr_lab_sigma=None, index_literature=None, theta_deg=None, tol=1e-6,
+                    rtol=1e-7) -> SuitabilityReport:
+    """Run the applicable tests: T0 if ``index_literature`` (dict n, k[, n_sigma, k_sigma]) is
+    given, T1 if ``dhr_lab`` is given, and always T2 and T3 on (``params``, ``wavelengths``)."""
+    results = []
+    wl = np.atleast_1d(np.asarray(wavelengths, float))
+    if index_literature is not None:
+        lit = dict(index_literature)
+        results.append(t0_index_plausibility(params["n"], params.get("k", 0.0), wl, lit.pop("n"),
+                                             lit.pop("k", 0.0), **lit))
+    if dhr_lab is not None:
+        results.append(t1_reference_dhr(model, params, wl, dhr_lab, dhr_lab_sigma, theta_lab_deg,
+                                        rtol=rtol))
+    results.append(t2_interpolated_dhr(model, params, wl, theta_deg, tol, rtol))
+    results.append(t3_emission_polarization(model, params, wl, theta_deg, tol, rtol))
+    return SuitabilityReport(results)

@@ -1,0 +1,144 @@
+"""Hemispherical reflectance r_j(θi) with an error estimate, at a requested tolerance (DESIGN §5).
+
+``hemispherical_reflectance`` sums closed forms for the bulk terms (exact) and integrates the
+specular term numerically, climbing a rule's order ladder until the difference between two
+successive orders is below ``rtol · r_0 + atol`` everywhere in the batch. The returned error is
+that difference (a conservative estimate for these spectrally convergent rules) and the achieved
+rule and order are attached to the result.
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax.numpy as jnp
+import numpy as np
+
+from .._jax import require_x64
+from ..errors import ModelError
+from ..models.pbrdf import Model, validate_angles, validate_params
+from .closed_forms import CLOSED_FORMS
+from .quadrature import RULES, integrate_fixed
+
+__all__ = ["Integral", "hemispherical_reflectance", "numeric_terms", "first_row_fixed"]
+
+
+class Integral(tuple):
+    """``(value, error)`` — unpacks as a pair — with ``rule``, ``order`` and ``seconds`` attached."""
+
+    def __new__(cls, value, error, rule=None, order=None, seconds=None):
+        self = super().__new__(cls, (value, error))
+        self.rule, self.order, self.seconds = rule, order, seconds
+        return self
+
+    @property
+    def value(self):
+        return self[0]
+
+    @property
+    def error(self):
+        return self[1]
+
+    def __repr__(self):
+        return f"Integral(rule={self.rule!r}, order={self.order}, max_error={float(np.max(self[1])):.3g})"
+
+
+def numeric_terms(model: Model) -> tuple[str, ...]:
+    return tuple(t.name for t in model.terms if t.name not in CLOSED_FORMS)
+
+
+def _closed(model, params, theta_i):
+    out = 0.0
+    for t in model.terms:
+        if t.name in CLOSED_FORMS:
+            out = out + CLOSED_FORMS[t.name](t, params, theta_i)
+    return out
+
+
+def first_row_fixed(model, params, theta_i, rule="half_vector", order=64):
+    """r_j (..., 4) at one fixed rule and order: closed forms + quadrature (pure, jittable)."""
+    r = _closed(model, params, theta_i)
+    terms = numeric_terms(model)
+    if terms:
+        r = r + integrate_fixed(model, params, theta_i, _rule_for(rule, terms), order, terms)
+    return jnp.broadcast_to(r, jnp.broadcast_shapes(jnp.shape(r), (4,)))
+
+
+def _rule_for(rule, terms):
+    if rule == "auto":
+        rule = "half_vector" if terms == ("specular",) else "gauss_legendre"
+    r = RULES.get_checked(rule)
+    if r.terms is not None and not set(terms) <= set(r.terms):
+        raise ModelError(f"quadrature rule {rule!r} handles only the terms {list(r.terms)}; this "
+                         f"model needs {list(terms)} integrated numerically. Use 'gauss_legendre' "
+                         f"or 'auto'.")
+    return rule
+
+
+def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rtol=1e-6,
+                              atol=1e-12, rule="auto", order=None, max_order=None) -> Integral:
+    """First row r_j(θi) = ∫ F_0j cos θr dΩr, shape ``(..., 4)``; DHR = r_0.
+
+    Parameters
+    ----------
+    model, params, wavelength
+        As for :func:`pbrdf_fit.mueller_brdf`; params broadcast against ``theta_i``.
+    theta_i : array_like
+        Incidence angles (radians, [0, π/2]).
+    rtol, atol : float
+        Requested accuracy: the estimated error of every element is ≤ rtol · r_0 + atol.
+    rule : str
+        ``"auto"`` (half-vector rule for the specular term), or a name in
+        :data:`~pbrdf_fit.hemisphere.quadrature.RULES`.
+    order : int, optional
+        Fix the order instead of climbing the ladder (the error is then the difference to
+        order // 2).
+    max_order : int, optional
+        Highest order to try (default: the rule's ladder top). If the tolerance is not met there,
+        the result carries the achieved error and ``converged = False``.
+
+    Returns
+    -------
+    Integral
+        ``(r, err)`` with ``.rule``, ``.order``, ``.seconds`` and ``.converged``.
+    """
+    require_x64()
+    if not isinstance(model, Model):
+        raise ModelError(f"model must be a pbrdf_fit Model, got {type(model).__name__}")
+    if not (rtol > 0 or atol > 0):
+        raise ModelError(f"rtol = {rtol!r}, atol = {atol!r}: at least one must be > 0")
+    p = validate_params(model, params)
+    (ti, wl) = validate_angles(theta_i=theta_i, wavelength=wavelength)
+    shape = jnp.broadcast_shapes(jnp.shape(ti), jnp.shape(wl), *(jnp.shape(v) for v in p.values()))
+    ti_b = jnp.broadcast_to(ti, shape)
+    t0 = time.perf_counter()
+    closed = jnp.broadcast_to(_closed(model, p, ti_b), shape + (4,))
+    terms = numeric_terms(model)
+    if not terms:
+        res = Integral(closed, jnp.zeros_like(closed), "closed_form", 0, time.perf_counter() - t0)
+        res.converged = True
+        return res
+    rule_name = _rule_for(rule, terms)
+    ladder = RULES[rule_name].orders
+    if order is not None:
+        if int(order) < 2:
+            raise ModelError(f"order = {order!r}; allowed: an integer ≥ 2")
+        pairs = [(max(int(order) // 2, 1), int(order))]
+    else:
+        top = max_order or ladder[-1]
+        seq = [o for o in ladder if o <= top]
+        pairs = list(zip(seq[:-1], seq[1:]))
+    prev_order, prev = None, None
+    for lo, hi in pairs:
+        if prev_order != lo:
+            prev = integrate_fixed(model, p, ti_b, rule_name, lo, terms)
+        cur = integrate_fixed(model, p, ti_b, rule_name, hi, terms)
+        err = jnp.abs(cur - prev)
+        tol = rtol * jnp.abs(cur[..., :1] + closed[..., :1]) + atol
+        ok = bool(jnp.all(err <= tol))
+        prev_order, prev = hi, cur
+        if ok:
+            break
+    res = Integral(closed + cur, err, rule_name, hi, time.perf_counter() - t0)
+    res.converged = ok
+    return res
