@@ -128,7 +128,7 @@ def t0_index_plausibility(n_fit, k_fit, wavelength, n_lit, k_lit, n_sigma=None, 
 
 # -- T1 ------------------------------------------------------------------------------------------
 def t1_reference_dhr(model, params, wavelengths, dhr_lab, dhr_lab_sigma, theta_lab_deg=8.0,
-                     n_sigma=2.0, rtol=1e-7) -> TestResult:
+                     n_sigma=2.0, rtol=1e-6) -> TestResult:
     """DHR of the fitted (not interpolated) model at each reference λ and θ_lab vs the sphere.
 
     Passes if |DHR_model − DHR_lab| ≤ n_sigma · sqrt(σ_lab² + err_int²) at every λk.
@@ -165,20 +165,21 @@ def _per_wavelength(params, wl):
     return out
 
 
-def _first_row_grid(model, params, wavelengths, theta_deg, rtol):
-    """r (n_θ, n_λ, 4) and its error on the θ × λ grid."""
+def _first_row_grid(model, params, wavelengths, theta_deg, rtol, order=None):
+    """r (n_θ, n_λ, 4) and its error on the θ × λ grid (``order`` fixes the quadrature order)."""
     wl = np.atleast_1d(np.asarray(wavelengths, float))
     th = np.radians(np.asarray(theta_deg, float))
     p = {k: np.asarray(v, float)[None, ...] if np.ndim(v) else v
          for k, v in _per_wavelength(params, wl).items()}
-    res = hemispherical_reflectance(model, p, th[:, None], wl[None, :], rtol=rtol)
+    res = hemispherical_reflectance(model, p, th[:, None], wl[None, :], rtol=rtol, order=order)
     shape = (th.size, wl.size, 4)
     return (np.broadcast_to(np.asarray(res.value), shape), np.broadcast_to(np.asarray(res.error), shape),
             res)
 
 
 def _refine(theta_deg, i, score_fn):
-    """Refine the worst grid angle on a local grid of 41 points between its neighbours."""
+    """Refine the worst grid angle on a local grid of 41 points between its neighbours (at the
+    quadrature order the grid needed, so no new order ladder is climbed)."""
     th = np.asarray(theta_deg, float)
     lo = th[max(i - 1, 0)]
     hi = th[min(i + 1, th.size - 1)]
@@ -189,8 +190,8 @@ def _refine(theta_deg, i, score_fn):
 
 
 # -- T2 ------------------------------------------------------------------------------------------
-def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-7,
-                        refine=True) -> TestResult:
+def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-6,
+                        refine=True, grid=None) -> TestResult:
     """0 ≤ DHR(θ, λ) and the polarized-input bound r_0 + |r⃗| ≤ 1 for all θ in [0°, 90°), all λ.
 
     The score is max(r_0 + |r⃗| − 1, −r_0) (≤ 0 is physical); passes if ≤ ``tol``. The reported
@@ -198,7 +199,7 @@ def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rt
     """
     theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
     wl = np.atleast_1d(np.asarray(wavelengths, float))
-    r, err, res = _first_row_grid(model, params, wl, theta_deg, rtol)
+    r, err, res = grid or _first_row_grid(model, params, wl, theta_deg, rtol)
     bound = polarized_bound(r)
     score = np.maximum(bound - 1.0, -r[..., 0])
     it, il = np.unravel_index(int(np.argmax(score)), score.shape)
@@ -209,7 +210,7 @@ def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rt
 
         def fn(local):
             rr, _, _ = _first_row_grid(model, {k: np.atleast_1d(v) for k, v in p_l.items()},
-                                       wl[il:il + 1], local, rtol)
+                                       wl[il:il + 1], local, rtol, order=res.order or None)
             return np.maximum(polarized_bound(rr)[:, 0] - 1.0, -rr[:, 0, 0])
 
         t_ref, s_ref = _refine(theta_deg, it, fn)
@@ -228,15 +229,15 @@ def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rt
 
 
 # -- T3 ------------------------------------------------------------------------------------------
-def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-7,
-                             refine=True) -> TestResult:
+def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-6,
+                             refine=True, grid=None) -> TestResult:
     """e0 > 0 and DoLP(e) ≤ 1 for all θ, λ. e0 ≤ 0 is a failure in itself (DoLP undefined).
 
     Score per point: DoLP − 1 where e0 > 0, +inf where e0 ≤ 0 (reported as the e0 value).
     """
     theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
     wl = np.atleast_1d(np.asarray(wavelengths, float))
-    r, err, res = _first_row_grid(model, params, wl, theta_deg, rtol)
+    r, err, res = grid or _first_row_grid(model, params, wl, theta_deg, rtol)
     e = np.asarray(emissivity_from_first_row(r))
     d = dolp(e)
     bad_e0 = e[..., 0] <= 0
@@ -257,7 +258,7 @@ def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-
 
         def fn(local):
             rr, _, _ = _first_row_grid(model, {k: np.atleast_1d(v) for k, v in p_l.items()},
-                                       wl[il:il + 1], local, rtol)
+                                       wl[il:il + 1], local, rtol, order=res.order or None)
             return dolp(np.asarray(emissivity_from_first_row(rr)))[:, 0]
 
         t_ref, s_ref = _refine(theta_deg, it, fn)
@@ -275,7 +276,7 @@ def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-
 
 def run_suitability(model, params, wavelengths, *, theta_lab_deg=8.0, dhr_lab=None,
                     dhr_lab_sigma=None, index_literature=None, theta_deg=None, tol=1e-6,
-                    rtol=1e-7) -> SuitabilityReport:
+                    rtol=1e-6) -> SuitabilityReport:
     """Run the applicable tests: T0 if ``index_literature`` (dict n, k[, n_sigma, k_sigma]) is
     given, T1 if ``dhr_lab`` is given, and always T2 and T3 on (``params``, ``wavelengths``)."""
     results = []
@@ -287,6 +288,8 @@ def run_suitability(model, params, wavelengths, *, theta_lab_deg=8.0, dhr_lab=No
     if dhr_lab is not None:
         results.append(t1_reference_dhr(model, params, wl, dhr_lab, dhr_lab_sigma, theta_lab_deg,
                                         rtol=rtol))
-    results.append(t2_interpolated_dhr(model, params, wl, theta_deg, tol, rtol))
-    results.append(t3_emission_polarization(model, params, wl, theta_deg, tol, rtol))
+    theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
+    grid = _first_row_grid(model, params, wl, theta_deg, rtol)  # shared by T2 and T3
+    results.append(t2_interpolated_dhr(model, params, wl, theta_deg, tol, rtol, grid=grid))
+    results.append(t3_emission_polarization(model, params, wl, theta_deg, tol, rtol, grid=grid))
     return SuitabilityReport(results)

@@ -110,14 +110,39 @@ def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rt
     p = validate_params(model, params)
     (ti, wl) = validate_angles(theta_i=theta_i, wavelength=wavelength)
     shape = jnp.broadcast_shapes(jnp.shape(ti), jnp.shape(wl), *(jnp.shape(v) for v in p.values()))
-    ti_b = jnp.broadcast_to(ti, shape)
     t0 = time.perf_counter()
-    closed = jnp.broadcast_to(_closed(model, p, ti_b), shape + (4,))
+    flat_ti, flat_p, size = _bucket(ti, p, shape)
+    value, error, rule_name, hi, ok = _adaptive(model, flat_p, flat_ti, rtol, atol, rule, order,
+                                                max_order)
+
+    def unflat(a):
+        return jnp.reshape(a[:size], shape + (4,))
+
+    res = Integral(unflat(value), unflat(error), rule_name, hi, time.perf_counter() - t0)
+    res.converged = ok
+    return res
+
+
+def _bucket(ti, p, shape):
+    """Flatten the batch and pad it to a power-of-two bucket (≥ 8) so that repeated calls with
+    different batch sizes reuse compiled kernels (DESIGN §9: static shapes). Scalar parameters stay
+    scalars; padding repeats the last element."""
+    size = int(np.prod(shape)) if shape else 1
+    bucket = max(8, 1 << (size - 1).bit_length())
+
+    def flat(a):
+        a = jnp.reshape(jnp.broadcast_to(a, shape), (size,))
+        return jnp.concatenate([a, jnp.broadcast_to(a[-1:], (bucket - size,))])
+
+    flat_p = {k: (v if jnp.ndim(v) == 0 else flat(v)) for k, v in p.items()}
+    return flat(ti), flat_p, size
+
+
+def _adaptive(model, p, ti, rtol, atol, rule, order, max_order):
+    closed = jnp.broadcast_to(_closed(model, p, ti), jnp.shape(ti) + (4,))
     terms = numeric_terms(model)
     if not terms:
-        res = Integral(closed, jnp.zeros_like(closed), "closed_form", 0, time.perf_counter() - t0)
-        res.converged = True
-        return res
+        return closed, jnp.zeros_like(closed), "closed_form", 0, True
     rule_name = _rule_for(rule, terms)
     ladder = RULES[rule_name].orders
     if order is not None:
@@ -127,18 +152,19 @@ def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rt
     else:
         top = max_order or ladder[-1]
         seq = [o for o in ladder if o <= top]
+        if len(seq) < 2:
+            raise ModelError(f"max_order = {max_order!r} leaves fewer than two orders of the "
+                             f"ladder {list(ladder)}")
         pairs = list(zip(seq[:-1], seq[1:]))
     prev_order, prev = None, None
     for lo, hi in pairs:
         if prev_order != lo:
-            prev = integrate_fixed(model, p, ti_b, rule_name, lo, terms)
-        cur = integrate_fixed(model, p, ti_b, rule_name, hi, terms)
+            prev = integrate_fixed(model, p, ti, rule_name, lo, terms)
+        cur = integrate_fixed(model, p, ti, rule_name, hi, terms)
         err = jnp.abs(cur - prev)
         tol = rtol * jnp.abs(cur[..., :1] + closed[..., :1]) + atol
         ok = bool(jnp.all(err <= tol))
         prev_order, prev = hi, cur
         if ok:
             break
-    res = Integral(closed + cur, err, rule_name, hi, time.perf_counter() - t0)
-    res.converged = ok
-    return res
+    return closed + cur, err, rule_name, hi, ok

@@ -9,9 +9,10 @@ comparing ``order`` with ``2 · order``. Registered (``RULES``):
     ``2 · order`` nodes (spectrally accurate for a smooth periodic integrand). Good for smooth,
     wide lobes; cost grows with 1/σ for narrow ones.
 ``half_vector``  the specular term in half-vector space, dΩr = 4 cos β dΩh, with nodes that
-    follow the lobe (facet slope s = w τ/(1 − τ), w the distribution's slope scale) and the
-    horizon θr = 90° handled analytically (see :func:`_rule_half_vector`): a near-mirror lobe
-    is as cheap as a diffuse one, and grazing incidence keeps spectral convergence.
+    follow the lobe (facet slope s = w τ/(1 − τ), w the distribution's slope scale), the horizon
+    θr = 90° and the kinks of the V-groove shadowing handled analytically (see
+    :func:`_rule_half_vector`): a near-mirror lobe is as cheap as a diffuse one, and grazing
+    incidence keeps fast convergence. Assumes an isotropic model (all registered ones are).
 
 Terms with closed forms (:mod:`.closed_forms`) are never integrated numerically by the drivers.
 """
@@ -46,10 +47,25 @@ def _periodic(n: int):
 
 
 def first_row(model, params, theta_i, theta_r, phi, terms):
-    """(F_00, F_01, F_02, F_03) of the chosen terms, stacked on a last axis."""
+    """[F_00, F_01, F_02, F_03] of the chosen terms (None where a term set leaves it zero)."""
     comps = model.components(params, theta_i, theta_r, phi, terms=terms)
-    zero = jnp.zeros(jnp.broadcast_shapes(jnp.shape(theta_i), jnp.shape(theta_r), jnp.shape(phi)))
-    return jnp.stack([comps.get((0, j), zero) * jnp.ones_like(zero) for j in range(4)], -1)
+    return [comps.get((0, j)) for j in range(4)]
+
+
+def weighted_sum(row, weight, axes):
+    """Σ F_0j · w over the node axes, per element, stacked to (..., 4).
+
+    Each element is reduced on its own (no stacking before the reduction) so that XLA fuses the
+    integrand into the reduction instead of materialising node-sized arrays.
+    """
+    out = []
+    for v in row:
+        if v is None:
+            out.append(None)
+        else:
+            out.append(jnp.sum(v * weight, axis=axes))
+    ref = next(o for o in out if o is not None)
+    return jnp.stack([jnp.zeros_like(ref) if o is None else o for o in out], -1)
 
 
 def _expand(params, k):
@@ -66,9 +82,9 @@ def _rule_gauss_legendre(model, params, theta_i, order, terms):
     mu = jnp.concatenate([mu_i * x[:, None], mu_i + (1.0 - mu_i) * x[:, None]], axis=-2)
     wmu = jnp.concatenate([mu_i * w[:, None], (1.0 - mu_i) * w[:, None]], axis=-2)
     tr = jnp.arccos(jnp.clip(mu, 0.0, 1.0))
-    F = first_row(model, _expand(params, 2), ti, tr, jnp.asarray(phi)[None, :], terms)
+    row = first_row(model, _expand(params, 2), ti, tr, jnp.asarray(phi)[None, :], terms)
     weight = (mu * wmu) * jnp.asarray(wphi)[None, :]
-    return jnp.sum(F * weight[..., None], axis=(-3, -2))
+    return weighted_sum(row, weight, (-2, -1))
 
 
 def _hv_weights(ti, s, ds, phih, wph):
@@ -91,57 +107,92 @@ def _hv_weights(ti, s, ds, phih, wph):
     return tr, ph, w
 
 
-def _rule_half_vector(model, params, theta_i, order, terms):
-    """Specular term in half-vector space, with the horizon handled analytically.
+def _phi_panels(ti, s, m, kinked):
+    """Azimuthal nodes and weights on [0, π] for facet slopes s (…, n_s, 1), mirrored (×2).
 
-    With c* = cot θi cot 2θh, the scattered direction is above the horizon iff cos φh < c*, so
-    facets with θh ≤ θh1 = π/4 − θi/2 are all valid (full circle in φh, trapezoid rule) and those
-    with θh1 < θh < θh2 = π/4 + θi/2 are valid on the arc φh ∈ [a, 2π − a], a = arccos(c*)
-    (Gauss–Legendre on the arc; the integrand vanishes linearly at its ends). In each band the
-    slope is s = s_a + w τ/(1 − τ) (w: the distribution's slope scale) so that nodes follow the
-    lobe; the outer band also uses a smoothstep in τ to absorb the square-root edges where the arc
-    opens (θh1) and closes (θh2). Everything is smooth in the nodes, so convergence stays spectral at grazing.
+    The scattered direction leaves the surface iff cos φh < c_h = cot θi cot 2θh, so the valid arc
+    is [a_h, π], a_h = arccos c_h. For the V-groove shadowing (``kinked``) the arc is also cut
+    where the arms of its min() switch: cos φh = c_i = −cot θi cot θh (G_i = 1),
+    c_r = cot θi cot 3θh (G_r = 1) and c_x = −cot θi tan θh (G_i = G_r), so the integrand is
+    smooth on every panel. Isotropy makes F_00, F_01 even in φ, so [0, π] doubled gives r_0, r_1;
+    F_02, F_03 are odd and r_2 = r_3 = 0.
     """
-    spec = model.term("specular")
-    dist = get_distribution(spec.distribution)
-    x, wx = _gl01(order)
-    phi_full, wphi_full = _periodic(2 * order)
-    y, wy = _gl01(2 * order)
-    p = _expand(params, 2)
-    scale = dist.slope_scale(p[dist.roughness.name])
-    ti = jnp.asarray(theta_i)[..., None, None]
-    th1 = jnp.maximum(0.25 * math.pi - 0.5 * ti, 0.0)
-    th2 = 0.25 * math.pi + 0.5 * ti
-    s1, s2 = jnp.tan(th1), jnp.tan(th2)
-    X, WX = jnp.asarray(x)[:, None], jnp.asarray(wx)[:, None]
-    # band A: s ∈ [0, s1], full circle
-    tau1 = s1 / (scale + s1)
-    tau = tau1 * X
-    sA = scale * tau / (1.0 - tau)
-    dsA = scale / (1.0 - tau) ** 2 * tau1 * WX
-    trA, phA, wA = _hv_weights(ti, sA, dsA, jnp.asarray(phi_full)[None, :],
-                               jnp.asarray(wphi_full)[None, :])
-    # band B: s ∈ [s1, s2], arc [a, 2π − a]
-    tau2 = (s2 - s1) / (scale + s2 - s1)
-    # smoothstep τ = τ2 (3v² − 2v³): the arc length has square-root edges at both ends of the band
-    tau = tau2 * X * X * (3.0 - 2.0 * X)
-    dtau = tau2 * 6.0 * X * (1.0 - X) * WX
-    sB = s1 + scale * tau / (1.0 - tau)
-    dsB = scale / (1.0 - tau) ** 2 * dtau
-    # c* = cot θi cot 2θh; at θi → 0 band B is empty (θh1 = θh2 = π/4): use c* = 1 there, with
-    # the double-where so that neither branch produces inf·0 in the gradient
+    x, w = _gl01(m)
+    X, W = jnp.asarray(x), jnp.asarray(w)
     sin_i = jnp.sin(ti)
     tiny = sin_i < 1e-12
     cot_i = jnp.cos(ti) / jnp.where(tiny, 1.0, sin_i)
-    cstar = jnp.where(tiny, 1.0, cot_i * (1.0 - sB * sB) / (2.0 * jnp.maximum(sB, 1e-300)))
-    a = jnp.arccos(jnp.clip(cstar, -1.0, 1.0))
-    arc = 2.0 * (math.pi - a)
-    phB = a + arc * jnp.asarray(y)[None, :]
-    trB, phB2, wB = _hv_weights(ti, sB, dsB, phB, arc * jnp.asarray(wy)[None, :])
-    FA = first_row(model, p, ti, trA, phA, ("specular",))
-    FB = first_row(model, p, ti, trB, phB2, ("specular",))
-    return (jnp.sum(FA * wA[..., None], axis=(-3, -2))
-            + jnp.sum(FB * wB[..., None], axis=(-3, -2)))
+    s_safe = jnp.maximum(s, 1e-300)
+    c_h = jnp.where(tiny, 1.0, cot_i * (1.0 - s * s) / (2.0 * s_safe))
+    a_h = jnp.arccos(jnp.clip(c_h, -1.0, 1.0))
+    cuts = [a_h]
+    if kinked:
+        c_i = -cot_i / s_safe
+        c_r = cot_i * (1.0 - 3.0 * s * s) / (s_safe * (3.0 - s * s))
+        c_x = -cot_i * s
+        inner = jnp.sort(jnp.stack(
+            [jnp.clip(jnp.arccos(jnp.clip(jnp.where(tiny, -1.0, c), -1.0, 1.0)), a_h, math.pi)
+             for c in (c_i, c_r, c_x)], -1), axis=-1)
+        cuts += [inner[..., j] for j in range(3)]
+    cuts.append(jnp.full_like(a_h, math.pi))
+    phis, wts = [], []
+    for lo, hi in zip(cuts[:-1], cuts[1:]):
+        phis.append(lo + (hi - lo) * X)
+        wts.append(2.0 * (hi - lo) * W)
+    return jnp.concatenate(phis, -1), jnp.concatenate(wts, -1)
+
+
+def _radial_breaks(ti, kinked):
+    """θh break points in [0, θh2]: where an arc of :func:`_phi_panels` opens or closes.
+
+    θh1 = π/4 − θi/2 (c_h = 1) always; for the V-groove also c_r = ±1 at
+    θh = (π/2 ∓ θi)/3 and π/2 − θi/3, c_i = −1 at π/2 − θi, c_x = −1 at θi.
+    """
+    th2 = 0.25 * math.pi + 0.5 * ti
+    pts = [jnp.maximum(0.25 * math.pi - 0.5 * ti, 0.0)]
+    if kinked:
+        pts += [(0.5 * math.pi - ti) / 3.0, (0.5 * math.pi + ti) / 3.0,
+                0.5 * math.pi - ti / 3.0, 0.5 * math.pi - ti, ti]
+    inner = jnp.sort(jnp.stack([jnp.clip(q, 0.0, th2) for q in pts], -1), axis=-1)
+    return [jnp.zeros_like(ti)] + [inner[..., j] for j in range(len(pts))] + [th2]
+
+
+def _rule_half_vector(model, params, theta_i, order, terms):
+    """Specular term in half-vector space, horizon and V-groove kinks handled analytically.
+
+    The facet-slope range s = tan θh ∈ [0, tan θh2], θh2 = π/4 + θi/2 (beyond it no facet
+    scatters above the horizon), is split into bands at :func:`_radial_breaks`; in each band
+    s = s_a + w τ/(1 − τ) (w: the distribution's slope scale, so nodes follow the lobe) with
+    (beyond the first band) a smoothstep in τ absorbing the square-root edges where azimuthal arcs open or close, and
+    :func:`_phi_panels` in φh. ``order`` nodes in τ per band; 2 × ``order`` in φh (4 panels of
+    ``order`` for the V-groove).
+    """
+    spec = model.term("specular")
+    dist = get_distribution(spec.distribution)
+    kinked = spec.shadowing == "torrance_sparrow"
+    x, wx = _gl01(order)
+    p = _expand(params, 2)
+    scale = dist.slope_scale(p[dist.roughness.name])
+    ti = jnp.asarray(theta_i)[..., None, None]
+    X, WX = jnp.asarray(x)[:, None], jnp.asarray(wx)[:, None]
+    breaks = [jnp.tan(b) for b in _radial_breaks(ti, kinked)]
+    m_phi = order if kinked else 2 * order
+    out = 0.0
+    for band, (sa, sb) in enumerate(zip(breaks[:-1], breaks[1:])):
+        tau_b = (sb - sa) / (scale + sb - sa)
+        if band == 0:  # [0, s1]: full circle, no arc edge at s = 0
+            tau, dtau = tau_b * X, tau_b * WX
+        else:
+            tau = tau_b * X * X * (3.0 - 2.0 * X)
+            dtau = tau_b * 6.0 * X * (1.0 - X) * WX
+        sn = sa + scale * tau / (1.0 - tau)
+        ds = scale / (1.0 - tau) ** 2 * dtau
+        ph, wph = _phi_panels(ti, sn, m_phi, kinked)
+        tr, phr, w = _hv_weights(ti, sn, ds, ph, wph)
+        row = first_row(model, p, ti, tr, phr, ("specular",))
+        row = [row[0], row[1], None, None]  # r_2 = r_3 = 0 by isotropy (see _phi_panels)
+        out = out + weighted_sum(row, w, (-2, -1))
+    return out
 
 
 @dataclass(frozen=True)

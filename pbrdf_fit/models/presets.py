@@ -10,6 +10,7 @@ presets accept the same, each has the preset's documented default):
 ``rho_s``         ``"fixed"`` (ρs = 1, physical) or ``"free"`` (adds parameter ``rho_s``)
 ``polarized``     full Mueller matrix (True) or scalar F00 only (False)
 ``bulk_variant``  ``"scatmech"`` or ``"baek"`` for ``polarized_bulk``
+``specular``      include the first-surface term (default True; False for a pure bulk model)
 
 Unknown presets or options raise :class:`~pbrdf_fit.errors.ModelError` listing the valid ones.
 Parameter names: ``n``, ``k`` (complex index N = n + ik); the roughness named by the distribution
@@ -41,11 +42,13 @@ class Preset:
     rho_s: str = "fixed"
     polarized: bool = True
     bulk_variant: str = "scatmech"
+    specular: bool = True
     # Beard–Maxwell form: gain called "bias", Fresnel normalised by R(0)
     beard_maxwell: bool = field(default=False)
 
     def build(self, **options) -> Model:
-        allowed = ("distribution", "shadowing", "bulk", "rho_s", "polarized", "bulk_variant")
+        allowed = ("distribution", "shadowing", "bulk", "rho_s", "polarized", "bulk_variant",
+                   "specular")
         unknown = [k for k in options if k not in allowed]
         if unknown:
             raise ModelError(f"unknown option(s) {unknown} for preset {self.name!r}; valid options "
@@ -56,13 +59,19 @@ class Preset:
                              f"{cfg.bulk!r}; write bulk=({cfg.bulk!r},)")
         if cfg.rho_s not in ("fixed", "free"):
             raise ModelError(f"option 'rho_s' = {cfg.rho_s!r}; allowed: 'fixed' (ρs = 1) or 'free'")
-        if not isinstance(cfg.polarized, bool):
-            raise ModelError(f"option 'polarized' = {cfg.polarized!r}; allowed: True or False")
+        for flag in ("polarized", "specular"):
+            if not isinstance(getattr(cfg, flag), bool):
+                raise ModelError(f"option {flag!r} = {getattr(cfg, flag)!r}; allowed: True or False")
+        if not cfg.specular and not cfg.bulk:
+            raise ModelError("specular=False needs at least one bulk term, e.g. bulk=('lambertian',)")
         if cfg.beard_maxwell:
             gain = "bias"
         else:
             gain = "rho_s" if cfg.rho_s == "free" else None
-        terms = [Specular(cfg.distribution, cfg.shadowing, gain, cfg.beard_maxwell, cfg.polarized)]
+        terms = []
+        if cfg.specular:
+            terms.append(Specular(cfg.distribution, cfg.shadowing, gain, cfg.beard_maxwell,
+                                  cfg.polarized))
         for b in cfg.bulk:
             cls = BULK_TERMS.get_checked(b)
             if cls is PolarizedBulk:

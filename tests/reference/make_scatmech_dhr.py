@@ -9,9 +9,10 @@ matrices (one call per node) by a product Gauss–Legendre rule in μ = cos θr 
 intervals split around the specular direction (μ ∈ [0, μ−], [μ−, μ+], [μ+, 1] with
 μ± = cos(θi ∓ 6s) clipped, φ ∈ [0, Δ], [Δ, π] with Δ = min(π, 8s/ sin θi); symmetric in φ).
 The rule is evaluated at orders n and 2n (n = 24, 48, …); the table records the 2n value and
-|difference| as its error estimate. Smooth integrands reach 1e-9 relative; the Torrance–Sparrow
-min() has a kink inside the domain that these fixed breakpoints do not follow, so there the
-ladder stops at 2n = 768 and the row is accepted at ≤ 2e-7 relative (the comparison is at 1e-6).
+|difference| as its error estimate. Smooth integrands reach 1e-9 relative. The Torrance–Sparrow
+min() has a kink inside the domain that fixed breakpoints do not follow: for that model the μ
+integral is adaptive (scipy quad) inside the Gauss–Legendre φ rule (``integrate_kinked``) and a
+row is accepted at ≤ 2e-7 relative (the comparison is at 1e-6).
 """
 
 import sys
@@ -54,6 +55,28 @@ def rule(ti, s, n):
     return mu, wmu, ph, wph
 
 
+def integrate_kinked(model, ti, s, n):
+    """Outer Gauss–Legendre in φ (grazing-aware breakpoints), inner adaptive quad in μ.
+
+    For the Torrance–Sparrow min(): its kink crosses every φ = const line once or twice, which the
+    adaptive inner rule resolves; the inner integral is then C¹ in φ."""
+    from scipy.integrate import quad
+
+    d = np.pi if ti < 1e-9 else min(np.pi, 16 * s * max(np.cos(ti), 2 * s) / np.sin(ti))
+    edges = sorted({0.0, np.pi, *(x for x in (d, 4 * d) if x < np.pi)})
+    lo, hi = max(ti - 6 * s, 0.0), min(ti + 6 * s, np.pi / 2)
+    pts = sorted({np.cos(hi), np.cos(lo), np.cos(ti)} - {0.0, 1.0})
+    total = np.zeros(2)
+    for a, b in zip(edges[:-1], edges[1:]):
+        x, w = gl(a, b, 2 * n)
+        for p, wp in zip(x, w):
+            for j in (0, 1):
+                f = lambda mu: mu * np.array(model.MuellerBRDF(ti, np.arccos(mu), p))[0, j]
+                total[j] += 2 * wp * quad(f, 0.0, 1.0, points=pts, epsabs=1e-13, epsrel=1e-11,
+                                          limit=400)[0]
+    return total
+
+
 def integrate(model, ti, s, n):
     mu, wmu, ph, wph = rule(ti, s, n)
     tr = np.arccos(mu)
@@ -74,12 +97,13 @@ def main():
                 model = BRDF_Model(name, wavelength=sc.LAMBDA, type=0, substrate=N,
                                    sdf={None: "Gaussian_Slope_Distribution_Function", "s": s},
                                    **extra)
+                fn = integrate_kinked if label == "facet_ts" else integrate
                 for deg in ANGLES:
                     ti = np.radians(deg)
-                    n = 24
-                    a = integrate(model, ti, s, n)
+                    n = 8 if label == "facet_ts" else 24
+                    a = fn(model, ti, s, n)
                     while True:
-                        b = integrate(model, ti, s, 2 * n)
+                        b = fn(model, ti, s, 2 * n)
                         err = np.abs(b - a)
                         if err[0] <= 1e-9 * abs(b[0]) or n >= MAX_ORDER:
                             break
