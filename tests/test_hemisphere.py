@@ -175,3 +175,19 @@ def test_bad_requests_raise():
     mb = pf.model("priest_germer", bulk=("lambertian",))
     r = pf.hemispherical_reflectance(mb, dict(p, rho_L=0.2), 0.3, rule="half_vector")
     assert r.rule == "half_vector"
+
+
+@pytest.mark.parametrize("preset", list(pf.PRESETS))
+def test_dhr_gradients_finite_for_every_preset(preset):
+    """Zero-width bands, h on the normal, the V-groove cuts and the Maxwell–Beard cusp must not
+    leak NaN into gradients (θ = 0 exactly, oblique, 89.999°)."""
+    from model_cases import params_for
+
+    m = pf.model(preset)
+    th = jnp.radians(jnp.array([0.0, 60.0, 89.999]))
+
+    def f(p):
+        return jnp.sum(first_row_fixed(m, p, th, order=8)[..., :2])
+
+    g = jax.grad(f)({k: jnp.asarray(v) for k, v in params_for(m).items()})
+    assert all(np.isfinite(float(v)) for v in g.values()), g

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..physics.facets import distribution as get_distribution
+from ..physics.geometry import safe_sqrt
 from ..registry import Registry
 
 __all__ = ["Rule", "RULES", "first_row", "integrate_fixed"]
@@ -98,13 +99,24 @@ def _hv_weights(ti, s, ds, phih, wph):
     krx = kix + 2.0 * cos_beta * hx
     kry = 2.0 * cos_beta * hy
     krz = kiz + 2.0 * cos_beta * hz
-    # arcs are chosen so that krz ≥ 0 up to round-off; clip the round-off
+    # arcs are chosen so that krz ≥ 0 up to round-off; clip the round-off. θr and φ through
+    # atan2 with guarded arguments: arccos(krz) and atan2(0, 0) have infinite/undefined
+    # derivatives where a zero-width band puts h on the normal (k_r = z).
     krz_c = jnp.clip(krz, 0.0, 1.0)
-    tr = jnp.arccos(krz_c)
-    ph = jnp.arctan2(kry, krx)
+    tr = jnp.arctan2(safe_sqrt(krx * krx + kry * kry), krz_c)
+    at_pole = (krx == 0.0) & (kry == 0.0)
+    ph = jnp.arctan2(kry, jnp.where(at_pole, 1.0, krx))
     # dΩh = sin θh dθh dφh, dθh = ds/(1 + s²)
     w = krz_c * 4.0 * jnp.maximum(cos_beta, 0.0) * sth * cth * cth * ds * wph
     return tr, ph, w
+
+
+def _safe_arccos(c):
+    """arccos of c clipped to [−1, 1], with a finite (zero) derivative outside (−1, 1): the plain
+    arccos(clip(c)) has 0 · ∞ = NaN there (double-where)."""
+    inside = jnp.abs(c) < 1.0
+    return jnp.where(inside, jnp.arccos(jnp.where(inside, c, 0.0)),
+                     jnp.where(c >= 1.0, 0.0, math.pi))
 
 
 def _phi_panels(ti, s, m, kinked):
@@ -122,17 +134,20 @@ def _phi_panels(ti, s, m, kinked):
     sin_i = jnp.sin(ti)
     tiny = sin_i < 1e-12
     cot_i = jnp.cos(ti) / jnp.where(tiny, 1.0, sin_i)
-    s_safe = jnp.maximum(s, 1e-300)
-    c_h = jnp.where(tiny, 1.0, cot_i * (1.0 - s * s) / (2.0 * s_safe))
-    a_h = jnp.arccos(jnp.clip(c_h, -1.0, 1.0))
+    # s → 0 (h on the normal, only in zero-width bands): full circle, no cuts — the limits of the
+    # c's below; double-where keeps 1/s out of the gradient there
+    s_pos = s > 1e-150
+    s_safe = jnp.where(s_pos, s, 1.0)
+    flat = tiny | ~s_pos
+    c_h = jnp.where(flat, 1.0, cot_i * (1.0 - s * s) / (2.0 * s_safe))
+    a_h = _safe_arccos(c_h)
     cuts = [a_h]
     if kinked:
-        c_i = -cot_i / s_safe
-        c_r = cot_i * (1.0 - 3.0 * s * s) / (s_safe * (3.0 - s * s))
-        c_x = -cot_i * s
-        inner = jnp.sort(jnp.stack(
-            [jnp.clip(jnp.arccos(jnp.clip(jnp.where(tiny, -1.0, c), -1.0, 1.0)), a_h, math.pi)
-             for c in (c_i, c_r, c_x)], -1), axis=-1)
+        c_i = jnp.where(flat, -1.0, -cot_i / s_safe)
+        c_r = jnp.where(flat, 1.0, cot_i * (1.0 - 3.0 * s * s) / (s_safe * (3.0 - s * s)))
+        c_x = jnp.where(tiny, -1.0, -cot_i * s)
+        inner = jnp.sort(jnp.stack([jnp.clip(_safe_arccos(c), a_h, math.pi)
+                                    for c in (c_i, c_r, c_x)], -1), axis=-1)
         cuts += [inner[..., j] for j in range(3)]
     cuts.append(jnp.full_like(a_h, math.pi))
     phis, wts = [], []
@@ -142,17 +157,21 @@ def _phi_panels(ti, s, m, kinked):
     return jnp.concatenate(phis, -1), jnp.concatenate(wts, -1)
 
 
-def _radial_breaks(ti, kinked):
+def _radial_breaks(ti, kinked, cusp):
     """θh break points in [0, θh2]: where an arc of :func:`_phi_panels` opens or closes.
 
     θh1 = π/4 − θi/2 (c_h = 1) always; for the V-groove also c_r = ±1 at
-    θh = (π/2 ∓ θi)/3 and π/2 − θi/3, c_i = −1 at π/2 − θi, c_x = −1 at θi.
+    θh = (π/2 ∓ θi)/3 and π/2 − θi/3, c_i = −1 at π/2 − θi, c_x = −1 at θi. With ``cusp``
+    (Maxwell–Beard: e^{−2β/τ} has a cusp at exact backscatter, h = −k_i, i.e. θh = θi, φh = π)
+    θh = θi is a break too, so that the cusp sits on a panel corner.
     """
     th2 = 0.25 * math.pi + 0.5 * ti
     pts = [jnp.maximum(0.25 * math.pi - 0.5 * ti, 0.0)]
     if kinked:
         pts += [(0.5 * math.pi - ti) / 3.0, (0.5 * math.pi + ti) / 3.0,
                 0.5 * math.pi - ti / 3.0, 0.5 * math.pi - ti, ti]
+    elif cusp:
+        pts.append(ti)
     inner = jnp.sort(jnp.stack([jnp.clip(q, 0.0, th2) for q in pts], -1), axis=-1)
     return [jnp.zeros_like(ti)] + [inner[..., j] for j in range(len(pts))] + [th2]
 
@@ -170,12 +189,13 @@ def _rule_half_vector(model, params, theta_i, order, terms):
     spec = model.term("specular")
     dist = get_distribution(spec.distribution)
     kinked = spec.shadowing == "torrance_sparrow"
+    cusp = spec.shadowing == "maxwell_beard"
     x, wx = _gl01(order)
     p = _expand(params, 2)
     scale = dist.slope_scale(p[dist.roughness.name])
     ti = jnp.asarray(theta_i)[..., None, None]
     X, WX = jnp.asarray(x)[:, None], jnp.asarray(wx)[:, None]
-    breaks = [jnp.tan(b) for b in _radial_breaks(ti, kinked)]
+    breaks = [jnp.tan(b) for b in _radial_breaks(ti, kinked, cusp)]
     m_phi = order if kinked else 2 * order
     out = 0.0
     for band, (sa, sb) in enumerate(zip(breaks[:-1], breaks[1:])):

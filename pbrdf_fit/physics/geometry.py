@@ -12,8 +12,9 @@ Beam bases s = unit(z × k), p = k × s, written in closed form from (θ, φ) so
 (at θr = 0 the scattered basis is the θr → 0⁺ limit along azimuth φ).
 
 Half-angle geometry: the unnormalised half vector H = k_r − k_i has |H| = 2 cos β, so
-cos β = |H|/2 is exact everywhere including exact backscatter (β = 0); cos θh = H_z/|H| and
-tan²θh = (H_x² + H_y²)/H_z², exactly 0 at the specular direction.
+cos β = |H|/2 is exact everywhere including exact backscatter (β = 0), and sin β = |k_r + k_i|/2
+is accurate near backscatter; cos θh = H_z/|H| and tan²θh = (H_x² + H_y²)/H_z², exactly 0 at the
+specular direction.
 
 Clamps (documented where used): cosines of θi, θr enter denominators through
 :func:`safe_cos`, floored at ``COS_FLOOR`` = 1e-12 (θ within 1e-12 rad of grazing), so that
@@ -62,6 +63,7 @@ class Geometry(NamedTuple):
     hy: object
     hz: object
     cos_beta: object  # cos β = |H| / 2 (β: local incidence angle on the facet)
+    sin_beta: object  # sin β = |k_r + k_i| / 2 (accurate near exact backscatter, β → 0)
     cos_th: object  # cos θh = H_z / |H|
     tan2_th: object  # tan² θh
 
@@ -81,7 +83,10 @@ def geometry(theta_i, theta_r, phi) -> Geometry:
     hz_safe = jnp.maximum(hz, COS_FLOOR)
     cos_th = hz_safe / hnorm
     tan2_th = hxy2 / (hz_safe * hz_safe)
-    return Geometry(ci, si, cr, sr, cp, sp, hx, hy, hz, cos_beta, cos_th, tan2_th)
+    # |k_r + k_i|² = 4 sin²β, from components that vanish together at backscatter (no 1 − cos²)
+    gx, gy, gz = sr * cp + si, sr * sp, cr - ci
+    sin_beta = 0.5 * safe_sqrt(gx * gx + gy * gy + gz * gz)
+    return Geometry(ci, si, cr, sr, cp, sp, hx, hy, hz, cos_beta, sin_beta, cos_th, tan2_th)
 
 
 def beam_bases(g: Geometry):

@@ -88,10 +88,10 @@ def _g_smith_correlated(g, dist, r, p):
 
 def _g_maxwell_beard(g, dist, r, p):
     tau, omega = p["tau"], p["omega"]
-    # θh and β through guarded square roots: arctan(sqrt(tan²θh)) and arccos(cos β) have infinite
-    # slopes at exact specular (θh = 0) and exact backscatter (β = 0).
+    # θh through a guarded square root (arctan(sqrt(tan²θh)) has an infinite slope at exact
+    # specular) and β = atan2(sin β, cos β) with the accurate sin β of the geometry.
     theta_h = jnp.arctan(safe_sqrt(g.tan2_th))
-    beta = jnp.arctan2(safe_sqrt(1.0 - g.cos_beta**2), g.cos_beta)
+    beta = jnp.arctan2(g.sin_beta, g.cos_beta)
     x = theta_h / omega
     return (1.0 + x * jnp.exp(-2.0 * beta / tau)) / (1.0 + x)
 
