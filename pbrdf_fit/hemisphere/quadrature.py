@@ -32,7 +32,7 @@ from ..physics.facets import distribution as get_distribution
 from ..physics.geometry import safe_sqrt
 from ..registry import Registry
 
-__all__ = ["Rule", "RULES", "first_row", "integrate_fixed"]
+__all__ = ["Rule", "RULES", "first_row", "integrate_fixed", "node_count", "MAX_NODES_PER_CHUNK"]
 
 
 @lru_cache(maxsize=None)
@@ -236,11 +236,63 @@ RULES.register("half_vector", Rule(
     "specular term in half-vector space (dΩr = 4 cos β dΩh), nodes scaled to the lobe"))
 
 
+# Node-sized intermediates are materialised by XLA, so memory grows as batch × nodes: batches are
+# evaluated in chunks of at most this many (batch element × node) pairs (≈ 1 GB of temporaries).
+MAX_NODES_PER_CHUNK = 1 << 22
+
+
+def node_count(model, rule: str, order: int) -> int:
+    """Number of integrand evaluations of ``rule`` at ``order`` for one incidence angle."""
+    if rule == "gauss_legendre":
+        return 2 * order * 2 * order
+    spec = model.term("specular")
+    if spec.shadowing == "torrance_sparrow":
+        return 7 * order * 4 * order
+    bands = 3 if spec.shadowing == "maxwell_beard" else 2
+    return bands * order * 2 * order
+
+
 @partial(jax.jit, static_argnums=(0, 1, 4, 5))
 def _integrate_jit(model, rule_name, params, theta_i, order, terms):
     return RULES[rule_name].fn(model, params, theta_i, order, terms)
 
 
+@partial(jax.jit, static_argnums=(0, 1, 4, 5, 6))
+def _integrate_chunked_jit(model, rule_name, params, theta_i, order, terms, chunk):
+    n = theta_i.shape[0]
+    k = n // chunk
+    arrays = {name: v for name, v in params.items() if jnp.ndim(v) == 1}
+    scalars = {name: v for name, v in params.items() if jnp.ndim(v) == 0}
+
+    def one(args):
+        ti, arr = args
+        return RULES[rule_name].fn(model, {**scalars, **arr}, ti, order, terms)
+
+    out = jax.lax.map(one, (theta_i.reshape(k, chunk),
+                            {name: v.reshape(k, chunk) for name, v in arrays.items()}))
+    return out.reshape(n, 4)
+
+
 def integrate_fixed(model, params, theta_i, rule: str, order: int, terms: tuple[str, ...]):
-    """r_j of ``terms`` with one rule at one order (pure; jittable; differentiable)."""
-    return _integrate_jit(model, rule, params, theta_i, int(order), tuple(terms))
+    """r_j of ``terms`` with one rule at one order (pure; jittable; differentiable).
+
+    A 1-D batch of angles (parameters scalar or of the same length) is evaluated in chunks of at
+    most ``MAX_NODES_PER_CHUNK`` integrand evaluations, padded to a whole number of chunks."""
+    ti = jnp.asarray(theta_i)
+    order, terms = int(order), tuple(terms)
+    per = node_count(model, rule, order) if terms != ("lambertian",) else 1
+    chunk = max(1, MAX_NODES_PER_CHUNK // per)
+    chunk = 1 << (chunk.bit_length() - 1)
+    flat_ok = ti.ndim == 1 and all(jnp.ndim(v) == 0 or jnp.shape(v) == ti.shape
+                                   for v in params.values())
+    if not flat_ok or ti.shape[0] <= chunk:
+        return _integrate_jit(model, rule, params, ti, order, terms)
+    n = ti.shape[0]
+    pad = (-n) % chunk
+
+    def padded(a):
+        return jnp.concatenate([a, jnp.broadcast_to(a[-1:], (pad,))]) if pad else a
+
+    p = {k: (padded(jnp.asarray(v)) if jnp.ndim(v) == 1 else v) for k, v in params.items()}
+    out = _integrate_chunked_jit(model, rule, p, padded(ti), order, terms, chunk)
+    return out[:n]
