@@ -177,6 +177,18 @@ def _first_row_grid(model, params, wavelengths, theta_deg, rtol, order=None):
             res)
 
 
+def _local_score(model, params, wl, il, rtol, order, score_of_row):
+    """θ (deg) → score at wavelength index ``il``, at the grid's quadrature order."""
+    p_l = {k: np.atleast_1d(np.asarray(v, float)[..., il] if np.ndim(v) else v)
+           for k, v in _per_wavelength(params, wl).items()}
+
+    def fn(local):
+        rr, _, _ = _first_row_grid(model, p_l, wl[il:il + 1], local, rtol, order=order or None)
+        return score_of_row(rr)
+
+    return fn
+
+
 def _refine(theta_deg, i, score_fn):
     """Refine the worst grid angle on a local grid of 41 points between its neighbours (at the
     quadrature order the grid needed, so no new order ladder is climbed)."""
@@ -205,15 +217,9 @@ def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rt
     it, il = np.unravel_index(int(np.argmax(score)), score.shape)
     worst_theta, worst_score = float(theta_deg[it]), float(score[it, il])
     if refine:
-        p_l = {k: (np.asarray(v, float)[..., il] if np.ndim(v) else v)
-               for k, v in _per_wavelength(params, wl).items()}
-
-        def fn(local):
-            rr, _, _ = _first_row_grid(model, {k: np.atleast_1d(v) for k, v in p_l.items()},
-                                       wl[il:il + 1], local, rtol, order=res.order or None)
-            return np.maximum(polarized_bound(rr)[:, 0] - 1.0, -rr[:, 0, 0])
-
-        t_ref, s_ref = _refine(theta_deg, it, fn)
+        t_ref, s_ref = _refine(theta_deg, it, _local_score(
+            model, params, wl, il, rtol, res.order,
+            lambda rr: np.maximum(polarized_bound(rr)[:, 0] - 1.0, -rr[:, 0, 0])))
         if s_ref > worst_score:
             worst_theta, worst_score = t_ref, s_ref
     negative = worst_score == float(-r[it, il, 0]) and r[it, il, 0] < 0
@@ -253,15 +259,9 @@ def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-
     it, il = np.unravel_index(int(np.argmax(d)), d.shape)
     worst_theta, worst = float(theta_deg[it]), float(d[it, il])
     if refine:
-        p_l = {k: (np.asarray(v, float)[..., il] if np.ndim(v) else v)
-               for k, v in _per_wavelength(params, wl).items()}
-
-        def fn(local):
-            rr, _, _ = _first_row_grid(model, {k: np.atleast_1d(v) for k, v in p_l.items()},
-                                       wl[il:il + 1], local, rtol, order=res.order or None)
-            return dolp(np.asarray(emissivity_from_first_row(rr)))[:, 0]
-
-        t_ref, s_ref = _refine(theta_deg, it, fn)
+        t_ref, s_ref = _refine(theta_deg, it, _local_score(
+            model, params, wl, il, rtol, res.order,
+            lambda rr: dolp(np.asarray(emissivity_from_first_row(rr)))[:, 0]))
         if s_ref > worst:
             worst_theta, worst = t_ref, s_ref
     if not math.isfinite(worst):
