@@ -29,25 +29,25 @@ PARAMS = dict(n=1.5, k=0.02, sigma=0.2, alpha=0.25, g=0.15, tau=0.3, omega=0.7, 
               rho_L=0.3, rho_V=0.05, rho_B=0.6)
 
 _SDF = {None: "Gaussian_Slope_Distribution_Function", "s": 0.25}
-_SHADOWED = "Shadowed_Facet_BRDF_Model"
+_LAMBERT = ("Lambertian_BRDF_Model", dict(reflectance={None: "Table_Reflectance", "table": 0.3}))
+
+
+def _shadowed(shadow: dict):
+    return ("Shadowed_Facet_BRDF_Model", dict(sdf=_SDF, shadow=shadow))
+
+
+_TS = _shadowed({None: "Torrance_Sparrow_Shadow_Function"})
+_SMITH = _shadowed({None: "Smith_Shadow_Function", "w": 0.18})
+_MB = _shadowed({None: "Maxwell_Beard_Shadow_Function"})
 # preset → list of SCATMECH (model, parameters) whose sum is the closest equivalent
 SCATMECH_EQUIV = {
     "priest_germer": [("Facet_BRDF_Model", dict(sdf=_SDF))],
-    "priest_germer_shadowed": [
-        (_SHADOWED, dict(sdf=_SDF, shadow={None: "Torrance_Sparrow_Shadow_Function"})),
-        ("Lambertian_BRDF_Model", dict(reflectance={None: "Table_Reflectance", "table": 0.3}))],
-    "torrance_sparrow": [
-        (_SHADOWED, dict(sdf=_SDF, shadow={None: "Torrance_Sparrow_Shadow_Function"})),
-        ("Lambertian_BRDF_Model", dict(reflectance={None: "Table_Reflectance", "table": 0.3}))],
-    "beckmann_smith": [(_SHADOWED, dict(sdf=_SDF, shadow={None: "Smith_Shadow_Function",
-                                                          "w": 0.18}))],
-    "ggx_smith": [(_SHADOWED, dict(sdf=_SDF, shadow={None: "Smith_Shadow_Function", "w": 0.18}))],
-    "beard_maxwell": [
-        (_SHADOWED, dict(sdf=_SDF, shadow={None: "Maxwell_Beard_Shadow_Function"})),
-        ("Lambertian_BRDF_Model", dict(reflectance={None: "Table_Reflectance", "table": 0.3}))],
-    "beard_maxwell_polarized": [
-        (_SHADOWED, dict(sdf=_SDF, shadow={None: "Maxwell_Beard_Shadow_Function"})),
-        ("Lambertian_BRDF_Model", dict(reflectance={None: "Table_Reflectance", "table": 0.3}))],
+    "priest_germer_shadowed": [_TS, _LAMBERT],
+    "torrance_sparrow": [_TS, _LAMBERT],
+    "beckmann_smith": [_SMITH],
+    "ggx_smith": [_SMITH],
+    "beard_maxwell": [_MB, _LAMBERT],
+    "beard_maxwell_polarized": [_MB, _LAMBERT],
 }
 
 
