@@ -31,6 +31,7 @@ test: $(TSTAMP)
 bench: $(TSTAMP)
 	$(BIN)/python benchmarks/model_eval.py
 	$(BIN)/python benchmarks/accuracy_vs_time.py
+	$(BIN)/python benchmarks/loaders.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -8,11 +8,16 @@ Public API (DESIGN §11)::
     F = pf.mueller_brdf(m, params, theta_i, theta_r, phi, wavelength)   # (..., 4, 4), sr⁻¹
     r, err = pf.hemispherical_reflectance(m, params, theta_i, wavelength, rtol=1e-6)
     e, err = pf.emissivity(m, params, theta, wavelength, rtol=1e-6)
+    table = pf.load_goniometer(path)            # canonical pandas table (format detected or named)
+    sd = pf.load_dhr_spectrum(path, format="two-column")   # DHRSpectrum (colour SD + metadata)
+    N = pf.refractive_index("Al")(wavelength)   # n + ik from the offline refractiveindex.info data
 """
 
 from ._jax import enable_x64
-from .errors import ConfigError, DataError, FitError, ModelError, PbrdfError
+from .errors import ConfigError, DataError, DataWarning, FitError, ModelError, PbrdfError
 from .hemisphere import emissivity, hemispherical_reflectance
+from .io import (DHR_FORMATS, GONIOMETER_FORMATS, load_dhr_spectrum, load_goniometer,
+                 refractive_index, write_goniometer)
 from .models import PRESETS, Model, model, mueller_brdf
 from .physics.facets import DISTRIBUTIONS
 from .physics.shadowing import SHADOWING
@@ -25,6 +30,12 @@ __all__ = [
     "mueller_brdf",
     "hemispherical_reflectance",
     "emissivity",
+    "load_goniometer",
+    "write_goniometer",
+    "GONIOMETER_FORMATS",
+    "load_dhr_spectrum",
+    "DHR_FORMATS",
+    "refractive_index",
     "Model",
     "PRESETS",
     "DISTRIBUTIONS",
@@ -33,6 +44,7 @@ __all__ = [
     "ModelError",
     "ConfigError",
     "DataError",
+    "DataWarning",
     "FitError",
     "__version__",
 ]

@@ -4,7 +4,7 @@ Every error message follows one recipe: what failed, which name, the bad value, 
 and (where useful) what to do next.
 """
 
-__all__ = ["PbrdfError", "ModelError", "ConfigError", "DataError", "FitError"]
+__all__ = ["PbrdfError", "ModelError", "ConfigError", "DataError", "FitError", "DataWarning"]
 
 
 class PbrdfError(Exception):
@@ -25,3 +25,7 @@ class DataError(PbrdfError, ValueError):
 
 class FitError(PbrdfError, RuntimeError):
     """A fit could not be carried out or did not produce a usable result."""
+
+
+class DataWarning(UserWarning):
+    """Rows were dropped from input data under a documented policy (the message gives the count)."""

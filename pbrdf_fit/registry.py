@@ -25,10 +25,13 @@ class Registry(Mapping[str, T], Generic[T]):
     ----------
     kind : str
         What the entries are ("facet distribution", "preset", ...), used in error messages.
+    error : type
+        Exception raised for an unknown name (:class:`ModelError`; loaders use ``DataError``).
     """
 
-    def __init__(self, kind: str):
+    def __init__(self, kind: str, error: type[Exception] = ModelError):
         self.kind = kind
+        self.error = error
         self._items: dict[str, T] = {}
 
     def register(self, name: str, item: T) -> T:
@@ -56,7 +59,7 @@ class Registry(Mapping[str, T], Generic[T]):
             if close:
                 hint = f" Did you mean {close[0]!r}?"
         label = what or self.kind
-        raise ModelError(f"unknown {label} {name!r}; valid names are: {valid}.{hint}")
+        raise self.error(f"unknown {label} {name!r}; valid names are: {valid}.{hint}")
 
     def __getitem__(self, name: str) -> T:
         return self.get_checked(name)

@@ -1,0 +1,12 @@
+"""Input and output: goniometer tables, DHR spectra, refractive indices, material files."""
+
+from .column_map import ColumnMap, load_column_map
+from .dhr_spectra import DHR_FORMATS, DHRSpectrum, load_dhr_spectrum
+from .goniometer import element_columns, table_geometry, write_goniometer
+from .goniometer_formats import GONIOMETER_FORMATS, detect_format, load_goniometer
+from .refractive_index import DEFAULT_PAGES, RefractiveIndex, list_materials, refractive_index
+
+__all__ = ["ColumnMap", "load_column_map", "element_columns", "table_geometry", "write_goniometer",
+           "GONIOMETER_FORMATS", "detect_format", "load_goniometer", "DHR_FORMATS", "DHRSpectrum",
+           "load_dhr_spectrum", "DEFAULT_PAGES", "RefractiveIndex", "list_materials",
+           "refractive_index"]

@@ -1,0 +1,298 @@
+"""Goniometer file formats (a registry) and :func:`load_goniometer`.
+
+=================== ==================================================================== ==========
+format              file                                                                 signature
+=================== ==================================================================== ==========
+canonical-csv       the project's schema (:mod:`pbrdf_fit.io.goniometer`) as CSV         first line
+canonical-parquet   the same as Parquet                                                  ``PAR1``
+nist-mueller-csv    NIST full Mueller BRDF CSV (Germer 2017): ``lambda,thetai,phi,...``  header
+                    θi < 0 means the source at φi + 180° (signed zenith)
+scatterworks-text   Scatterworks whitespace text with ``#`` header; its *phi* columns    header
+                    are the zeniths and *theta* the azimuths (mapped explicitly), signed
+                    viewing zenith, wavelength from the ``lambda = 532 nm`` header line
+columns             any delimited text, described by a column map (YAML or mapping,      never
+                    :mod:`pbrdf_fit.io.column_map`)                                      detected
+=================== ==================================================================== ==========
+
+``format=None`` detects the format by these signatures; when none or several match, a
+:class:`~pbrdf_fit.errors.DataError` says so — the loader never guesses.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..errors import DataError
+from ..registry import Registry
+from ._text import Problems, check_policy, check_widths, numeric_columns, read_text, split_rows
+from .column_map import ELEMENTS, ColumnMap, load_column_map
+from .goniometer import CANONICAL, CSV_MAGIC, PROVENANCE, assemble
+
+__all__ = ["GONIOMETER_FORMATS", "GoniometerFormat", "detect_format", "load_goniometer"]
+
+SNIFF_BYTES = 65536
+
+
+@dataclass(frozen=True)
+class GoniometerFormat:
+    """A named file format: ``sniff(head_bytes) -> bool`` and ``read(path, on_invalid, cmap)``."""
+
+    name: str
+    doc: str
+    sniff: Callable[[bytes], bool] | None
+    read: Callable
+
+
+GONIOMETER_FORMATS: Registry[GoniometerFormat] = Registry("goniometer format", error=DataError)
+
+
+def _register(name, doc, sniff):
+    def deco(read):
+        GONIOMETER_FORMATS.register(name, GoniometerFormat(name, doc, sniff, read))
+        return read
+    return deco
+
+
+def _parse(path, cmap: ColumnMap, on_invalid, text=None, maxsplit=-1, extra=()):
+    """Tokenize ``path`` with ``cmap`` → (numeric columns, Problems, header names, extra string columns)."""
+    text = read_text(path, "goniometer file") if text is None else text
+    rows = split_rows(text, path, cmap.delimiter, cmap.comment, maxsplit)
+    if cmap.header == "line":
+        if not rows.cells:
+            raise DataError(f"{str(path)!r}: no header line and no data rows")
+        names, header_line = rows.cells[0], rows.lines[0]
+        del rows.cells[0], rows.lines[0]
+    elif cmap.header == "comment":
+        if not rows.comments:
+            raise DataError(f"{str(path)!r}: expected the column names on a {cmap.comment!r} line")
+        header_line, head = rows.comments[-1]
+        names = head.split() if cmap.delimiter is None else [t.strip() for t in head.split(cmap.delimiter)]
+    else:
+        names, header_line = list(cmap.names), 0
+    if len(set(names)) != len(names):
+        dup = sorted({x for x in names if names.count(x) > 1})
+        raise DataError(f"{str(path)!r}, line {header_line}: duplicate column name(s) {dup}")
+    wanted = [*cmap.columns.values(), *extra]
+    missing = [c for c in wanted if c not in names]
+    if missing:
+        raise DataError(f"{str(path)!r}, line {header_line}: missing column(s) {missing}; the file "
+                        f"has {names}")
+    if not rows.cells:
+        raise DataError(f"{str(path)!r}: header found but no data rows")
+    problems = Problems(Path(path), np.asarray(rows.lines), check_policy(on_invalid))
+    check_widths(rows, len(names), problems)
+    cols = numeric_columns(rows, {q: names.index(f) for q, f in cmap.columns.items()}, problems)
+    strings = {c: [r[names.index(c)] if names.index(c) < len(r) else "" for r in rows.cells]
+               for c in extra}
+    return cols, problems, names, strings
+
+
+def _finish(table, fmt, path, names=(), used=()):
+    table.attrs["format"] = fmt
+    table.attrs["source"] = str(path)
+    table.attrs["unmapped_columns"] = [c for c in names if c not in set(used)]
+    return table
+
+
+# --------------------------------------------------------------------------- canonical
+def _canonical_map(names, where):
+    unknown = [c for c in names if c not in _CANONICAL_ALL]
+    if unknown:
+        raise DataError(f"{where}: unknown column(s) {unknown} for the canonical schema; allowed: "
+                        f"{_ALLOWED_TEXT}")
+    missing = [c for c in (*CANONICAL, *PROVENANCE) if c not in names]
+    if missing:
+        raise DataError(f"{where}: missing canonical column(s) {missing}")
+    cols = {"wavelength": "wavelength_um", "theta_i": "theta_i_deg", "phi_i": "phi_i_deg",
+            "theta_r": "theta_r_deg", "phi_r": "phi_r_deg", "f00": "f00", "f00_sigma": "f00_sigma"}
+    for e in ELEMENTS:
+        if e in names:
+            cols[e] = e
+            if f"{e}_sigma" not in names:
+                raise DataError(f"{where}: element column {e!r} has no {e + '_sigma'!r} column")
+            cols[f"{e}_sigma"] = f"{e}_sigma"
+    return ColumnMap(columns=cols, delimiter=",")
+
+
+_CANONICAL_ALL = {*CANONICAL, *PROVENANCE, *ELEMENTS, *(f"{e}_sigma" for e in ELEMENTS)}
+_ALLOWED_TEXT = f"{', '.join(CANONICAL)}, m01..m33, m01_sigma..m33_sigma, {', '.join(PROVENANCE)}"
+
+
+def _provenance(strings, problems):
+    lines = pd.to_numeric(pd.Series(strings["source_line"], dtype=object), errors="coerce")
+    bad = ~np.isfinite(lines.to_numpy(np.float64, na_value=np.nan))
+    for i in np.flatnonzero(bad):
+        problems.add(i, "source_line", f"{strings['source_line'][i]!r} is not a line number")
+    return {"source_line": np.nan_to_num(lines.to_numpy(np.float64, na_value=0)).astype(np.int64),
+            "source_file": np.asarray(strings["source_file"], dtype=object)}
+
+
+@_register("canonical-csv", "the project's canonical table as CSV",
+           lambda head: head.startswith(CSV_MAGIC.encode()))
+def _read_canonical_csv(path, on_invalid, cmap=None):
+    text = read_text(path, "goniometer file")
+    first = text.split("\n", 2)
+    if len(first) < 2:
+        raise DataError(f"{str(path)!r}: canonical CSV without a header line")
+    names = [t.strip() for t in first[1].split(",")]
+    cmap = _canonical_map(names, f"{str(path)!r}, line 2")
+    if names[-1] != "source_file":
+        raise DataError(f"{str(path)!r}, line 2: 'source_file' must be the last column (got {names[-1]!r})")
+    cols, problems, names, strings = _parse(path, cmap, on_invalid, text=text,
+                                           maxsplit=len(names) - 1, extra=("phi_deg", *PROVENANCE))
+    phi = pd.to_numeric(pd.Series(strings["phi_deg"], dtype=object), errors="coerce")
+    table = assemble(cols, cmap, problems, str(path), check_phi=phi.to_numpy(np.float64, na_value=np.nan),
+                     extra=_provenance(strings, problems))
+    return _finish(table, "canonical-csv", path, names, names)
+
+
+@_register("canonical-parquet", "the project's canonical table as Parquet",
+           lambda head: head.startswith(b"PAR1"))
+def _read_canonical_parquet(path, on_invalid, cmap=None):
+    try:
+        frame = pd.read_parquet(path)
+    except Exception as e:  # pyarrow raises several unrelated types for a corrupt file
+        raise DataError(f"{str(path)!r} is not a readable Parquet file: {e}") from e
+    names = list(frame.columns)
+    cmap = _canonical_map(names, repr(str(path)))
+    problems = Problems(Path(path), np.arange(1, len(frame) + 1), check_policy(on_invalid), where="row")
+    if len(frame) == 0:
+        raise DataError(f"{str(path)!r}: no data rows")
+    cols = {}
+    for q, c in cmap.columns.items():
+        v = pd.to_numeric(frame[c], errors="coerce").to_numpy(np.float64, na_value=np.nan)
+        problems.add_mask(~np.isfinite(v), q, lambda i, c=c: f"{frame[c].iloc[i]!r} is not a finite number")
+        cols[q] = v
+    strings = {c: frame[c].astype(str).tolist() for c in PROVENANCE}
+    phi = pd.to_numeric(frame["phi_deg"], errors="coerce").to_numpy(np.float64, na_value=np.nan)
+    table = assemble(cols, cmap, problems, str(path), check_phi=phi, extra=_provenance(strings, problems))
+    return _finish(table, "canonical-parquet", path, names, names)
+
+
+# --------------------------------------------------------------------------- NIST
+_NIST_HEAD = ("lambda", "thetai", "phi", "thetar", "phir", "f_r11")
+
+
+def _nist_sniff(head: bytes) -> bool:
+    line = head.split(b"\n", 1)[0].decode("utf-8", "replace").strip().lstrip("\ufeff")
+    names = [t.strip() for t in line.split(",")]
+    return len(names) >= 6 and tuple(n if n != "phii" else "phi" for n in names[:6]) == _NIST_HEAD
+
+
+@_register("nist-mueller-csv", "NIST full Mueller-matrix BRDF CSV (Germer 2017)", _nist_sniff)
+def _read_nist(path, on_invalid, cmap=None):
+    text = read_text(path, "goniometer file")
+    names = [t.strip() for t in text.split("\n", 1)[0].split(",")]
+    phi_i = "phii" if "phii" in names else "phi"
+    cols = {"wavelength": "lambda", "theta_i": "thetai", "phi_i": phi_i, "theta_r": "thetar",
+            "phi_r": "phir", "f00": "f_r11"}
+    for e in ELEMENTS:
+        name = f"f_r{int(e[1]) + 1}{int(e[2]) + 1}/f_r11"
+        if name in names:
+            cols[e] = name
+    # NIST stores θi < 0 with φi = 0 for a source at azimuth 180° (data README): signed zenith
+    cmap = ColumnMap(columns=cols, delimiter=",", signed_zenith=True, azimuth="source")
+    parsed, problems, names, _ = _parse(path, cmap, on_invalid, text=text)
+    table = assemble(parsed, cmap, problems, Path(path).name)
+    return _finish(table, "nist-mueller-csv", path, names, cols.values())
+
+
+# --------------------------------------------------------------------------- Scatterworks
+_SW_NAMES = ["phi_i", "theta_i", "phi_o", "theta_o", "brdf"]
+_SW_LAMBDA = re.compile(r"lambda\s*=\s*([0-9.]+)\s*(nm|um|µm)", re.IGNORECASE)
+
+
+def _sw_sniff(head: bytes) -> bool:
+    text = head.decode("utf-8", "replace")
+    return any(line.lstrip("#").split() == _SW_NAMES for line in text.splitlines()
+               if line.startswith("#"))
+
+
+@_register("scatterworks-text", "Scatterworks goniometer text (phi = zenith, theta = azimuth)",
+           _sw_sniff)
+def _read_scatterworks(path, on_invalid, cmap=None):
+    text = read_text(path, "goniometer file")
+    header = [line for line in text.splitlines() if line.startswith("#")]
+    found = [m for line in header if (m := _SW_LAMBDA.search(line))]
+    if len(found) != 1:
+        raise DataError(f"{str(path)!r}: expected one 'lambda = <value> nm' header line, found "
+                        f"{len(found)}; read it with format='columns' and a constant wavelength")
+    value, unit = found[0].groups()
+    # the header calls the zeniths phi and the azimuths theta: map them explicitly
+    cmap = ColumnMap(columns={"theta_i": "phi_i", "phi_i": "theta_i", "theta_r": "phi_o",
+                              "phi_r": "theta_o", "f00": "brdf"},
+                     header="comment", wavelength=float(value),
+                     wavelength_unit="nm" if unit.lower() == "nm" else "um",
+                     signed_zenith=True, azimuth="source")
+    parsed, problems, names, _ = _parse(path, cmap, on_invalid, text=text)
+    table = assemble(parsed, cmap, problems, Path(path).name)
+    return _finish(table, "scatterworks-text", path, names, cmap.columns.values())
+
+
+# --------------------------------------------------------------------------- generic
+@_register("columns", "any delimited text described by a column map", None)
+def _read_columns(path, on_invalid, cmap=None):
+    if cmap is None:
+        raise DataError(f"{str(path)!r}: format='columns' needs column_map= (a mapping or a YAML "
+                        "file; see pbrdf_fit.io.column_map)")
+    parsed, problems, names, _ = _parse(path, cmap, on_invalid)
+    table = assemble(parsed, cmap, problems, Path(path).name)
+    return _finish(table, "columns", path, names, cmap.columns.values())
+
+
+def detect_format(path) -> str:
+    """Name of the one format whose signature matches ``path``; a DataError if none or several do."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"goniometer file {str(path)!r} does not exist")
+    with open(path, "rb") as fh:
+        head = fh.read(SNIFF_BYTES)
+    if not head:
+        raise DataError(f"goniometer file {str(path)!r} is empty (0 bytes)")
+    hits = [f.name for f in GONIOMETER_FORMATS.values() if f.sniff is not None and f.sniff(head)]
+    if len(hits) == 1:
+        return hits[0]
+    names = ", ".join(repr(f.name) for f in GONIOMETER_FORMATS.values())
+    if not hits:
+        read_text(path, "goniometer file")  # a binary or undecodable file says so first
+        raise DataError(f"could not identify the format of {str(path)!r}: no format signature "
+                        f"matched; pass format= (one of {names}), or format='columns' with a "
+                        "column_map")
+    raise DataError(f"{str(path)!r} matches several formats {hits}; pass format= explicitly")
+
+
+def load_goniometer(path, format=None, *, column_map=None, on_invalid="raise") -> pd.DataFrame:
+    """Load goniometer measurements as the canonical table (:mod:`pbrdf_fit.io.goniometer`).
+
+    Parameters
+    ----------
+    path : str or Path
+    format : str, optional
+        A name in :data:`GONIOMETER_FORMATS`; ``None`` detects it by signature (``"columns"`` when
+        ``column_map`` is given).
+    column_map : mapping, YAML path or ColumnMap, optional
+        Only with ``format="columns"``.
+    on_invalid : {"raise", "drop"}
+        Row-level problems (bad numbers, NaN, angles out of range, negative BRDF, duplicate
+        geometries, ...) raise one :class:`DataError` listing them (default), or drop those rows
+        with one :class:`~pbrdf_fit.errors.DataWarning` giving the count and lines.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``attrs`` holds ``format``, ``source``, ``uncertainty``, ``dropped_rows``, ``unmapped_columns``.
+    """
+    check_policy(on_invalid)
+    if format is None:
+        format = "columns" if column_map is not None else detect_format(path)
+    fmt = GONIOMETER_FORMATS.get_checked(format)
+    if column_map is not None and fmt.name != "columns":
+        raise DataError(f"column_map is only used with format='columns' (got format={fmt.name!r})")
+    cmap = load_column_map(column_map) if column_map is not None else None
+    return fmt.read(path, on_invalid, cmap)

@@ -1,0 +1,91 @@
+"""Hypothesis-generated corrupt goniometer files: a DataError or every row accounted for, never a crash."""
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+from pbrdf_fit.errors import DataError, DataWarning
+from pbrdf_fit.io import load_goniometer
+
+HEADER = "lambda,thetai,phi,thetar,phir,f_r11,f_r12/f_r11,f_r33/f_r11"
+VALID = [HEADER] + [f"0.6328,{-ti},0,{tr},{pr},{0.1 + 0.01 * k},0.0{k},-0.5"
+                    for k, (ti, tr, pr) in enumerate([(10, 20, 0), (10, 30, 45), (30, 30, 180),
+                                                      (30, 60, -90), (50, 5, 10), (70, 80, 0)])]
+GARBAGE = st.sampled_from(["abc", "nan", "NaN", "inf", "-inf", "", "1e999", "0x10", "1,2", "--1",
+                           "-5", "95", "-95", "1e-400", " ", "\t", "1.5.2", "١٢", "None", "'1'"])
+
+
+@st.composite
+def corrupt_file(draw):
+    lines = list(VALID)
+    for _ in range(draw(st.integers(1, 3))):
+        kind = draw(st.sampled_from(["token", "delete_field", "add_field", "duplicate", "swap",
+                                     "truncate", "bytes", "drop_header", "blank", "comment"]))
+        row = draw(st.integers(0, len(lines) - 1))
+        fields = lines[row].split(",")
+        if kind == "token":
+            fields[draw(st.integers(0, len(fields) - 1))] = draw(GARBAGE)
+            lines[row] = ",".join(fields)
+        elif kind == "delete_field" and len(fields) > 1:
+            del fields[draw(st.integers(0, len(fields) - 1))]
+            lines[row] = ",".join(fields)
+        elif kind == "add_field":
+            lines[row] = lines[row] + ",1"
+        elif kind == "duplicate":
+            lines.insert(row, lines[row])
+        elif kind == "swap" and row > 1:
+            lines[row], lines[1] = lines[1], lines[row]
+        elif kind == "drop_header":
+            lines = lines[1:] or lines
+        elif kind == "blank":
+            lines.insert(row + 1, "")
+        elif kind == "comment":
+            lines.insert(row + 1, "# a comment")
+    data = ("\n".join(lines) + "\n").encode()
+    if draw(st.booleans()):
+        kind = draw(st.sampled_from(["truncate", "bytes", "none"]))
+        if kind == "truncate":
+            data = data[: draw(st.integers(0, len(data)))]
+        elif kind == "bytes":
+            at = draw(st.integers(0, len(data)))
+            data = data[:at] + draw(st.binary(min_size=1, max_size=8)) + data[at:]
+    return data
+
+
+def _data_lines(raw: bytes) -> int:
+    text = raw.decode("utf-8-sig", errors="replace")
+    lines = [s.strip() for s in text.split("\n")]
+    lines = [s for s in lines if s and not s.startswith("#")]
+    return len(lines) - 1  # header
+
+
+@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(raw=corrupt_file(), policy=st.sampled_from(["raise", "drop"]))
+def test_corrupt_files_raise_data_error_or_keep_every_row(tmp_path, raw, policy):
+    path = tmp_path / "fuzz.csv"
+    path.write_bytes(raw)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            table = load_goniometer(path, format="nist-mueller-csv", on_invalid=policy)
+        except DataError as e:
+            event("DataError")
+            assert str(path) in str(e) or "fuzz.csv" in str(e)
+            return
+    event(f"loaded ({policy}, {'some dropped' if table.attrs['dropped_rows'] else 'all kept'})")
+    dropped = [w for w in caught if issubclass(w.category, DataWarning)]
+    others = [w for w in caught if not issubclass(w.category, DataWarning)]
+    assert not others, [str(w.message) for w in others]
+    n = _data_lines(raw)
+    assert len(table) + table.attrs["dropped_rows"] == n
+    assert (table.attrs["dropped_rows"] > 0) == bool(dropped)
+    if policy == "raise":
+        assert table.attrs["dropped_rows"] == 0
+    numeric = table.drop(columns=["source_file"]).to_numpy(np.float64)
+    assert np.isfinite(numeric).all()
+    assert table["theta_i_deg"].between(0, 90).all() and (table["f00"] >= 0).all()
+    assert not table.duplicated(["wavelength_um", "theta_i_deg", "phi_i_deg", "theta_r_deg",
+                                 "phi_r_deg"]).any()
