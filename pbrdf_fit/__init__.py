@@ -13,8 +13,9 @@ Public API (DESIGN §11)::
     N = pf.refractive_index("Al")(wavelength)   # n + ik from the offline refractiveindex.info data
 """
 
-from ._jax import enable_x64
+from ._jax import enable_compile_cache, enable_x64
 from .errors import ConfigError, DataError, DataWarning, FitError, ModelError, PbrdfError
+from .fit import FitResult, fit
 from .hemisphere import emissivity, hemispherical_reflectance
 from .io import (DHR_FORMATS, GONIOMETER_FORMATS, load_dhr_spectrum, load_goniometer,
                  refractive_index, write_goniometer)
@@ -26,11 +27,14 @@ __version__ = "0.1.0"
 
 __all__ = [
     "enable_x64",
+    "enable_compile_cache",
     "model",
     "mueller_brdf",
     "hemispherical_reflectance",
     "emissivity",
     "load_goniometer",
+    "fit",
+    "FitResult",
     "write_goniometer",
     "GONIOMETER_FORMATS",
     "load_dhr_spectrum",

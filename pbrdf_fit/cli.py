@@ -44,9 +44,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from ._jax import enable_x64
+    from ._jax import enable_compile_cache, enable_x64
 
     enable_x64()
+    enable_compile_cache()
     try:
         return COMMANDS[args.command](args)
     except PbrdfError as e:

@@ -9,6 +9,9 @@ import pytest
 import pbrdf_fit as pf
 
 pf.enable_x64()
+# identical computations built by different tests compile once per machine (JAX persistent cache)
+pf.enable_compile_cache(os.environ.get("PBRDF_FIT_CACHE") or Path(__file__).resolve().parents[1]
+                        / ".pytest_cache" / "jax")
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"

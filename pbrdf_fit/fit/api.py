@@ -1,0 +1,161 @@
+"""``fit``: data → pre-flight checks → MAP (nlopt) → posterior (emcee) → diagnostics → suitability.
+
+Everything that can be wrong with the inputs (no data, a wavelength without data, a parameter
+without prior, a prior excluding the start, a NaN likelihood, infeasible constraints) raises a
+:class:`~pbrdf_fit.errors.FitError` before the optimizer or the sampler starts.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict
+
+import numpy as np
+
+from ..checks.suitability import run_suitability
+from ..errors import FitError
+from ..models import model as build_model
+from .data import fit_data
+from .diagnostics import convergence, posterior_predictive_check, to_inference_data
+from .likelihood import LikelihoodOptions, Objective
+from .optimize import find_map
+from .parameters import ParameterSpace
+from .result import FitResult, _jsonable
+from .sample import sample_posterior
+
+__all__ = ["fit", "prepare", "suitability_of"]
+
+
+def _options(cls, value, what):
+    if value is None:
+        return cls()
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, dict):
+        raise FitError(f"{what} must be a mapping, got {type(value).__name__}")
+    known = set(cls.__dataclass_fields__)
+    unknown = sorted(set(value) - known)
+    if unknown:
+        raise FitError(f"{what}: unknown option(s) {unknown}; valid: {sorted(known)}")
+    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in value.items()}
+    return cls(**kw)
+
+
+def prepare(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr=None,
+            dhr_theta_deg=None, likelihood=None, elements=True) -> Objective:
+    """Build (and pre-flight check) the :class:`Objective` of a fit without running it."""
+    opts = dict(model_options or {})
+    model = build_model(preset, **{k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()})
+    lik = _options(LikelihoodOptions, likelihood, "likelihood")
+    data = fit_data(tables, wavelengths, dhr=dhr if lik.dhr != "none" else None,
+                    dhr_theta_deg=dhr_theta_deg, elements=elements and lik.use_elements)
+    space = ParameterSpace(model, data.wavelengths, parameters)
+    obj = Objective(model, space, data, lik)
+    obj.model_spec = {"preset": preset, "options": opts}
+    return obj
+
+
+def suitability_of(objective, params, rtol=1e-6):
+    """T0–T3 on per-wavelength params (T1 with the lab DHR when the fit has one)."""
+    data = objective.data
+    kw = {}
+    if data.dhr is not None:
+        kw = dict(dhr_lab=data.dhr, dhr_lab_sigma=data.dhr_sigma,
+                  theta_lab_deg=float(np.rad2deg(data.dhr_theta_i)))
+    return run_suitability(objective.model, params, data.wavelengths, rtol=rtol, **kw)
+
+
+def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr=None,
+        dhr_theta_deg=None, likelihood=None, elements=True, optimizer=None, sampler=None,
+        n_check_draws=20, seed=0, progress=True, backend_path=None) -> FitResult:
+    """Fit a pBRDF model to goniometer tables (and a sphere DHR spectrum).
+
+    Parameters
+    ----------
+    tables : DataFrame or list of DataFrames
+        Canonical goniometer tables (:func:`pbrdf_fit.load_goniometer`).
+    preset, model_options
+        The model, as for :func:`pbrdf_fit.model`.
+    parameters : mapping
+        One declaration per model parameter (:mod:`pbrdf_fit.fit.parameters`).
+    likelihood : mapping or LikelihoodOptions
+        Residuals, noise, DHR usage, constraint grid and integral accuracy.
+    optimizer : mapping
+        Keyword arguments of :func:`~pbrdf_fit.fit.optimize.find_map` (``n_starts``, ...).
+    sampler : mapping or False
+        Keyword arguments of :func:`~pbrdf_fit.fit.sample.sample_posterior`; ``False`` for a
+        MAP-only fit.
+    n_check_draws : int
+        Posterior draws on which the suitability tests run (the pass fraction is recorded).
+    """
+    timings = {}
+    t = time.perf_counter()
+    obj = prepare(tables, preset, parameters, model_options=model_options, wavelengths=wavelengths,
+                  dhr=dhr, dhr_theta_deg=dhr_theta_deg, likelihood=likelihood, elements=elements)
+    timings["prepare_s"] = time.perf_counter() - t
+    space = obj.space
+    opt_kw = dict(optimizer or {})
+    start = opt_kw.get("start")
+    from .optimize import _default_start
+
+    u0 = space.to_u(np.asarray(start, float) if start is not None else _default_start(space))
+    timings["compile_s"] = obj.warm_up(u0)
+    mp = find_map(obj, seed=seed, **opt_kw)
+    timings["map_s"] = mp.seconds
+    map_params = space.params_numpy(mp.u)
+    calib = obj.calibrate_margin(mp.u) if obj.options.bound else None
+    integrals = {"inner": {"rule": obj.options.rule, "order": obj.options.order,
+                           "sampler_order": obj.options.sampler_order, "margin": obj.options.margin,
+                           "theta_grid_deg": list(obj.options.theta_grid_deg),
+                           "dhr_rule": obj.options.dhr_rule, "dhr_order": obj.options.dhr_order},
+                 "at_map": calib}
+    t = time.perf_counter()
+    report = suitability_of(obj, map_params)
+    timings["suitability_map_s"] = time.perf_counter() - t
+    suit = {"map": report.to_dict()}
+    result = FitResult(
+        model_spec=obj.model_spec, parameters=space.describe(), wavelengths=obj.data.wavelengths.tolist(),
+        map={**mp.to_dict(), "natural": np.asarray(space.natural(mp.u)).tolist()},
+        map_params={k: v.tolist() for k, v in map_params.items()},
+        likelihood=_jsonable(asdict(obj.options)), integrals=integrals,
+        data_summary={"rows": obj.data.n_rows, "values": obj.data.n_values,
+                      "elements": list(obj.data.elements), "source": obj.data.source,
+                      "dhr": None if obj.data.dhr is None else obj.data.dhr.tolist()},
+        suitability=suit, timings=timings)
+    if sampler is False:
+        return result
+    if not mp.feasible:
+        raise FitError(f"the MAP violates a constraint by {mp.max_violation:.3g} "
+                       f"(termination: {mp.termination}); the posterior is not sampled from an "
+                       "infeasible point. Loosen the priors or check the data.")
+    smp = sample_posterior(obj, mp.u, seed=seed, progress=progress, backend_path=backend_path,
+                           **dict(sampler or {}))
+    timings["sample_s"] = smp.seconds
+    idata = to_inference_data(obj, smp, seed=seed)
+    result.idata = idata
+    result.sampling = {"steps": smp.steps, "walkers": int(smp.chain.shape[1]), "converged": smp.converged,
+                       "tau": smp.tau.tolist(), "acceptance_mean": float(np.mean(smp.acceptance)),
+                       "resumed_from": smp.resumed_from, "nan_count": smp.nan_count,
+                       "burn_thin": list(smp.burn_thin()), "backend_path": smp.backend_path}
+    result.convergence = convergence(idata)
+    result.ppc = posterior_predictive_check(idata)
+    if n_check_draws:
+        t = time.perf_counter()
+        result.suitability["draws"] = _draw_checks(obj, smp, n_check_draws, seed)
+        timings["suitability_draws_s"] = time.perf_counter() - t
+    return result
+
+
+def _draw_checks(obj, smp, n, seed):
+    burn, thin = smp.burn_thin()
+    flat = smp.chain[burn::thin].reshape(-1, obj.space.ndim)
+    rng = np.random.default_rng(seed + 1)
+    pick = flat[rng.choice(len(flat), size=min(n, len(flat)), replace=False)]
+    passed, per_test = [], {}
+    for u in pick:
+        rep = suitability_of(obj, obj.space.params_numpy(u))
+        passed.append(rep.passed)
+        for r in rep.results:
+            per_test.setdefault(r.name, []).append(bool(r.passed))
+    return {"n": len(pick), "pass_fraction": float(np.mean(passed)),
+            "per_test": {k: float(np.mean(v)) for k, v in per_test.items()}}

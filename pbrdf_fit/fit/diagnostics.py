@@ -1,0 +1,110 @@
+"""arviz InferenceData and convergence / posterior-predictive diagnostics of a sampled fit.
+
+Groups: ``posterior`` (natural values; per-wavelength parameters carry a ``wavelength`` dimension),
+``log_likelihood`` (pointwise, per observation), ``posterior_predictive`` (model + the documented
+noise, per observation), ``observed_data``, ``sample_stats`` (log density). Walkers are the chains
+(emcee's walkers are not independent, so R-hat is an approximate check; ESS and MCSE come from
+arviz on the thinned chain).
+"""
+
+from __future__ import annotations
+
+import arviz as az
+import numpy as np
+
+__all__ = ["to_inference_data", "convergence", "posterior_predictive_check"]
+
+
+def _posterior_dict(space, X):
+    """Natural values X (chains, draws, ndim) → {parameter: (chains, draws[, nλ])}."""
+    out, dims = {}, {}
+    for p in space.model.parameter_names:
+        idx = [i for i, e in enumerate(space.entries) if e.param == p]
+        if not idx:
+            continue
+        if space.entries[idx[0]].wl_index is None:
+            out[p] = X[..., idx[0]]
+        else:
+            out[p] = X[..., idx]
+            dims[p] = ["wavelength"]
+    return out, dims
+
+
+def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.InferenceData:
+    """Build the InferenceData of a :class:`~pbrdf_fit.fit.sample.SampleResult`."""
+    space, data = objective.space, objective.data
+    burn, thin = sample.burn_thin()
+    U = sample.chain[burn::thin]                       # (draws, walkers, ndim)
+    lp = sample.log_prob[burn::thin]
+    step = max(1, int(np.ceil(U.shape[0] * U.shape[1] / max_draws)))
+    U, lp = U[::step], lp[::step]
+    U = np.swapaxes(U, 0, 1)                           # (chains, draws, ndim)
+    lp = np.swapaxes(lp, 0, 1)
+    nc, nd = U.shape[:2]
+    flat = U.reshape(nc * nd, -1)
+    X = np.asarray(space.natural(flat)).reshape(nc, nd, -1)
+    posterior, dims = _posterior_dict(space, X)
+    pw = objective.pointwise_batch(flat)
+    loglik = {"f00": pw["f00"].reshape(nc, nd, -1)}
+    obs_dims = {"f00": ["obs"]}
+    observed = {"f00": data.f00}
+    f, m = objective.predict_batch(flat)
+    rng = np.random.default_rng(seed)
+    rel = data.f00_sigma / data.f00 if objective.options.f00_residual == "log" else None
+    if rel is not None:
+        f_rep = f * np.exp(rng.normal(size=f.shape) * rel)
+    else:
+        f_rep = f + rng.normal(size=f.shape) * data.f00_sigma
+    predictive = {"f00": f_rep.reshape(nc, nd, -1)}
+    if "elements" in pw and data.elements:
+        loglik["elements"] = pw["elements"].reshape(nc, nd, *data.m.shape)
+        m_rep = m + rng.normal(size=m.shape) * data.m_sigma
+        predictive["elements"] = m_rep.reshape(nc, nd, *data.m.shape)
+        observed["elements"] = np.where(data.m_mask, data.m, np.nan)
+        obs_dims["elements"] = ["obs", "element"]
+    if "dhr" in pw:
+        loglik["dhr"] = pw["dhr"].reshape(nc, nd, -1)
+        observed["dhr"] = data.dhr
+        obs_dims["dhr"] = ["wavelength"]
+    coords = {"wavelength": data.wavelengths, "obs": np.arange(data.n_rows),
+              "element": list(data.elements)}
+    return az.from_dict(
+        posterior=posterior, log_likelihood=loglik, posterior_predictive=predictive,
+        observed_data=observed, sample_stats={"lp": lp}, coords=coords,
+        dims={**dims, **obs_dims})
+
+
+def convergence(idata) -> dict:
+    """R-hat, bulk/tail ESS and MCSE of the mean per posterior variable (and wavelength)."""
+    out = {}
+    rhat, ess_b, ess_t, mcse = (az.rhat(idata), az.ess(idata, method="bulk"),
+                                az.ess(idata, method="tail"), az.mcse(idata))
+    for name in idata.posterior.data_vars:
+        vals = [np.atleast_1d(np.asarray(x[name])) for x in (rhat, ess_b, ess_t, mcse)]
+        wl = idata.posterior[name].coords.get("wavelength")
+        for k in range(vals[0].size):
+            label = name if wl is None else f"{name}@{float(wl[k]):g}"
+            out[label] = {"r_hat": float(vals[0][k]), "ess_bulk": float(vals[1][k]),
+                          "ess_tail": float(vals[2][k]), "mcse_mean": float(vals[3][k])}
+    return out
+
+
+def posterior_predictive_check(idata, level=0.9) -> dict:
+    """Fraction of observations inside the central ``level`` predictive interval (≈ level if the
+    model and its noise are adequate), per observed group; and the χ²-type Bayesian p-value."""
+    out = {}
+    lo_q, hi_q = 0.5 - level / 2, 0.5 + level / 2
+    for name in idata.posterior_predictive.data_vars:
+        pred = np.asarray(idata.posterior_predictive[name])
+        obs = np.asarray(idata.observed_data[name])
+        flat = pred.reshape(-1, *obs.shape)
+        lo, hi = np.nanquantile(flat, [lo_q, hi_q], axis=0)
+        ok = np.isfinite(obs)
+        inside = (obs >= lo) & (obs <= hi)
+        mean = flat.mean(0)
+        sd = flat.std(0) + 1e-300
+        chi_obs = np.nansum(np.where(ok, ((obs - mean) / sd) ** 2, 0.0))
+        chi_rep = np.nansum(np.where(ok, ((flat - mean) / sd) ** 2, 0.0), axis=tuple(range(1, flat.ndim)))
+        out[name] = {"coverage": float(inside[ok].mean()), "level": level,
+                     "p_value": float(np.mean(chi_rep >= chi_obs)), "n": int(ok.sum())}
+    return out

@@ -1,0 +1,186 @@
+"""Maximum a posteriori fit with nlopt: a multistart screen, then gradient-based local refinement.
+
+Stage 1 (global): ``n_screen`` draws from the prior are scored with the sampler density (which is
+``-inf`` where a constraint is violated); the best ``n_starts`` feasible ones, plus the declared start,
+go to stage 2. If no draw is feasible the constraints are reported as (probably) infeasible before any
+long computation. Stage 2 (local): nlopt ``LD_SLSQP`` (inequality constraints with JAX gradients;
+``LD_MMA`` as a fallback when SLSQP fails) maximizes the natural-space log posterior in the prior's
+coordinates. The returned point is the best *feasible* local result; :attr:`MapResult.feasible` says
+whether it satisfies every constraint to ``constraint_tol`` — nlopt can stop on an infeasible point,
+and the result never hides that.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import nlopt
+import numpy as np
+
+from ..errors import FitError
+
+__all__ = ["MapResult", "find_map", "RESULT_CODES"]
+
+RESULT_CODES = {
+    nlopt.SUCCESS: "success", nlopt.STOPVAL_REACHED: "stopval reached",
+    nlopt.FTOL_REACHED: "ftol reached", nlopt.XTOL_REACHED: "xtol reached",
+    nlopt.MAXEVAL_REACHED: "maxeval reached", nlopt.MAXTIME_REACHED: "maxtime reached",
+    nlopt.FAILURE: "failure", nlopt.INVALID_ARGS: "invalid arguments",
+    nlopt.OUT_OF_MEMORY: "out of memory", nlopt.ROUNDOFF_LIMITED: "roundoff limited",
+    nlopt.FORCED_STOP: "forced stop",
+}
+
+
+@dataclass
+class MapResult:
+    """The MAP point with how it was found and how it satisfies the constraints."""
+
+    u: np.ndarray
+    labels: list
+    logpost: float
+    loglik: float
+    constraints: np.ndarray
+    max_violation: float
+    feasible: bool
+    termination: str
+    algorithm: str
+    n_evaluations: int
+    seconds: float
+    starts: list = field(default_factory=list)
+
+    def natural(self, space) -> np.ndarray:
+        return np.asarray(space.natural(self.u))
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["u"] = self.u.tolist()
+        d["constraints"] = self.constraints.tolist()
+        return d
+
+
+def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constraint_tol):
+    n = objective.space.ndim
+    opt = nlopt.opt(getattr(nlopt, algorithm), n)
+    count = {"f": 0}
+    best = {"u": np.array(u0, dtype=np.float64), "f": -np.inf}
+
+    def f(u, grad):
+        count["f"] += 1
+        val, g = objective.logpost(u)
+        if not np.isfinite(val):
+            if grad.size:
+                grad[:] = 0.0
+            return -1e300
+        if grad.size:
+            grad[:] = np.nan_to_num(g)
+        if val > best["f"]:
+            best["u"], best["f"] = np.array(u), val
+        return val
+
+    opt.set_max_objective(f)
+    opt.set_lower_bounds(np.where(np.isfinite(lo), lo, -np.inf))
+    opt.set_upper_bounds(np.where(np.isfinite(hi), hi, np.inf))
+    if objective.n_constraints:
+        def c(result, u, grad):
+            val, jac = objective.constraints(u)
+            result[:] = val
+            if grad.size:
+                grad[:] = jac
+        opt.add_inequality_mconstraint(c, np.full(objective.n_constraints, constraint_tol))
+    opt.set_xtol_rel(xtol_rel)
+    opt.set_ftol_rel(ftol_rel)
+    opt.set_maxeval(maxeval)
+    try:
+        u = opt.optimize(np.clip(u0, lo, hi))
+        code = opt.last_optimize_result()
+    except nlopt.RoundoffLimited:  # nlopt drops x here: keep the best point it evaluated
+        u, code = best["u"], nlopt.ROUNDOFF_LIMITED
+    except (RuntimeError, ValueError) as e:  # nlopt.Failure and invalid-argument cases
+        return np.asarray(u0), nlopt.FAILURE, count["f"], str(e)
+    return np.asarray(u), code, count["f"], ""
+
+
+def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SLSQP",
+             xtol_rel=1e-9, ftol_rel=1e-12, maxeval=3000, constraint_tol=1e-9, seed=0) -> MapResult:
+    """Find the MAP of ``objective`` (a :class:`~pbrdf_fit.fit.likelihood.Objective`).
+
+    Parameters
+    ----------
+    start : array_like, optional
+        Natural-space starting values (one per free coordinate, in ``space.labels`` order);
+        default the centre of each prior's box (or its mean). A start outside the prior support
+        is a :class:`FitError`.
+    n_starts, n_screen : int
+        Local refinements from the declared start plus the best ``n_starts - 1`` of ``n_screen``
+        prior draws.
+    """
+    t0 = time.perf_counter()
+    space = objective.space
+    lo, hi = space.bounds_u()
+    rng = np.random.default_rng(seed)
+    u_start = space.to_u(_default_start(space) if start is None else np.asarray(start, float))
+    if u_start.shape != (space.ndim,):
+        raise FitError(f"start has {u_start.size} values; the fit has {space.ndim} free "
+                       f"coordinates {space.labels}")
+    outside = [space.labels[i] for i in np.flatnonzero((u_start < lo) | (u_start > hi))]
+    if outside:
+        raise FitError(f"the start lies outside the prior support for {outside}: start "
+                       f"{space.natural(u_start)[np.isin(space.labels, outside)]}, supports "
+                       f"{[(e.lower, e.upper) for e in space.entries if e.label in outside]}")
+    v0, _ = objective.logpost(u_start)
+    if np.isnan(v0):
+        raise FitError(f"the log posterior is NaN at the start {dict(zip(space.labels, space.natural(u_start).tolist()))}; "
+                       "check the data (F00 > 0 for log residuals) and the parameter values")
+    starts = [u_start]
+    if n_screen > 0 and n_starts > 1:
+        U = space.sample_prior(rng, n_screen)
+        val, _ = objective.batch_logprob(U)
+        order = np.argsort(-val)
+        feasible = order[np.isfinite(val[order])]
+        if feasible.size == 0 and objective.n_constraints:
+            g0, _ = objective.constraints(u_start)
+            raise FitError(f"none of {n_screen} prior draws (nor the start, max constraint value "
+                           f"{np.max(g0):.3g}) satisfies the constraints: they look infeasible "
+                           "under these priors (e.g. a DHR constraint no parameter value can meet)")
+        starts += [U[i] for i in feasible[: n_starts - 1]]
+    runs = []
+    for u0 in starts:
+        u, code, nev, msg = _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval,
+                                   constraint_tol)
+        alg = algorithm
+        if code == nlopt.FAILURE and algorithm != "LD_MMA":
+            u, code, nev2, msg = _local(objective, u0, lo, hi, "LD_MMA", xtol_rel, ftol_rel,
+                                        maxeval, constraint_tol)
+            nev, alg = nev + nev2, f"{algorithm}->LD_MMA"
+        val, _ = objective.logpost(u)
+        g, _ = objective.constraints(u)
+        viol = float(np.max(g, initial=-np.inf))
+        runs.append(dict(u=u, logpost=val, violation=viol, code=code, n=nev, alg=alg, msg=msg))
+    ok = [r for r in runs if r["violation"] <= constraint_tol and np.isfinite(r["logpost"])]
+    pick = max(ok or runs, key=(lambda r: r["logpost"]) if ok else (lambda r: -r["violation"]))
+    g, _ = objective.constraints(pick["u"])
+    return MapResult(
+        u=np.asarray(pick["u"]), labels=list(space.labels), logpost=float(pick["logpost"]),
+        loglik=objective.loglik(pick["u"]), constraints=g,
+        max_violation=float(np.max(g, initial=-np.inf)), feasible=bool(ok),
+        termination=RESULT_CODES.get(pick["code"], str(pick["code"])) + (f" ({pick['msg']})" if pick["msg"] else ""),
+        algorithm=pick["alg"], n_evaluations=int(sum(r["n"] for r in runs)),
+        seconds=time.perf_counter() - t0,
+        starts=[{"logpost": float(r["logpost"]), "max_violation": r["violation"],
+                 "termination": RESULT_CODES.get(r["code"], str(r["code"]))} for r in runs])
+
+
+def _default_start(space):
+    out = []
+    for e in space.entries:
+        p = e.prior
+        if hasattr(p, "mu") and e.lower <= p.mu <= e.upper:
+            out.append(p.mu)
+        elif e.coordinate == "log":
+            out.append(float(np.sqrt(e.lower * e.upper)))
+        elif np.isfinite(e.lower) and np.isfinite(e.upper):
+            out.append(0.5 * (e.lower + e.upper))
+        else:
+            out.append(e.lower + 1.0 if np.isfinite(e.lower) else 0.0)
+    return np.asarray(out, dtype=np.float64)

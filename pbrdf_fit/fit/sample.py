@@ -1,0 +1,141 @@
+"""Posterior sampling with emcee, started around the MAP, resumable from an HDF5 backend.
+
+The ensemble evaluates all walkers in one jitted, vmapped call (``vectorize=True``). The density is
+the prior in the fit's coordinates (with the log-Jacobian) times the likelihood, ``-inf`` where the
+physical constraints fail (a prior boundary, evaluated at the cheaper ``sampler_order``). NaN values
+are mapped to ``-inf`` and counted (:attr:`SampleResult.nan_count`).
+
+Stopping rule: every ``check_every`` steps the integrated autocorrelation time τ of each coordinate is
+estimated (``emcee.autocorr``); sampling stops when the chain is longer than ``tau_factor``·max τ and
+every τ changed by less than ``tau_rtol`` since the last check, or at ``max_steps``.
+
+With ``backend_path`` every step is written to HDF5 as it is taken; calling again with the same file
+resumes from the last saved step (nothing saved is lost, the chain continues from its last state).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import emcee
+import numpy as np
+
+from ..errors import FitError
+
+__all__ = ["SampleResult", "sample_posterior", "initial_ball"]
+
+
+@dataclass
+class SampleResult:
+    """Chain in the fit's coordinates, with its log density and convergence record."""
+
+    chain: np.ndarray          # (steps, walkers, ndim)
+    log_prob: np.ndarray       # (steps, walkers)
+    acceptance: np.ndarray     # (walkers,)
+    tau: np.ndarray            # (ndim,) last estimate (nan if not yet estimable)
+    converged: bool
+    steps: int
+    resumed_from: int
+    seconds: float
+    nan_count: int
+    backend_path: str | None
+
+    def burn_thin(self):
+        """Burn-in 2·max τ and thinning τ/2 (from the last τ estimate; robust defaults if none)."""
+        tau = self.tau[np.isfinite(self.tau)]
+        t = float(np.max(tau)) if tau.size else self.steps / 50.0
+        burn = min(int(2 * t), self.steps // 2)
+        thin = max(1, int(0.5 * t))
+        return burn, thin
+
+
+def initial_ball(objective, u_center, nwalkers, rng, scale=1e-3, max_tries=200):
+    """``nwalkers`` feasible points (finite sampler density) in a small ball around ``u_center``.
+
+    The ball is scaled per coordinate by the box width (or 1 when unbounded) and shrinks when too
+    few proposals are feasible — the MAP of a constrained fit often sits on a constraint.
+    """
+    lo, hi = objective.space.bounds_u()
+    width = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+    pts = np.empty((0, u_center.size))
+    s = scale
+    for _ in range(max_tries):
+        prop = u_center + s * width * rng.normal(size=(4 * nwalkers, u_center.size))
+        prop = np.clip(prop, lo, hi)
+        val, _ = objective.batch_logprob(prop)
+        pts = np.vstack([pts, prop[np.isfinite(val)]])
+        if len(pts) >= nwalkers:
+            return pts[:nwalkers]
+        s *= 0.5
+    raise FitError(f"could not place {nwalkers} walkers at a finite posterior density around the "
+                   f"MAP (found {len(pts)}); the MAP may be infeasible for the sampler's cheaper "
+                   "constraint (raise sampler_order or margin)")
+
+
+def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_every=100,
+                     tau_factor=50.0, tau_rtol=0.02, backend_path=None, resume=True, seed=0,
+                     progress=True, init_scale=1e-3) -> SampleResult:
+    """Sample the posterior of ``objective`` with emcee's stretch move (see the module docstring)."""
+    ndim = objective.space.ndim
+    nwalkers = int(nwalkers or max(32, 2 * ndim + 2))
+    if nwalkers < 2 * ndim:
+        raise FitError(f"emcee needs at least 2·ndim = {2 * ndim} walkers, got {nwalkers}")
+    rng = np.random.default_rng(seed)
+    nan_count = [0]
+
+    def log_prob(U):
+        val, nan = objective.batch_logprob(U)
+        nan_count[0] += int(np.count_nonzero(nan))
+        return val
+
+    backend, start_state, done = None, None, 0
+    if backend_path is not None:
+        path = Path(backend_path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        backend = emcee.backends.HDFBackend(str(path), name="mcmc")
+        if path.exists() and resume and _iterations(backend) > 0:
+            if backend.shape != (nwalkers, ndim):
+                raise FitError(f"{path}: saved chain has (walkers, ndim) = {backend.shape}, this fit "
+                               f"needs {(nwalkers, ndim)}; use a new file or resume=False")
+            done = backend.iteration
+            start_state = backend.get_last_sample()
+        else:
+            backend.reset(nwalkers, ndim)
+    if start_state is None:
+        start_state = initial_ball(objective, np.asarray(u_map, float), nwalkers, rng, init_scale)
+    sampler = emcee.EnsembleSampler(nwalkers, ndim, log_prob, vectorize=True, backend=backend)
+    if isinstance(start_state, np.ndarray):  # a resumed State carries its own random state
+        sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()
+    t0 = time.perf_counter()
+    tau_old = np.full(ndim, np.inf)
+    tau = np.full(ndim, np.nan)
+    converged = False
+    remaining = max(0, max_steps - done)
+    for _ in sampler.sample(start_state, iterations=remaining, progress=progress,
+                            progress_kwargs={"desc": "emcee", "leave": False}):
+        it = sampler.iteration
+        if it % check_every:
+            continue
+        tau = sampler.get_autocorr_time(tol=0)
+        if np.all(np.isfinite(tau)) and np.all(tau * tau_factor < it) \
+                and np.all(np.abs(tau_old - tau) < tau_rtol * tau):
+            converged = True
+            break
+        tau_old = tau
+    chain = sampler.get_chain()
+    if chain.shape[0] >= 2 * check_every and not np.all(np.isfinite(tau)):
+        tau = sampler.get_autocorr_time(tol=0)
+    return SampleResult(chain=chain, log_prob=sampler.get_log_prob(),
+                        acceptance=np.asarray(sampler.acceptance_fraction), tau=np.asarray(tau),
+                        converged=converged, steps=int(chain.shape[0]), resumed_from=done,
+                        seconds=time.perf_counter() - t0, nan_count=nan_count[0],
+                        backend_path=None if backend_path is None else str(backend_path))
+
+
+def _iterations(backend) -> int:
+    try:
+        return int(backend.iteration)
+    except (KeyError, OSError, ValueError):  # a file without the group (e.g. from a crash at creation)
+        return 0
