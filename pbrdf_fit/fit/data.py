@@ -96,6 +96,13 @@ def fit_data(tables, wavelengths=None, dhr=None, dhr_theta_deg=None, elements=Tr
         idx[np.abs(lam_rows - w) <= WAVELENGTH_MATCH_UM] = j
     keep = idx >= 0
     table, idx = table[keep].reset_index(drop=True), idx[keep]
+    for col in ("f00", "f00_sigma", "theta_i_deg", "theta_r_deg", "phi_deg"):
+        v = table[col].to_numpy(np.float64)
+        if not np.all(np.isfinite(v)):
+            i = int(np.flatnonzero(~np.isfinite(v))[0])
+            raise FitError(f"column {col!r} has a non-finite value {v[i]!r} (row {i}, "
+                           f"{table['source_file'].iloc[i]} line {table['source_line'].iloc[i]}); "
+                           "load data with pf.load_goniometer, which rejects such rows")
     ti, tr, ph, _ = table_geometry(table)
     if elements is True:
         names = tuple(e for e in ELEMENTS if e in table.columns)

@@ -59,6 +59,7 @@ class LikelihoodOptions:
     order: int = 16            # bound error ~1e-4 on glossy paint / metal (max of 4 cases)
     sampler_order: int = 8     # cheaper prior boundary for emcee: error up to ~7e-3 (measured)
     margin: float = 1e-3
+    tempering: float = 1.0     # likelihood exponent β (0: the prior alone, e.g. to test a sampler)
     dhr_rule: str = "gauss_legendre"  # the sphere's near-normal incidence: GL is exact enough
     dhr_order: int = 32
 
@@ -73,6 +74,8 @@ class LikelihoodOptions:
             raise FitError(f"likelihood option dhr_k_sigma = {self.dhr_k_sigma!r} must be > 0")
         if not all(0.0 <= t <= 90.0 for t in self.theta_grid_deg) or not self.theta_grid_deg:
             raise FitError(f"theta_grid_deg = {self.theta_grid_deg!r} must be angles in [0, 90]")
+        if not (0.0 <= self.tempering <= 1.0):
+            raise FitError(f"tempering = {self.tempering!r} must be in [0, 1]")
         if not (self.margin >= 0):
             raise FitError(f"margin = {self.margin!r} must be >= 0")
 
@@ -162,7 +165,8 @@ class Objective:
         return f, m
 
     def _loglik(self, u, a):
-        return sum(jnp.sum(v) for v in self._pointwise(u, a).values())
+        total = sum(jnp.sum(v) for v in self._pointwise(u, a).values())
+        return total if self.options.tempering == 1.0 else self.options.tempering * total
 
     def _constraints(self, u, a, order=None):
         o = self.options

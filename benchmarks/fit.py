@@ -1,0 +1,134 @@
+"""Fit benchmarks: time to the MAP and to a converged posterior; PTFE real-data fit, constrained
+against unconstrained, with in-sample and held-out residuals.
+
+    .venv/bin/python benchmarks/fit.py [--steps 3000] [--skip-ptfe] [--skip-paint]
+
+Writes reports/benchmarks/fit.json. Cases:
+
+* ``ptfe_532``: NIST PTFE regular grid at 0.532 µm (1,824 geometries, full Mueller), preset
+  ``priest_germer_shadowed`` + Lambertian — a rough first surface (n ≈ 1.35 for PTFE) over a
+  depolarizing multiple-scattering bulk, which is what sintered PTFE is; the forward lobe at
+  grazing incidence is the surface term. Fitted without and with the physical bound
+  r0 + |r⃗| ≤ 1 (DHR ≤ 1, DoLP ≤ 1); both are then checked with accurate adaptive integrals
+  (T2/T3), and predict the held-out random-geometry file.
+* ``white_paint_5l``: the embedded synthetic glossy paint at its five laser lines (roughness
+  shared), bound constraint on, sphere DHR as data.
+
+Times: compile (first call of each jitted function) separately from run; MAP; sampling with the
+autocorrelation stopping rule; R-hat / ESS from arviz. Reported honestly, met or not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+OUT = ROOT / "reports" / "benchmarks" / "fit.json"
+NIST = ROOT.parent / "shared" / "data" / "nist_ptfe_mueller_brdf"
+
+
+def _residuals(obj, u):
+    f, m = obj.predict_batch(np.asarray(u)[None, :])
+    d = obj.data
+    out = {"f00_rms_log": float(np.sqrt(np.mean(np.log(f[0] / d.f00) ** 2)))}
+    if d.elements:
+        r = np.where(d.m_mask, m[0] - d.m, np.nan)
+        out["elements_rms"] = float(np.sqrt(np.nanmean(r**2)))
+        out["elements_rms_each"] = {e: float(np.sqrt(np.nanmean(r[:, k] ** 2)))
+                                    for k, e in enumerate(d.elements)}
+    return out
+
+
+def _bound_max(result):
+    t2 = [t for t in result.suitability["map"]["tests"] if t["name"].startswith("T2")]
+    return t2[0] if t2 else None
+
+
+def ptfe(steps):
+    import pbrdf_fit as pf
+    from pbrdf_fit.fit import fit, prepare
+
+    train = pf.load_goniometer(NIST / "PTFE.data.csv")
+    test = pf.load_goniometer(NIST / "PTFE.data.random.csv")
+    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
+                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 2.0},
+                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.5})
+    out = {}
+    for label, bound in (("unconstrained", False), ("constrained", True)):
+        t = time.perf_counter()
+        res = fit(train, "priest_germer_shadowed", priors, wavelengths=[0.532],
+                  likelihood=dict(dhr="none", bound=bound),
+                  sampler=dict(max_steps=steps) if bound else False, n_check_draws=10 if bound else 0,
+                  progress=False)
+        total = time.perf_counter() - t
+        obj = prepare(train, "priest_germer_shadowed", priors, wavelengths=[0.532],
+                      likelihood=dict(dhr="none", bound=False))
+        held = prepare(test, "priest_germer_shadowed", priors, likelihood=dict(dhr="none", bound=False))
+        u = np.asarray(res.map["u"])
+        out[label] = {"map_params": res.map_params, "feasible": res.feasible,
+                      "termination": res.map["termination"], "timings": res.timings,
+                      "total_s": total, "in_sample": _residuals(obj, u),
+                      "held_out_random": _residuals(held, u),
+                      "T2_worst": _bound_max(res), "suitability_passed": res.suitability["map"]["passed"],
+                      "integrals": res.integrals, "convergence": res.convergence,
+                      "sampling": res.sampling, "draw_checks": res.suitability.get("draws")}
+        print(label, json.dumps({k: out[label][k] for k in ("map_params", "in_sample", "held_out_random",
+                                                            "suitability_passed", "total_s")}, indent=1))
+    return out
+
+
+def white_paint(steps):
+    import pbrdf_fit as pf
+    from pbrdf_fit.fit import fit
+
+    folder = ROOT / "data" / "white_paint"
+    tables = [pf.load_goniometer(folder / f) for f in ("goniometer_mueller.csv", "goniometer_scalar.csv")]
+    sd = pf.load_dhr_spectrum(folder / "dhr.txt", format="two-column", theta_i_deg=8,
+                              specular_included=True)
+    priors = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.5},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.5},
+                  sigma={"prior": "log_uniform", "lower": 0.01, "upper": 1.0, "shared": True},
+                  rho_B={"prior": "uniform", "lower": 0.0, "upper": 0.99})
+    t = time.perf_counter()
+    res = fit(tables, "priest_germer_shadowed", priors, model_options=dict(bulk=("polarized_bulk",)),
+              dhr=sd, sampler=dict(max_steps=steps), n_check_draws=5, progress=False)
+    truth = json.loads((folder / "truth.json").read_text())
+    return {"map_params": res.map_params, "truth_anchors": truth["anchors_um"], "timings": res.timings,
+            "total_s": time.perf_counter() - t, "convergence": res.convergence,
+            "sampling": res.sampling, "ppc": res.ppc, "suitability_map": res.suitability["map"]["passed"],
+            "draw_checks": res.suitability.get("draws")}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--skip-ptfe", action="store_true")
+    ap.add_argument("--skip-paint", action="store_true")
+    args = ap.parse_args()
+    import pbrdf_fit as pf
+    from pbrdf_fit._io_util import write_text_atomic
+    from pbrdf_fit.fit.result import _jsonable
+
+    pf.enable_x64()
+    report = {"benchmark": "fit", "python": platform.python_version(), "machine": platform.machine(),
+              "steps_max": args.steps, "cases": {}}
+    if not args.skip_ptfe:
+        report["cases"]["ptfe_532"] = ptfe(args.steps)
+        write_text_atomic(OUT, json.dumps(_jsonable(report), indent=1) + "\n")
+    if not args.skip_paint:
+        report["cases"]["white_paint_5l"] = white_paint(args.steps)
+    write_text_atomic(OUT, json.dumps(_jsonable(report), indent=1) + "\n")
+    print(f"wrote {OUT}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,31 @@
+"""Synthetic goniometer tables from a known truth (for inject-recover tests of the fit)."""
+
+import numpy as np
+import pandas as pd
+
+import pbrdf_fit as pf
+
+
+def geometry(n_ti=3, n_tr=6, phis=(0.0, 45.0, 135.0, 180.0)):
+    rows = [(ti, tr, ph) for ti in np.linspace(15, 65, n_ti) for tr in np.linspace(5, 75, n_tr)
+            for ph in phis]
+    return np.array(rows)
+
+
+def synthetic_table(model, params, wavelength, rng, geo=None, rel=0.03, m_sigma=0.01, elements=()):
+    """A canonical table: F00 with log-normal noise `rel`, chosen elements with additive noise."""
+    geo = geometry() if geo is None else geo
+    ti, tr, ph = np.deg2rad(geo.T)
+    F = np.asarray(pf.mueller_brdf(model, params, ti, tr, ph, wavelength))
+    f = F[:, 0, 0]
+    t = pd.DataFrame({"wavelength_um": wavelength, "theta_i_deg": geo[:, 0], "phi_i_deg": 180.0,
+                      "theta_r_deg": geo[:, 1], "phi_r_deg": geo[:, 2], "phi_deg": geo[:, 2],
+                      "f00": f * np.exp(rng.normal(0, rel, f.size)), "f00_sigma": 0.0})
+    t["f00_sigma"] = rel * t["f00"]
+    for e in elements:
+        i, j = int(e[1]), int(e[2])
+        t[e] = F[:, i, j] / f + rng.normal(0, m_sigma, f.size)
+        t[f"{e}_sigma"] = m_sigma
+    t["source_line"] = np.arange(len(t)) + 1
+    t["source_file"] = "synthetic"
+    return t

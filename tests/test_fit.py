@@ -1,0 +1,209 @@
+"""Fitting: inject-recover, calibration of credible intervals, prior recovery, resume, bad input."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import pbrdf_fit as pf
+from pbrdf_fit.errors import FitError
+from pbrdf_fit.fit import (FitResult, LikelihoodOptions, Objective, ParameterSpace, fit, fit_data,
+                           find_map, sample_posterior)
+
+from fit_cases import synthetic_table
+
+FAST = dict(bound=False, dhr="none")  # no hemispherical integrals: the statistics tests stay fast
+PAINT = ("priest_germer", dict(bulk=("lambertian",)))
+PAINT_TRUTH = dict(n=1.52, k=0.01, sigma=0.15, rho_L=0.6)
+PAINT_PRIORS = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.2},
+                    k={"prior": "uniform", "lower": 0.0, "upper": 0.3},
+                    sigma={"prior": "log_uniform", "lower": 0.02, "upper": 1.0, "shared": True},
+                    rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
+METAL = ("ggx_smith", {})
+METAL_TRUTH = dict(n=1.45, k=7.5, alpha=0.12)
+METAL_PRIORS = dict(n={"prior": "uniform", "lower": 0.1, "upper": 5.0},
+                    k={"prior": "uniform", "lower": 1.0, "upper": 15.0},
+                    alpha={"prior": "log_uniform", "lower": 0.01, "upper": 1.0, "shared": True})
+ELEMENTS = ("m01", "m22", "m23")
+
+
+def _objective(case, truth, priors, rng, options=FAST):
+    preset, opts = case
+    model = pf.model(preset, **opts)
+    table = synthetic_table(model, truth, 0.6328, rng, elements=ELEMENTS)
+    data = fit_data(table)
+    space = ParameterSpace(model, data.wavelengths, priors)
+    return Objective(model, space, data, LikelihoodOptions(**options)), model
+
+
+def _posterior(obj, seed, steps=1500):
+    mp = find_map(obj, seed=seed, n_starts=3, n_screen=32)
+    assert mp.feasible and np.isfinite(mp.logpost)
+    smp = sample_posterior(obj, mp.u, seed=seed, max_steps=steps, progress=False, nwalkers=24)
+    burn, thin = smp.burn_thin()
+    X = np.asarray(obj.space.natural(smp.chain[burn::thin].reshape(-1, obj.space.ndim)))
+    return mp, X
+
+
+@pytest.mark.parametrize("case, truth, priors", [(PAINT, PAINT_TRUTH, PAINT_PRIORS),
+                                                 (METAL, METAL_TRUTH, METAL_PRIORS)],
+                         ids=["glossy_paint", "metal"])
+def test_inject_recover_map_within_two_sigma(case, truth, priors):
+    rng = np.random.default_rng(7)
+    obj, _ = _objective(case, truth, priors, rng)
+    mp, X = _posterior(obj, seed=1)
+    x_map = np.asarray(obj.space.natural(mp.u))
+    sd = X.std(axis=0)
+    for i, e in enumerate(obj.space.entries):
+        assert abs(x_map[i] - truth[e.param]) < 2 * sd[i], (e.label, x_map[i], truth[e.param], sd[i])
+
+
+def test_credible_intervals_are_calibrated_over_50_datasets():
+    """90% central credible intervals cover the truth for 80-97% of (dataset, parameter) pairs."""
+    rng = np.random.default_rng(2026)
+    obj, model = _objective(PAINT, PAINT_TRUTH, PAINT_PRIORS, rng)
+    hits = []
+    for k in range(50):
+        table = synthetic_table(model, PAINT_TRUTH, 0.6328, rng, elements=ELEMENTS)
+        o = obj.with_data(fit_data(table))
+        _, X = _posterior(o, seed=k, steps=800)
+        lo, hi = np.quantile(X, [0.05, 0.95], axis=0)
+        truth = np.array([PAINT_TRUTH[e.param] for e in o.space.entries])
+        hits.extend((lo <= truth) & (truth <= hi))
+    coverage = np.mean(hits)
+    assert 0.80 <= coverage <= 0.97, coverage
+
+
+def test_zero_likelihood_returns_the_prior():
+    rng = np.random.default_rng(3)
+    priors = dict(n={"prior": "truncated_normal", "mu": 1.5, "sd": 0.2, "lower": 1.0, "upper": 2.5},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.3},
+                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 1.0, "shared": True},
+                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
+    obj, _ = _objective(PAINT, PAINT_TRUTH, priors, rng, options=dict(FAST, tempering=0.0))
+    mp = find_map(obj, n_starts=1)
+    smp = sample_posterior(obj, mp.u, seed=5, max_steps=4000, progress=False, nwalkers=32,
+                           init_scale=0.3)
+    burn, thin = smp.burn_thin()
+    X = np.asarray(obj.space.natural(smp.chain[burn::max(thin, 20)].reshape(-1, obj.space.ndim)))
+    refs = {"n": stats.truncnorm(-2.5, 5.0, loc=1.5, scale=0.2), "k": stats.uniform(0, 0.3),
+            "sigma": stats.loguniform(0.02, 1.0), "rho_L": stats.uniform(0, 1)}
+    for i, e in enumerate(obj.space.entries):
+        assert stats.kstest(X[:, i], refs[e.param].cdf).pvalue > 0.01, e.label
+
+
+def test_fit_result_round_trips_through_netcdf(tmp_path):
+    rng = np.random.default_rng(11)
+    model = pf.model(*PAINT[:1], **PAINT[1])
+    table = synthetic_table(model, PAINT_TRUTH, 0.6328, rng, elements=ELEMENTS)
+    res = fit(table, PAINT[0], PAINT_PRIORS, model_options=PAINT[1], likelihood=FAST,
+              sampler=dict(max_steps=300, nwalkers=16), n_check_draws=0, progress=False)
+    assert res.feasible and res.idata is not None and "posterior" in res.idata.groups()
+    assert res.suitability["map"]["tests"] and res.ppc["f00"]["n"] == len(table)
+    path = res.save(tmp_path / "fit.nc")
+    back = FitResult.load(path)
+    assert back.record() == res.record()
+    np.testing.assert_array_equal(back.idata.posterior["n"].values, res.idata.posterior["n"].values)
+    assert back.params_at(0.6328) == res.params_at(0.6328)
+
+
+RESUME_SCRIPT = textwrap.dedent("""
+    import sys, numpy as np
+    sys.path.insert(0, {tests!r})
+    import pbrdf_fit as pf
+    pf.enable_x64()
+    from test_fit import _objective, PAINT, PAINT_TRUTH, PAINT_PRIORS
+    from pbrdf_fit.fit import find_map, sample_posterior
+    obj, _ = _objective(PAINT, PAINT_TRUTH, PAINT_PRIORS, np.random.default_rng(5))
+    mp = find_map(obj, n_starts=1)
+    np.save({start!r}, mp.u)
+    sample_posterior(obj, mp.u, backend_path={path!r}, max_steps=100000, check_every=10**9,
+                     progress=False, nwalkers=16, seed=3)
+""")
+
+
+def test_killed_sampler_resumes_without_losing_steps(tmp_path):
+    import emcee
+
+    path, start = tmp_path / "chain.h5", tmp_path / "u.npy"
+    tests = os.path.dirname(__file__)
+    script = RESUME_SCRIPT.format(tests=tests, start=str(start), path=str(path))
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=tests)
+    try:
+        deadline = time.time() + 240
+        saved = 0
+        while time.time() < deadline and proc.poll() is None:
+            time.sleep(0.5)
+            if path.exists():
+                try:
+                    saved = emcee.backends.HDFBackend(str(path), read_only=True).iteration
+                except (OSError, KeyError):
+                    continue
+                if saved >= 40:
+                    break
+        assert saved >= 40, f"the sampler subprocess did not save 40 steps (rc={proc.poll()})"
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    before = emcee.backends.HDFBackend(str(path), read_only=True)
+    n_before, chain_before = before.iteration, before.get_chain()
+    last = before.get_last_sample().coords
+    obj, _ = _objective(PAINT, PAINT_TRUTH, PAINT_PRIORS, np.random.default_rng(5))
+    res = sample_posterior(obj, np.load(start), backend_path=path, max_steps=n_before + 30,
+                           check_every=10**9, progress=False, nwalkers=16, seed=3)
+    assert res.resumed_from == n_before and res.steps == n_before + 30
+    np.testing.assert_array_equal(res.chain[:n_before], chain_before)   # nothing saved is lost
+    moved = np.any(res.chain[n_before] != last, axis=1)
+    # each walker's first new position is its last saved one or a stretch-move proposal from it
+    assert np.all(np.isfinite(res.log_prob[n_before:])) and moved.any()
+
+
+def test_bad_input_raises_fit_error_before_long_work():
+    rng = np.random.default_rng(1)
+    model = pf.model(PAINT[0], **PAINT[1])
+    table = synthetic_table(model, PAINT_TRUTH, 0.6328, rng)
+    with pytest.raises(FitError, match=r"zero data points"):
+        fit_data(table.iloc[:0])
+    with pytest.raises(FitError, match=r"fit wavelength 1.06 µm has no goniometer data"):
+        fit_data(table, wavelengths=[0.6328, 1.06])
+    bad = table.copy()
+    bad.loc[3, "f00"] = np.nan
+    with pytest.raises(FitError, match=r"column 'f00' has a non-finite value"):
+        fit_data(bad)
+    priors = dict(PAINT_PRIORS)
+    del priors["rho_L"]
+    with pytest.raises(FitError, match=r"parameter\(s\) \['rho_L'\] have no prior"):
+        fit(table, PAINT[0], priors, model_options=PAINT[1], likelihood=FAST, sampler=False)
+    with pytest.raises(FitError, match=r"start lies outside the prior support for \['n@0.6328'\]"):
+        fit(table, PAINT[0], PAINT_PRIORS, model_options=PAINT[1], likelihood=FAST, sampler=False,
+            optimizer=dict(start=[3.0, 0.01, 0.15, 0.6]))
+    with pytest.raises(FitError, match=r"does not overlap the model's domain"):
+        fit(table, PAINT[0], dict(PAINT_PRIORS, k={"prior": "uniform", "lower": -2, "upper": -1}),
+            model_options=PAINT[1], likelihood=FAST, sampler=False)
+    with pytest.raises(FitError, match=r"likelihood: unknown option\(s\) \['noise_model'\]"):
+        fit(table, PAINT[0], PAINT_PRIORS, model_options=PAINT[1], likelihood={"noise_model": "t"})
+    neg = table.copy()
+    neg.loc[0, "f00"] = 0.0
+    with pytest.raises(FitError, match=r"log residuals need F00 > 0"):
+        fit(neg, PAINT[0], PAINT_PRIORS, model_options=PAINT[1], likelihood=FAST, sampler=False)
+
+
+def test_infeasible_dhr_constraint_is_reported_before_the_optimizer():
+    """A lab DHR of 1.4 with a 1% uncertainty cannot be met by any physical parameter value."""
+    rng = np.random.default_rng(1)
+    model = pf.model(PAINT[0], **PAINT[1])
+    data = fit_data(synthetic_table(model, PAINT_TRUTH, 0.6328, rng))
+    data = type(data)(**{**data.__dict__, "dhr": np.array([1.4]), "dhr_sigma": np.array([0.01]),
+                         "dhr_theta_i": float(np.deg2rad(8.0))})
+    space = ParameterSpace(model, data.wavelengths, PAINT_PRIORS)
+    obj = Objective(model, space, data, LikelihoodOptions(bound=False, dhr="constraint"))
+    t = time.perf_counter()
+    with pytest.raises(FitError, match=r"satisfies the constraints: they look infeasible"):
+        find_map(obj)
+    assert time.perf_counter() - t < 120
