@@ -9,6 +9,8 @@ arviz on the thinned chain).
 
 from __future__ import annotations
 
+import warnings
+
 import arviz as az
 import numpy as np
 
@@ -68,10 +70,13 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
         obs_dims["dhr"] = ["wavelength"]
     coords = {"wavelength": data.wavelengths, "obs": np.arange(data.n_rows),
               "element": list(data.elements)}
-    return az.from_dict(
-        posterior=posterior, log_likelihood=loglik, posterior_predictive=predictive,
-        observed_data=observed, sample_stats={"lp": lp}, coords=coords,
-        dims={**dims, **obs_dims})
+    with warnings.catch_warnings():
+        # arviz guesses the layout from shapes ("more chains than draws"); ours is explicit
+        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        return az.from_dict(
+            posterior=posterior, log_likelihood=loglik, posterior_predictive=predictive,
+            observed_data=observed, sample_stats={"lp": lp}, coords=coords,
+            dims={**dims, **obs_dims})
 
 
 def convergence(idata) -> dict:

@@ -123,12 +123,16 @@ def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rt
     return res
 
 
+MIN_BUCKET = 128  # one bucket for single angles, local refinements and 1-λ grids: compile once
+
+
 def _bucket(ti, p, shape):
-    """Flatten the batch and pad it to a power-of-two bucket (≥ 8) so that repeated calls with
-    different batch sizes reuse compiled kernels (DESIGN §9: static shapes). Scalar parameters stay
-    scalars; padding repeats the last element."""
+    """Flatten the batch and pad it to a power-of-two bucket (≥ MIN_BUCKET) so that repeated calls
+    with different batch sizes reuse compiled kernels (DESIGN §9: static shapes): the suitability
+    tests' single lab angle, 41-point local refinements and 92-angle grids share one compilation
+    per order. Scalar parameters stay scalars; padding repeats the last element."""
     size = int(np.prod(shape)) if shape else 1
-    bucket = max(8, 1 << (size - 1).bit_length())
+    bucket = max(MIN_BUCKET, 1 << (size - 1).bit_length())
 
     def flat(a):
         a = jnp.reshape(jnp.broadcast_to(a, shape), (size,))

@@ -1,0 +1,255 @@
+"""Spectral interpolation between reference wavelengths (DESIGN §6, paper Table 1).
+
+Parameters are fitted at reference wavelengths λ1 < … < λm; a sphere measures DHR_lab(λ) densely at
+one incidence θ_lab. With t the linear weight of λ between its bracketing references λk ≤ λ ≤ λk+1,
+F_s the first-surface (specular) term and F_b the bulk terms at the reference parameters:
+
+* **I**   F(λ) = (1 − t) F(λk) + t F(λk+1)                         (no gain)
+* **II**  F(λ) = F̄_s(λ) + g_B(λ) F̄_b(λ),   g_B = (DHR_lab − D̄_s) / D̄_b      (bulk gain)
+* **III** F(λ) = g(λ) [F̄_s(λ) + F̄_b(λ)],   g = DHR_lab / (D̄_s + D̄_b)           (total gain)
+
+where F̄ is the (1 − t, t) interpolation of a term and D̄ its DHR at θ_lab (DHR is linear in F, so
+D̄ interpolates the same way). When the sphere excludes the specular component the gains match the
+bulk part only: g_B = DHR_lab / D̄_b and g = DHR_lab / D̄_b. II and III thus reproduce DHR_lab(θ_lab, λ)
+exactly on the spectrum's grid; I reproduces each reference BRDF exactly.
+
+Nothing extrapolates: wavelengths outside [λ1, λm] (or outside the DHR spectrum for II/III) raise a
+:class:`~pbrdf_fit.errors.ModelError`. A negative gain is reported; ``negative_gain="clamp"`` sets it
+to 0 (as DIRSIG does) and ``"fail"`` raises — the choice is recorded on the result.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ModelError
+from ..hemisphere.dhr import hemispherical_reflectance
+from ..models.pbrdf import Model, mueller_brdf
+from ..registry import Registry
+
+__all__ = ["APPROACHES", "InterpolatedMaterial", "interpolate", "split_terms", "NEGATIVE_GAIN"]
+
+NEGATIVE_GAIN = ("clamp", "fail")
+SURFACE_TERMS = ("specular",)
+
+
+def split_terms(model: Model):
+    """(first-surface sub-model or None, bulk sub-model or None) of ``model``."""
+    surf = tuple(t for t in model.terms if t.name in SURFACE_TERMS)
+    bulk = tuple(t for t in model.terms if t.name not in SURFACE_TERMS)
+    return (Model(f"{model.name}:surface", surf) if surf else None,
+            Model(f"{model.name}:bulk", bulk) if bulk else None)
+
+
+def _subset(model, params):
+    return {k: v for k, v in params.items() if k in model.parameter_names}
+
+
+@dataclass(frozen=True)
+class Approach:
+    name: str
+    gain: str        # "none" | "bulk" | "total"
+    doc: str
+
+
+APPROACHES: Registry[Approach] = Registry("spectral interpolation approach")
+APPROACHES.register("I", Approach("I", "none", "linear interpolation of the modelled BRDF"))
+APPROACHES.register("II", Approach("II", "bulk", "interpolated first surface + bulk gain matching the sphere DHR"))
+APPROACHES.register("III", Approach("III", "total", "interpolated BRDF times one gain matching the sphere DHR"))
+
+
+@dataclass
+class InterpolatedMaterial:
+    """A model usable at any λ in [λ1, λm]: reference parameters, approach and gains."""
+
+    approach: str
+    model: Model
+    reference_wavelengths: np.ndarray
+    reference_params: dict
+    gain_wavelengths: np.ndarray | None = None
+    gain: np.ndarray | None = None
+    raw_gain: np.ndarray | None = None
+    theta_lab_deg: float | None = None
+    specular_included: bool | None = None
+    negative_gain_policy: str = "clamp"
+    negative_gain: dict = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ weights
+    def _weights(self, wavelength):
+        lam = np.asarray(wavelength, dtype=np.float64)
+        ref = self.reference_wavelengths
+        if np.any(~np.isfinite(lam)) or np.any(lam < ref[0] - 1e-12) or np.any(lam > ref[-1] + 1e-12):
+            bad = lam[(lam < ref[0] - 1e-12) | (lam > ref[-1] + 1e-12) | ~np.isfinite(lam)]
+            raise ModelError(f"wavelength {float(np.ravel(bad)[0])!r} µm is outside the reference range "
+                             f"[{ref[0]:g}, {ref[-1]:g}] µm; approach {self.approach} does not "
+                             "extrapolate")
+        if ref.size == 1:
+            return np.zeros(lam.shape, int), np.zeros(lam.shape)
+        k = np.clip(np.searchsorted(ref, lam, side="right") - 1, 0, ref.size - 2)
+        t = (lam - ref[k]) / (ref[k + 1] - ref[k])
+        return k, np.clip(t, 0.0, 1.0)
+
+    def gain_at(self, wavelength):
+        """The gain at ``wavelength`` (1 for approach I); linear between the spectrum's points."""
+        lam = np.asarray(wavelength, dtype=np.float64)
+        if self.gain is None:
+            return np.ones(lam.shape)
+        gw = self.gain_wavelengths
+        if np.any(lam < gw[0] - 1e-12) or np.any(lam > gw[-1] + 1e-12):
+            raise ModelError(f"wavelength outside the DHR spectrum [{gw[0]:g}, {gw[-1]:g}] µm on "
+                             "which the gains are defined; no extrapolation")
+        return np.interp(lam, gw, self.gain)
+
+    def interp(self, a, wavelength):
+        """(1 − t, t) interpolation of per-reference values ``a`` (m, ...) → (n_λ, ...)."""
+        if a is None:
+            return 0.0
+        k, t = self._weights(wavelength)
+        a = np.asarray(a)
+        lo, hi = a[k], a[np.minimum(k + 1, self.reference_wavelengths.size - 1)]
+        tt = t.reshape(t.shape + (1,) * (a.ndim - 1))
+        return (1.0 - tt) * lo + tt * hi
+
+    def _combine(self, surf_k, bulk_k, wavelength):
+        """Combine per-reference term values (m, ...) into the material at ``wavelength``."""
+        s, b = self.interp(surf_k, wavelength), self.interp(bulk_k, wavelength)
+        g = self.gain_at(wavelength)
+        kind = APPROACHES[self.approach].gain
+        gg = g.reshape(g.shape + (1,) * (np.ndim(s if surf_k is not None else b) - g.ndim))
+        if kind == "none":
+            return s + b
+        if kind == "bulk":
+            return s + gg * b
+        return gg * (s + b)
+
+    # ------------------------------------------------------------------ evaluation
+    def first_row(self, theta_deg, wavelengths, rtol=1e-6):
+        """r_j (n_θ, n_λ, 4) on a θ × λ grid, from term-wise adaptive integrals at the references."""
+        th = np.radians(np.asarray(theta_deg, dtype=np.float64))
+        surf, bulk = split_terms(self.model)
+        parts, errs = [], []
+        for sub in (surf, bulk):
+            if sub is None:
+                parts.append(None)
+                continue
+            p = {k: np.asarray(v, float)[:, None] for k, v in _subset(sub, self.reference_params).items()}
+            res = hemispherical_reflectance(sub, p, th[None, :], self.reference_wavelengths[:, None],
+                                            rtol=rtol)
+            parts.append(np.asarray(res.value))          # (m, n_θ, 4)
+            errs.append(float(np.max(np.asarray(res.error))))
+        lam = np.asarray(wavelengths, dtype=np.float64)
+        r = self._combine(parts[0], parts[1], lam)          # (n_λ, n_θ, 4)
+        return np.swapaxes(r, 0, 1), max(errs) if errs else 0.0
+
+    def mueller(self, theta_i, theta_r, phi, wavelength, part=None):
+        """Mueller BRDF (n, 4, 4) of the interpolated material at 1-D arrays of geometry and λ.
+
+        ``part="surface"`` or ``"bulk"`` returns only that part (with its gain): the glint alone.
+        """
+        if part not in (None, "surface", "bulk"):
+            raise ModelError(f"part = {part!r}; allowed None, 'surface', 'bulk'")
+        lam = np.atleast_1d(np.asarray(wavelength, dtype=np.float64))
+        surf, bulk = split_terms(self.model)
+        out = []
+        for name, sub in (("surface", surf), ("bulk", bulk)):
+            if sub is None or (part is not None and part != name):
+                out.append(None)
+                continue
+            p = _subset(sub, self.reference_params)
+            F = [np.asarray(mueller_brdf(sub, {k: float(v[j]) for k, v in p.items()}, theta_i,
+                                         theta_r, phi, float(self.reference_wavelengths[j])))
+                 * np.ones(lam.shape + (1, 1)) for j in range(self.reference_wavelengths.size)]
+            out.append(np.stack(F))                         # (m, n, 4, 4)
+        return self._combine_rows(out[0], out[1], lam)
+
+    def _combine_rows(self, surf, bulk, lam):
+        k, t = self._weights(lam)
+        idx = np.arange(lam.size)
+
+        def pick(a):
+            if a is None:
+                return 0.0
+            m = self.reference_wavelengths.size
+            lo, hi = a[k, idx], a[np.minimum(k + 1, m - 1), idx]
+            return (1.0 - t)[:, None, None] * lo + t[:, None, None] * hi
+
+        s, b = pick(surf), pick(bulk)
+        g = self.gain_at(lam)[:, None, None]
+        kind = APPROACHES[self.approach].gain
+        return s + b if kind == "none" else (s + g * b if kind == "bulk" else g * (s + b))
+
+    def to_dict(self) -> dict:
+        return {"approach": self.approach, "reference_wavelengths_um": self.reference_wavelengths.tolist(),
+                "reference_params": {k: np.asarray(v).tolist() for k, v in self.reference_params.items()},
+                "gain_wavelengths_um": None if self.gain_wavelengths is None else self.gain_wavelengths.tolist(),
+                "gain": None if self.gain is None else self.gain.tolist(),
+                "theta_lab_deg": self.theta_lab_deg, "specular_included": self.specular_included,
+                "negative_gain_policy": self.negative_gain_policy, "negative_gain": self.negative_gain}
+
+
+def interpolate(model, reference_wavelengths, reference_params, approach="II", dhr=None,
+                theta_lab_deg=None, negative_gain="clamp", rtol=1e-8) -> InterpolatedMaterial:
+    """Build an :class:`InterpolatedMaterial` with one of :data:`APPROACHES`.
+
+    Parameters
+    ----------
+    reference_wavelengths : (m,) µm, increasing
+    reference_params : mapping name -> (m,) fitted values
+    dhr : DHRSpectrum
+        Needed by II and III: the gains are solved on its wavelength grid inside [λ1, λm].
+    theta_lab_deg : float, optional
+        Defaults to the spectrum's recorded incidence angle.
+    """
+    appr = APPROACHES.get_checked(approach)
+    if negative_gain not in NEGATIVE_GAIN:
+        raise ModelError(f"negative_gain = {negative_gain!r}; allowed: {NEGATIVE_GAIN}")
+    ref = np.asarray(reference_wavelengths, dtype=np.float64)
+    if ref.ndim != 1 or ref.size == 0 or np.any(np.diff(ref) <= 0):
+        raise ModelError(f"reference wavelengths must increase strictly, got {ref.tolist()}")
+    params = {k: np.broadcast_to(np.asarray(v, float), ref.shape).copy() for k, v in reference_params.items()}
+    mat = InterpolatedMaterial(approach, model, ref, params, negative_gain_policy=negative_gain)
+    if appr.gain == "none":
+        return mat
+    if dhr is None:
+        raise ModelError(f"approach {approach} needs the sphere DHR spectrum (dhr=)")
+    theta = dhr.theta_i_deg if theta_lab_deg is None else theta_lab_deg
+    if theta is None:
+        raise ModelError("the DHR spectrum does not record its incidence angle: pass theta_lab_deg")
+    lam = dhr.wavelength_um
+    inside = (lam >= ref[0] - 1e-12) & (lam <= ref[-1] + 1e-12)
+    grid = np.unique(np.concatenate([lam[inside], ref[(ref >= lam[0]) & (ref <= lam[-1])]]))
+    if grid.size < 2 or grid[0] > ref[0] + 1e-12 or grid[-1] < ref[-1] - 1e-12:
+        raise ModelError(f"the DHR spectrum [{lam[0]:g}, {lam[-1]:g}] µm does not cover the reference "
+                         f"range [{ref[0]:g}, {ref[-1]:g}] µm; gains cannot be solved without extrapolation")
+    lab = np.asarray(dhr.at(grid))
+    surf, bulk = split_terms(model)
+    d = {}
+    for name, sub in (("surface", surf), ("bulk", bulk)):
+        if sub is None:
+            d[name] = np.zeros(ref.size)
+            continue
+        res = hemispherical_reflectance(sub, _subset(sub, params), np.radians(theta), ref, rtol=rtol)
+        d[name] = np.asarray(res.value)[..., 0] * np.ones(ref.size)
+    specular = dhr.specular_included is not False
+    mat.gain_wavelengths, mat.theta_lab_deg, mat.specular_included = grid, float(theta), specular
+    s, b = mat.interp(d["surface"], grid), mat.interp(d["bulk"], grid)
+    if appr.gain == "bulk":
+        if bulk is None:
+            raise ModelError(f"approach II needs a bulk term; model {model.name!r} has only "
+                             f"{[t.name for t in model.terms]}")
+        raw = ((lab - s) if specular else lab) / b
+    else:
+        denom = (s + b) if specular else b
+        raw = lab / denom
+    neg = raw < 0
+    mat.negative_gain = {"count": int(neg.sum()), "min": float(raw.min()),
+                         "wavelengths_um": grid[neg][:20].tolist()}
+    if neg.any() and negative_gain == "fail":
+        raise ModelError(f"approach {approach}: the gain is negative at {int(neg.sum())} wavelengths "
+                         f"(min {raw.min():.4g} at {grid[np.argmin(raw)]:g} µm): the first surface "
+                         "alone exceeds the sphere DHR there")
+    mat.raw_gain = raw
+    mat.gain = np.where(neg, 0.0, raw)
+    return mat
