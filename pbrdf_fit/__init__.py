@@ -19,6 +19,7 @@ from .fit import FitResult, fit
 from .hemisphere import emissivity, hemispherical_reflectance
 from .io import (DHR_FORMATS, GONIOMETER_FORMATS, load_dhr_spectrum, load_goniometer,
                  refractive_index, write_goniometer)
+from .io.material_dirsig import export_material, read_material
 from .models import PRESETS, Model, model, mueller_brdf
 from .physics.facets import DISTRIBUTIONS
 from .physics.shadowing import SHADOWING
@@ -34,6 +35,8 @@ __all__ = [
     "emissivity",
     "load_goniometer",
     "fit",
+    "export_material",
+    "read_material",
     "FitResult",
     "write_goniometer",
     "GONIOMETER_FORMATS",
