@@ -54,7 +54,7 @@ class LikelihoodOptions:
     dhr: str = "data"
     dhr_k_sigma: float = 2.0
     bound: bool = True
-    theta_grid_deg: tuple = (0.0, 40.0, 60.0, 75.0, 84.0, 89.5)
+    theta_grid_deg: tuple = (0.0, 40.0, 60.0, 75.0, 84.0, 88.0, 89.9)  # to T2's last angle
     rule: str = "half_vector"  # accurate to the horizon; product Gauss-Legendre is not (measured)
     order: int = 16            # bound error ~1e-4 on glossy paint / metal (max of 4 cases)
     sampler_order: int = 8     # cheaper prior boundary for emcee: error up to ~7e-3 (measured)
