@@ -1,4 +1,4 @@
-# Quick start:  make demo   (set up + run the main job)   |   make test   (set up + run the tests)
+# Quick start:  make demo   (set up + run the main job on the sample white paint)   |   make test   (set up + run the tests)
 PY      ?= python3
 VENV    ?= .venv
 BIN     := $(VENV)/bin
@@ -23,7 +23,7 @@ setup: $(STAMP)
 setup-test: $(TSTAMP)
 
 demo: $(STAMP)
-	$(BIN)/pbrdf-fit demo --out reports/demo
+	$(BIN)/pbrdf-fit run configs/white_paint.yaml
 
 test: $(TSTAMP)
 	$(BIN)/python -m pytest -q

@@ -20,6 +20,7 @@ from .hemisphere import emissivity, hemispherical_reflectance
 from .io import (DHR_FORMATS, GONIOMETER_FORMATS, load_dhr_spectrum, load_goniometer,
                  refractive_index, write_goniometer)
 from .io.material_dirsig import export_material, read_material
+from .run import run
 from .models import PRESETS, Model, model, mueller_brdf
 from .physics.facets import DISTRIBUTIONS
 from .physics.shadowing import SHADOWING
@@ -35,6 +36,7 @@ __all__ = [
     "emissivity",
     "load_goniometer",
     "fit",
+    "run",
     "export_material",
     "read_material",
     "FitResult",

@@ -29,7 +29,22 @@ def _cmd_presets(args) -> int:
     return 0
 
 
-COMMANDS = {"demo": _cmd_demo, "presets": _cmd_presets}
+def _cmd_run(args) -> int:
+    from .run import run
+
+    summary = run(args.config, progress=not args.no_progress)
+    return int(summary["exit_code"])
+
+
+def _cmd_validate(args) -> int:
+    from .config import load_config
+
+    cfg = load_config(args.config)
+    print(f"pbrdf-fit validate: {args.config} is valid (run {cfg['name']!r}, output {cfg['output']})")
+    return 0
+
+
+COMMANDS = {"demo": _cmd_demo, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -37,6 +52,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="evaluate presets and write a plot (the current main job)")
     d.add_argument("--out", default="reports/demo", help="output folder (default reports/demo)")
+    r = sub.add_parser("run", help="the main job: load, fit, check, interpolate, export (a YAML run)")
+    r.add_argument("config", help="run configuration (YAML; see configs/)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bars")
+    v = sub.add_parser("validate", help="check a run configuration without running it")
+    v.add_argument("config")
     s = sub.add_parser("presets", help="list the named model presets and their parameters")
     s.add_argument("-v", "--verbose", action="store_true", help="print each preset's equations")
     return p

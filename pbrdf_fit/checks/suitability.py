@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from .._json import jsonable as _jsonable
 from ..errors import ModelError
 from ..hemisphere.dhr import hemispherical_reflectance
 from ..hemisphere.emissivity import dolp, emissivity_from_first_row, polarized_bound
@@ -54,20 +55,6 @@ class TestResult:
         verdict = "PASS" if self.passed else "FAIL"
         return (f"{self.name}: {verdict} — worst {self.worst_value:.6g} at {', '.join(where)} "
                 f"({self.criterion}, tol {self.tolerance:g})")
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, float) and not math.isfinite(x):
-        return str(x)
-    return x
 
 
 @dataclass

@@ -20,7 +20,8 @@ from .diagnostics import convergence, posterior_predictive_check, to_inference_d
 from .likelihood import LikelihoodOptions, Objective
 from .optimize import find_map
 from .parameters import ParameterSpace
-from .result import FitResult, _jsonable
+from .._json import jsonable as _jsonable
+from .result import FitResult
 from .sample import sample_posterior
 
 __all__ = ["fit", "prepare", "suitability_of"]

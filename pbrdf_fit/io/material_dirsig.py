@@ -141,7 +141,7 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
         "ems_separable_max_error": separable_err,
         "provenance": [{"path": str(p), "sha256": _sha256(p)} for p in provenance],
     }
-    from ..fit.result import _jsonable
+    from .._json import jsonable as _jsonable
 
     paths = {}
     for suffix, text in ((".params", "\n".join(params) + "\n"), (".ems", "\n".join(ems) + "\n"),

@@ -1,0 +1,18 @@
+# A seconds-long run (closed-form terms only) used by the test suite and for trying the CLI.
+name: fast_diffuse
+output: ../reports/runs/fast_diffuse
+seed: 1
+data:
+  goniometer: [../data/white_paint/goniometer_scalar.csv]
+  dhr: {path: ../data/white_paint/dhr.txt, format: two-column, theta_i_deg: 8, specular_included: true}
+model:
+  preset: priest_germer
+  options: {specular: false, bulk: [lambertian]}
+parameters:
+  rho_L: {prior: uniform, lower: 0.0, upper: 1.0}
+fit:
+  likelihood: {dhr: none, bound: false}
+  sampler: {max_steps: 300, check_every: 100, nwalkers: 8}
+  n_check_draws: 2
+spectral: {approach: recommend}
+export: {enabled: true}

@@ -1,0 +1,133 @@
+"""The main job: load → fit → check → interpolate spectrally → export, from one run file.
+
+``pf.run(path)`` and ``pbrdf-fit run PATH`` do the same. Everything lands in the run's output
+folder: ``resolved_config.yaml`` (written first; re-running from it repeats the run), ``fit.nc``
+(the :class:`~pbrdf_fit.fit.FitResult`), ``chain.h5`` (the sampler's resumable backend),
+``summary.json`` (verdict, suitability table, timings) and the material files of
+:func:`pbrdf_fit.export_material`. The exit code is 0 when the material passes its tests and is
+exported, 1 when it fails them (nothing exported unless ``export.force``), 2 for bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from ._io_util import write_text_atomic
+from .checks.suitability import SuitabilityReport, TestResult
+from .config import dump_config, load_config, resolve
+from .errors import ModelError
+
+__all__ = ["run"]
+
+
+def _load_data(cfg):
+    from .io import load_dhr_spectrum, load_goniometer
+
+    d = cfg["data"]
+    tables = [load_goniometer(p, format=d["format"], column_map=d["column_map"],
+                              on_invalid=d["on_invalid"]) for p in d["goniometer"]]
+    sd = None
+    if d["dhr"].get("path"):
+        kw = {k: v for k, v in d["dhr"].items() if k != "path" and v is not None}
+        sd = load_dhr_spectrum(d["dhr"]["path"], on_invalid=d["on_invalid"], **kw)
+    return tables, sd
+
+
+def _preflight(cfg):
+    """Model and parameter declarations are checked before anything is written."""
+    from .errors import ConfigError
+    from .fit.parameters import parameter_from_dict
+    from .models import model as build
+
+    m = cfg["model"]
+    model = build(m["preset"], **{k: tuple(v) if isinstance(v, list) else v
+                                  for k, v in m["options"].items()})
+    names = set(model.parameter_names)
+    missing, unknown = sorted(names - set(cfg["parameters"])), sorted(set(cfg["parameters"]) - names)
+    if missing or unknown:
+        raise ConfigError(f"parameters: model {m['preset']!r} has parameters {sorted(names)}; "
+                          f"missing {missing}, unknown {unknown}")
+    for k, v in cfg["parameters"].items():
+        parameter_from_dict(k, v)
+
+
+def run(config, progress=True, echo=print) -> dict:
+    """Run the main job described by ``config`` (a path or a mapping); returns the summary."""
+    from .fit import fit
+    from .io.material_dirsig import export_material
+    from .spectral import check_material, interpolate, recommend
+
+    cfg = load_config(config) if isinstance(config, (str, Path)) else resolve(config)
+    _preflight(cfg)
+    out = Path(cfg["output"])
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / "resolved_config.yaml", dump_config(cfg))
+    t0 = time.perf_counter()
+    steps = {}
+    tables, sd = _load_data(cfg)
+    steps["load_s"] = time.perf_counter() - t0
+    echo(f"[{cfg['name']}] loaded {sum(len(t) for t in tables)} goniometer rows"
+         + (f" and a {len(sd.wavelength_um)}-point DHR spectrum" if sd is not None else ""))
+    m, f = cfg["model"], cfg["fit"]
+    sampler = False if f["sampler"] is False else dict(f["sampler"])
+    res = fit(tables, m["preset"], cfg["parameters"], model_options=m["options"],
+              wavelengths=cfg["data"]["wavelengths"], dhr=sd,
+              dhr_theta_deg=cfg["data"]["dhr"].get("theta_i_deg"), likelihood=f["likelihood"],
+              optimizer=f["optimizer"], sampler=sampler, n_check_draws=f["n_check_draws"],
+              seed=cfg["seed"], progress=progress,
+              backend_path=None if sampler is False else out / "chain.h5")
+    res.save(out / "fit.nc")
+    steps["fit_s"] = time.perf_counter() - t0 - steps["load_s"]
+    echo(res.summary())
+    model = res.model()
+    ref_wl, ref_p = res.wavelengths, res.map_params
+    t1 = time.perf_counter()
+    sp = cfg["spectral"]
+    if sp["approach"] == "recommend":
+        rec = recommend(model, ref_wl, ref_p, sd, negative_gain=sp["negative_gain"])
+        approach = rec["choice"]
+        material = rec["approaches"][approach]["material"]
+        mat_report = rec["approaches"][approach]["report"]
+        agreement = rec["approaches"][approach]["agreement"]
+        echo(rec["why"])
+        for line in rec["reasons"]:
+            echo("  " + line)
+    else:
+        approach = sp["approach"]
+        material = interpolate(model, ref_wl, ref_p, approach, dhr=sd, negative_gain=sp["negative_gain"])
+        mat_report, agreement = check_material(material, sd)
+        rec = None
+    steps["spectral_s"] = time.perf_counter() - t1
+    fit_tests = [TestResult(**t) for t in res.suitability["map"]["tests"] if t["name"].startswith(("T0", "T1"))]
+    report = SuitabilityReport(fit_tests + list(mat_report.results))
+    exported, export_error = None, None
+    if cfg["export"]["enabled"]:
+        try:
+            paths = export_material(out, cfg["name"], material, report,
+                                    model_spec=res.model_spec, material_id=cfg["export"]["material_id"],
+                                    force=cfg["export"]["force"], posterior=res.convergence,
+                                    provenance=[*cfg["data"]["goniometer"],
+                                                *([cfg["data"]["dhr"]["path"]] if sd is not None else [])],
+                                    draws=res.suitability.get("draws"))
+            exported = {k: str(v) for k, v in paths.items()}
+        except ModelError as e:
+            export_error = str(e)
+    summary = {
+        "name": cfg["name"], "passed": report.passed, "approach": approach,
+        "recommendation": None if rec is None else {"choice": rec["choice"], "why": rec["why"],
+                                                    "reasons": rec["reasons"]},
+        "suitability": report.to_dict(), "sphere_agreement": agreement,
+        "fit_feasible": res.feasible, "map_params": res.map_params, "exported": exported,
+        "export_error": export_error, "timings": {**steps, **res.timings,
+                                                  "total_s": time.perf_counter() - t0},
+        "exit_code": 0 if report.passed and (exported or not cfg["export"]["enabled"]) else 1,
+    }
+    from ._json import jsonable as _jsonable
+
+    write_text_atomic(out / "summary.json", json.dumps(_jsonable(summary), indent=1) + "\n")
+    echo(report.summary())
+    echo(f"[{cfg['name']}] {'PASS' if report.passed else 'FAIL'}; results in {out}"
+         + ("" if exported else f" (not exported: {export_error})" if export_error else ""))
+    return summary

@@ -1,0 +1,68 @@
+"""The main job from a YAML run file: end to end, reproducible from the resolved config, strict
+configuration errors (exit code 2, nothing written)."""
+
+import json
+import re
+
+import numpy as np
+import pytest
+import yaml
+
+from pbrdf_fit.cli import main
+from pbrdf_fit.config import load_config, resolve
+from pbrdf_fit.errors import ConfigError
+from pbrdf_fit.run import run
+
+from conftest import ROOT
+
+FAST = ROOT / "configs" / "fast_diffuse.yaml"
+
+
+def _raw(**changes):
+    raw = yaml.safe_load(FAST.read_text())
+    raw.update(changes)
+    return raw
+
+
+def test_run_end_to_end_and_again_from_the_resolved_config(tmp_path):
+    cfg = resolve(_raw(output=str(tmp_path / "a")), source=FAST)
+    s1 = run(cfg, progress=False, echo=lambda *a: None)
+    out = tmp_path / "a"
+    for name in ("resolved_config.yaml", "fit.nc", "summary.json", "fast_diffuse.mat",
+                 "fast_diffuse.params", "fast_diffuse.ems", "fast_diffuse.json", "chain.h5"):
+        assert (out / name).is_file(), name
+    assert s1["exit_code"] == 0 and s1["passed"] and s1["approach"] in ("I", "II", "III")
+    again = load_config(out / "resolved_config.yaml")
+    again["output"] = str(tmp_path / "b")
+    s2 = run(again, progress=False, echo=lambda *a: None)
+    np.testing.assert_array_equal(s2["map_params"]["rho_L"], s1["map_params"]["rho_L"])
+    j1 = json.loads((out / "fast_diffuse.json").read_text())
+    j2 = json.loads((tmp_path / "b" / "fast_diffuse.json").read_text())
+    assert j1["interpolation"] == j2["interpolation"]
+
+
+@pytest.mark.parametrize("edit, pattern", [
+    (lambda t: t.replace("seed: 1", "seeds: 1"), r"line 4: unknown key 'seeds'; did you mean 'seed'"),
+    (lambda t: t.replace("seed: 1", "seed: one"), r"line 4: seed = 'one' has type str; expected int"),
+    (lambda t: t.replace("goniometer_scalar.csv", "nope.csv"), r"line 6: data.goniometer: file .* does not exist"),
+    (lambda t: t.replace("  sampler: {max", "  samplr: {max"), r"unknown key 'fit.samplr'; did you mean 'sampler'"),
+    (lambda t: t.replace("preset: priest_germer", "preset: priest_germr"), r"unknown preset 'priest_germr'"),
+    (lambda t: t.replace("  dhr: {path", "  xdhr: {path").replace("xdhr", "#dhr"), r"needs data.dhr.path"),
+    (lambda t: t.replace("rho_L: {prior", "rho_X: {prior"), r"missing \['rho_L'\], unknown \['rho_X'\]"),
+])
+def test_bad_configs_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, edit, pattern):
+    text = edit(FAST.read_text()).replace("../", str(ROOT) + "/").replace(
+        "output: " + str(ROOT) + "/reports/runs/fast_diffuse", f"output: {tmp_path / 'out'}")
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(text)
+    assert main(["run", str(cfg), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and re.search(pattern, err), err
+    assert not (tmp_path / "out").exists()
+
+
+def test_validate_command(capsys):
+    assert main(["validate", str(FAST)]) == 0
+    assert "is valid" in capsys.readouterr().out
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(ROOT / "configs" / "missing.yaml")
