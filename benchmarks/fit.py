@@ -6,11 +6,13 @@ against unconstrained, with in-sample and held-out residuals.
 Writes reports/benchmarks/fit.json. Cases:
 
 * ``ptfe_532``: NIST PTFE regular grid at 0.532 µm (1,824 geometries, full Mueller), preset
-  ``priest_germer_shadowed`` + Lambertian — a rough first surface (n ≈ 1.35 for PTFE) over a
-  depolarizing multiple-scattering bulk, which is what sintered PTFE is; the forward lobe at
-  grazing incidence is the surface term. Fitted without and with the physical bound
-  r0 + |r⃗| ≤ 1 (DHR ≤ 1, DoLP ≤ 1); both are then checked with accurate adaptive integrals
-  (T2/T3), and predict the held-out random-geometry file.
+  ``priest_germer_shadowed`` — a rough first surface (n ≈ 1.35 for PTFE; its forward lobe at
+  grazing incidence) over a multiple-scattering bulk, which is what sintered PTFE is. The bulk is
+  Lambertian (depolarizing, additive: it cannot know about the surface's Fresnel reflection, so a
+  near-white fit breaks DHR ≤ 1 at grazing) fitted without and with the physical bound
+  r0 + |r⃗| ≤ 1, and the polarized subsurface term (transmission through the interface, energy
+  consistent) with the bound. All are checked with accurate adaptive integrals (T2/T3) and
+  predict the held-out random-geometry file.
 * ``white_paint_5l``: the embedded synthetic glossy paint at its five laser lines (roughness
   shared), bound constraint on, sphere DHR as data.
 
@@ -58,21 +60,29 @@ def ptfe(steps):
 
     train = pf.load_goniometer(NIST / "PTFE.data.csv")
     test = pf.load_goniometer(NIST / "PTFE.data.random.csv")
-    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
+    lam = {"prior": "uniform", "lower": 0.0, "upper": 1.5}
+    common = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
                   k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
-                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 2.0},
-                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.5})
+                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 2.0})
+    variants = [  # label, bulk, bound, sample
+        ("lambertian_unconstrained", ("lambertian",), False, False),
+        ("lambertian_constrained", ("lambertian",), True, True),
+        ("polarized_bulk_constrained", ("polarized_bulk",), True, False),
+    ]
     out = {}
-    for label, bound in (("unconstrained", False), ("constrained", True)):
+    for label, bulk, bound, sample in variants:
+        priors = dict(common, **({"rho_L": lam} if "lambertian" in bulk else
+                                 {"rho_B": {"prior": "uniform", "lower": 0.0, "upper": 0.999}}))
+        opts = {"bulk": bulk}
         t = time.perf_counter()
-        res = fit(train, "priest_germer_shadowed", priors, wavelengths=[0.532],
+        res = fit(train, "priest_germer_shadowed", priors, model_options=opts, wavelengths=[0.532],
                   likelihood=dict(dhr="none", bound=bound),
-                  sampler=dict(max_steps=steps) if bound else False, n_check_draws=10 if bound else 0,
-                  progress=False)
+                  sampler=dict(max_steps=steps) if sample else False,
+                  n_check_draws=10 if sample else 0, progress=False)
         total = time.perf_counter() - t
-        obj = prepare(train, "priest_germer_shadowed", priors, wavelengths=[0.532],
-                      likelihood=dict(dhr="none", bound=False))
-        held = prepare(test, "priest_germer_shadowed", priors, likelihood=dict(dhr="none", bound=False))
+        kw = dict(model_options=opts, wavelengths=[0.532], likelihood=dict(dhr="none", bound=False))
+        obj = prepare(train, "priest_germer_shadowed", priors, **kw)
+        held = prepare(test, "priest_germer_shadowed", priors, **kw)
         u = np.asarray(res.map["u"])
         out[label] = {"map_params": res.map_params, "feasible": res.feasible,
                       "termination": res.map["termination"], "timings": res.timings,
@@ -81,8 +91,9 @@ def ptfe(steps):
                       "T2_worst": _bound_max(res), "suitability_passed": res.suitability["map"]["passed"],
                       "integrals": res.integrals, "convergence": res.convergence,
                       "sampling": res.sampling, "draw_checks": res.suitability.get("draws")}
-        print(label, json.dumps({k: out[label][k] for k in ("map_params", "in_sample", "held_out_random",
-                                                            "suitability_passed", "total_s")}, indent=1))
+        print(label, json.dumps({k: out[label][k] for k in ("map_params", "suitability_passed", "total_s")}),
+              "in", out[label]["in_sample"]["f00_rms_log"], "held", out[label]["held_out_random"]["f00_rms_log"],
+              flush=True)
     return out
 
 
@@ -116,7 +127,7 @@ def main():
     args = ap.parse_args()
     import pbrdf_fit as pf
     from pbrdf_fit._io_util import write_text_atomic
-    from pbrdf_fit.fit.result import _jsonable
+    from pbrdf_fit._json import jsonable as _jsonable
 
     pf.enable_x64()
     report = {"benchmark": "fit", "python": platform.python_version(), "machine": platform.machine(),
