@@ -1,6 +1,5 @@
 """Suitability tests T0–T3 catch seeded non-physical materials and pass physical ones (issue #3)."""
 
-import math
 
 import numpy as np
 import pytest

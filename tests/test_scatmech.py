@@ -5,7 +5,6 @@ live pySCATMECH on fresh random geometries (when it is installed).
 """
 
 import sys
-from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np

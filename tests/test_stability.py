@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import pbrdf_fit as pf
-from model_cases import ALL_MODELS, IDS, params_for
+from model_cases import ALL_MODELS, params_for
 from tolerances import GRAD_FD_REL
 
 HARD_THETA = np.array([0.0, 1e-9, 0.7, 1.3, math.radians(89.999)])

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..errors import FitError
-from .priors import Literature, Prior, TruncatedNormal, prior_from_dict
+from .priors import Literature, Prior, prior_from_dict
 
 __all__ = ["FitParameter", "ParameterSpace", "Entry", "parameter_from_dict"]
 
@@ -240,6 +240,4 @@ def _box(name, prior, spec):
     if prior.coordinate == "log" and lo <= 0:
         raise FitError(f"parameter {name!r}: a log-coordinate prior needs a positive lower bound "
                        f"(got {lo:g})")
-    if isinstance(prior, TruncatedNormal) and not (math.isfinite(lo) and math.isfinite(hi)):
-        pass  # an unbounded side is fine for the local optimizer and the sampler
     return float(lo), float(hi)

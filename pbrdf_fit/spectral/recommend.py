@@ -90,5 +90,5 @@ def recommend(model, reference_wavelengths, reference_params, dhr, theta_lab_deg
                        f"(max |Δ| {a['max_abs_diff']:.3g} at {a['worst_wavelength_um']:g} µm)")
     why = (f"{choice} is recommended: " + ("it passes T2 and T3" if rows[choice]["ok"] else
            "no approach passes T2 and T3; it fails least badly") +
-           f" and agrees with the sphere best (χ²/n within 1 of the best, simplest first).")
+           " and agrees with the sphere best (χ²/n within 1 of the best, simplest first).")
     return {"choice": choice, "why": why, "reasons": reasons, "approaches": rows}
