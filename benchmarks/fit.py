@@ -54,7 +54,7 @@ def _bound_max(result):
     return t2[0] if t2 else None
 
 
-def ptfe(steps):
+def ptfe(steps, map_only=False):
     import pbrdf_fit as pf
     from pbrdf_fit.fit import fit, prepare
 
@@ -77,8 +77,8 @@ def ptfe(steps):
         t = time.perf_counter()
         res = fit(train, "priest_germer_shadowed", priors, model_options=opts, wavelengths=[0.532],
                   likelihood=dict(dhr="none", bound=bound),
-                  sampler=dict(max_steps=steps) if sample else False,
-                  n_check_draws=10 if sample else 0, progress=False)
+                  sampler=dict(max_steps=steps) if sample and not map_only else False,
+                  n_check_draws=10 if sample and not map_only else 0, progress=False)
         total = time.perf_counter() - t
         kw = dict(model_options=opts, wavelengths=[0.532], likelihood=dict(dhr="none", bound=False))
         obj = prepare(train, "priest_germer_shadowed", priors, **kw)
@@ -124,6 +124,8 @@ def main():
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--skip-ptfe", action="store_true")
     ap.add_argument("--skip-paint", action="store_true")
+    ap.add_argument("--map-only", action="store_true", help="PTFE: MAP fits only (no posterior)")
+    ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
     import pbrdf_fit as pf
     from pbrdf_fit._io_util import write_text_atomic
@@ -133,12 +135,12 @@ def main():
     report = {"benchmark": "fit", "python": platform.python_version(), "machine": platform.machine(),
               "steps_max": args.steps, "cases": {}}
     if not args.skip_ptfe:
-        report["cases"]["ptfe_532"] = ptfe(args.steps)
-        write_text_atomic(OUT, json.dumps(_jsonable(report), indent=1) + "\n")
+        report["cases"]["ptfe_532"] = ptfe(args.steps, args.map_only)
+        write_text_atomic(Path(args.out), json.dumps(_jsonable(report), indent=1) + "\n")
     if not args.skip_paint:
         report["cases"]["white_paint_5l"] = white_paint(args.steps)
-    write_text_atomic(OUT, json.dumps(_jsonable(report), indent=1) + "\n")
-    print(f"wrote {OUT}")
+    write_text_atomic(Path(args.out), json.dumps(_jsonable(report), indent=1) + "\n")
+    print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":
