@@ -18,7 +18,7 @@ from ..models import model as build_model
 from .data import fit_data
 from .diagnostics import convergence, posterior_predictive_check, to_inference_data
 from .likelihood import LikelihoodOptions, Objective
-from .optimize import find_map
+from .optimize import find_map, start_coordinates
 from .parameters import ParameterSpace
 from .._json import jsonable as _jsonable
 from .result import FitResult
@@ -96,10 +96,7 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
     timings["prepare_s"] = time.perf_counter() - t
     space = obj.space
     opt_kw = dict(optimizer or {})
-    start = opt_kw.get("start")
-    from .optimize import _default_start
-
-    u0 = space.to_u(np.asarray(start, float) if start is not None else _default_start(space))
+    u0 = start_coordinates(space, opt_kw.get("start"))
     timings["compile_s"] = obj.warm_up(u0)
     mp = find_map(obj, seed=seed, **opt_kw)
     timings["map_s"] = mp.seconds

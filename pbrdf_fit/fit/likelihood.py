@@ -279,8 +279,9 @@ class Objective:
     def calibrate_margin(self, u, rtol=1e-7) -> dict:
         """Error of the inner fixed-order bound against the adaptive integral at ``u``.
 
-        Returns ``{"max_abs_error", "margin", "rule", "order"}``; raises if the error exceeds the
-        configured margin (the constraint would then not be conservative).
+        Returns ``{"max_abs_error", "margin", "rule", "order"}`` for the result record; an error
+        above the margin means the inner constraint was not conservative there (the accurate T2/T3
+        on the result are the verdict either way).
         """
         o = self.options
         p = self.space.params_numpy(u)
@@ -291,5 +292,4 @@ class Objective:
         ref = np.asarray(ref)
         bound = lambda r: r[..., 0] + np.sqrt(np.sum(r[..., 1:] ** 2, -1))  # noqa: E731
         err = float(np.max(np.abs(bound(inner) - bound(ref))))
-        info = {"max_abs_error": err, "margin": o.margin, "rule": o.rule, "order": o.order}
-        return info
+        return {"max_abs_error": err, "margin": o.margin, "rule": o.rule, "order": o.order}

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import FitError
 
-__all__ = ["MapResult", "find_map", "RESULT_CODES"]
+__all__ = ["MapResult", "find_map", "start_coordinates", "RESULT_CODES"]
 
 RESULT_CODES = {
     nlopt.SUCCESS: "success", nlopt.STOPVAL_REACHED: "stopval reached",
@@ -119,7 +119,7 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
     space = objective.space
     lo, hi = space.bounds_u()
     rng = np.random.default_rng(seed)
-    u_start = space.to_u(_default_start(space) if start is None else np.asarray(start, float))
+    u_start = start_coordinates(space, start)
     if u_start.shape != (space.ndim,):
         raise FitError(f"start has {u_start.size} values; the fit has {space.ndim} free "
                        f"coordinates {space.labels}")
@@ -169,6 +169,11 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
         seconds=time.perf_counter() - t0,
         starts=[{"logpost": float(r["logpost"]), "max_violation": r["violation"],
                  "termination": RESULT_CODES.get(r["code"], str(r["code"]))} for r in runs])
+
+
+def start_coordinates(space, start=None) -> np.ndarray:
+    """Coordinates of a natural-space ``start`` (default: each prior's mean or box centre)."""
+    return space.to_u(_default_start(space) if start is None else np.asarray(start, float))
 
 
 def _default_start(space):

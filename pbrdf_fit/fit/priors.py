@@ -41,7 +41,8 @@ class Prior:
 
     @property
     def support(self) -> tuple[float, float]:
-        raise NotImplementedError
+        """(lower, upper); priors without bounds override this."""
+        return (self.lower, self.upper)
 
     def logpdf(self, x):
         raise NotImplementedError
@@ -77,10 +78,6 @@ class Uniform(Prior):
         _check(self.kind, np.isfinite([self.lower, self.upper]).all() and self.upper > self.lower,
                f"needs finite lower < upper (got lower={self.lower!r}, upper={self.upper!r})")
 
-    @property
-    def support(self):
-        return (self.lower, self.upper)
-
     def logpdf(self, x):
         return jnp.where(self._inside(x), -math.log(self.upper - self.lower), -jnp.inf)
 
@@ -98,10 +95,6 @@ class LogUniform(Prior):
     def __post_init__(self):
         _check(self.kind, np.isfinite([self.lower, self.upper]).all() and 0 < self.lower < self.upper,
                f"needs 0 < lower < upper (got lower={self.lower!r}, upper={self.upper!r})")
-
-    @property
-    def support(self):
-        return (self.lower, self.upper)
 
     def logpdf(self, x):
         safe = jnp.where(self._inside(x), x, 1.0)
@@ -152,10 +145,6 @@ class TruncatedNormal(Prior):
         _check(self.kind, mass > 1e-12, f"[{self.lower:g}, {self.upper:g}] holds no probability "
                f"of N({self.mu:g}, {self.sd:g}) (mass {mass:.2e})")
 
-    @property
-    def support(self):
-        return (self.lower, self.upper)
-
     def _log_mass(self):
         a = ndtr((self.lower - self.mu) / self.sd) if math.isfinite(self.lower) else 0.0
         b = ndtr((self.upper - self.mu) / self.sd) if math.isfinite(self.upper) else 1.0
@@ -191,10 +180,6 @@ class Literature(Prior):
         _check(self.kind, self.part in ("n", "k"), f"part = {self.part!r}; allowed 'n' or 'k'")
         _check(self.kind, self.rel_sd >= 0 and self.abs_sd > 0,
                f"needs rel_sd >= 0 and abs_sd > 0 (got {self.rel_sd!r}, {self.abs_sd!r})")
-
-    @property
-    def support(self):
-        return (self.lower, self.upper)
 
     def at(self, wavelength_um: float) -> TruncatedNormal:
         from ..errors import DataError

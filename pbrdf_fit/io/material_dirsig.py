@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io_util import write_text_atomic
+from .._json import jsonable
 from ..errors import DataError, ModelError
 from ..hemisphere.emissivity import emissivity_from_first_row
 
@@ -141,11 +142,9 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
         "ems_separable_max_error": separable_err,
         "provenance": [{"path": str(p), "sha256": _sha256(p)} for p in provenance],
     }
-    from .._json import jsonable as _jsonable
-
     paths = {}
     for suffix, text in ((".params", "\n".join(params) + "\n"), (".ems", "\n".join(ems) + "\n"),
-                         (".json", json.dumps(_jsonable(sidecar), indent=1) + "\n"), (".mat", mat)):
+                         (".json", json.dumps(jsonable(sidecar), indent=1) + "\n"), (".mat", mat)):
         paths[suffix] = folder / f"{name}{suffix}"
         write_text_atomic(paths[suffix], text)
     return paths
