@@ -13,6 +13,7 @@ from scipy import stats
 
 import pbrdf_fit as pf
 from pbrdf_fit.errors import FitError
+from pbrdf_fit.fit.sample import ChainFile
 from pbrdf_fit.fit import (FitResult, LikelihoodOptions, Objective, ParameterSpace, fit, fit_data,
                            find_map, sample_posterior)
 
@@ -129,8 +130,6 @@ RESUME_SCRIPT = textwrap.dedent("""
 
 
 def test_killed_sampler_resumes_without_losing_steps(tmp_path):
-    import emcee
-
     path, start = tmp_path / "chain.h5", tmp_path / "u.npy"
     tests = os.path.dirname(__file__)
     script = RESUME_SCRIPT.format(tests=tests, start=str(start), path=str(path))
@@ -141,9 +140,9 @@ def test_killed_sampler_resumes_without_losing_steps(tmp_path):
         while time.time() < deadline and proc.poll() is None:
             time.sleep(0.5)
             if path.exists():
-                try:
-                    saved = emcee.backends.HDFBackend(str(path), read_only=True).iteration
-                except (OSError, KeyError):
+                try:   # reading locks the file: the sampler's ChainFile must wait, not die
+                    saved = ChainFile(str(path), name="mcmc", read_only=True).iteration
+                except (OSError, KeyError, FitError):
                     continue
                 if saved >= 40:
                     break
@@ -151,7 +150,7 @@ def test_killed_sampler_resumes_without_losing_steps(tmp_path):
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
-    before = emcee.backends.HDFBackend(str(path), read_only=True)
+    before = ChainFile(str(path), name="mcmc", read_only=True)
     n_before, chain_before = before.iteration, before.get_chain()
     last = before.get_last_sample().coords
     obj, _ = _objective(PAINT, PAINT_TRUTH, PAINT_PRIORS, np.random.default_rng(5))
@@ -162,6 +161,25 @@ def test_killed_sampler_resumes_without_losing_steps(tmp_path):
     moved = np.any(res.chain[n_before] != last, axis=1)
     # each walker's first new position is its last saved one or a stretch-move proposal from it
     assert np.all(np.isfinite(res.log_prob[n_before:])) and moved.any()
+
+
+def test_chain_file_waits_for_a_reader_instead_of_dying(tmp_path):
+    """A second process reading the chain (a monitor, a report) locks the HDF5 file; a save waits."""
+    path = tmp_path / "chain.h5"
+    backend = ChainFile(str(path), name="mcmc")
+    backend.reset(4, 2)
+    hold = ("import h5py, sys, time; f = h5py.File(sys.argv[1], 'r'); print('open', flush=True); "
+            "time.sleep(1.5); f.close()")
+    proc = subprocess.Popen([sys.executable, "-c", hold, str(path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "open"
+        with backend.open("a") as f:       # emcee's own HDFBackend raises BlockingIOError here
+            f["mcmc"].attrs["touched"] = 1
+    finally:
+        proc.communicate()
+    assert proc.returncode == 0
+    with ChainFile(str(path), name="mcmc", read_only=True).open() as f:
+        assert f["mcmc"].attrs["touched"] == 1
 
 
 def test_bad_input_raises_fit_error_before_long_work():

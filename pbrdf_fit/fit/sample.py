@@ -15,6 +15,7 @@ resumes from the last saved step (nothing saved is lost, the chain continues fro
 
 from __future__ import annotations
 
+import errno
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +25,37 @@ import numpy as np
 
 from ..errors import FitError
 
-__all__ = ["SampleResult", "sample_posterior", "initial_ball"]
+__all__ = ["SampleResult", "sample_posterior", "initial_ball", "ChainFile"]
+
+#: How long a save waits for another process (a report, a progress monitor) to release the chain file.
+LOCK_WAIT_S = 60.0
+
+
+class ChainFile(emcee.backends.HDFBackend):
+    """emcee's HDF5 backend, tolerant of a reader briefly holding the file.
+
+    HDF5 locks the file while a reader has it open; emcee's backend reopens the file for every step
+    and would die with ``BlockingIOError`` the moment anything else (a monitor, a report being built
+    from the partial chain) is reading it. This subclass retries the open for up to
+    :data:`LOCK_WAIT_S` seconds before giving up with an error that names the file.
+    """
+
+    def open(self, mode="r"):
+        deadline = time.monotonic() + LOCK_WAIT_S
+        delay = 0.01
+        while True:
+            try:
+                return super().open(mode)
+            except OSError as exc:
+                locked = isinstance(exc, BlockingIOError) or exc.errno == errno.EAGAIN \
+                    or "unable to lock file" in str(exc)
+                if not locked:
+                    raise
+                if time.monotonic() > deadline:
+                    raise FitError(f"{self.filename}: the chain file stayed locked by another "
+                                   f"process for {LOCK_WAIT_S:.0f} s") from exc
+                time.sleep(delay)
+                delay = min(2 * delay, 0.5)
 
 
 @dataclass
@@ -94,7 +125,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     if backend_path is not None:
         path = Path(backend_path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        backend = emcee.backends.HDFBackend(str(path), name="mcmc")
+        backend = ChainFile(str(path), name="mcmc")
         if path.exists() and resume and _iterations(backend) > 0:
             if backend.shape != (nwalkers, ndim):
                 raise FitError(f"{path}: saved chain has (walkers, ndim) = {backend.shape}, this fit "
