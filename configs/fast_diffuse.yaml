@@ -3,7 +3,7 @@ name: fast_diffuse
 output: ../reports/runs/fast_diffuse
 seed: 1
 data:
-  goniometer: [../data/white_paint/goniometer_scalar.csv]
+  goniometer: [../data/white_paint/goniometer_scalar.csv, ../data/white_paint/goniometer_mueller.csv]
   dhr: {path: ../data/white_paint/dhr.txt, format: two-column, theta_i_deg: 8, specular_included: true}
 model:
   preset: priest_germer
@@ -12,7 +12,7 @@ parameters:
   rho_L: {prior: uniform, lower: 0.0, upper: 1.0}
 fit:
   likelihood: {dhr: none, bound: false}
-  sampler: {max_steps: 300, check_every: 100, nwalkers: 8}
+  sampler: {max_steps: 300, check_every: 100, nwalkers: 12}
   n_check_draws: 2
 spectral: {approach: recommend}
 export: {enabled: true}

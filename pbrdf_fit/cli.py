@@ -1,4 +1,8 @@
-"""The ``pbrdf-fit`` command line. Exit codes: 0 ok, 1 material failed its tests, 2 bad input."""
+"""The ``pbrdf-fit`` command line.
+
+Exit codes: 0 ok, 1 the material failed its tests, 2 bad input (one line on stderr naming the file,
+key or parameter), 130 interrupted (Ctrl-C; re-run the same command to resume).
+"""
 
 from __future__ import annotations
 
@@ -44,7 +48,70 @@ def _cmd_validate(args) -> int:
     return 0
 
 
-COMMANDS = {"demo": _cmd_demo, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate}
+def _cmd_check(args) -> int:
+    from .checks.material_file import check_material_file
+
+    sd = None
+    if args.dhr:
+        from .io import load_dhr_spectrum
+
+        sd = load_dhr_spectrum(args.dhr, format=args.dhr_format, theta_i_deg=args.theta_lab)
+    report, agreement = check_material_file(args.material, dhr=sd, constituent=args.constituent)
+    print(report.summary())
+    if agreement:
+        print(f"sphere agreement at θ = {agreement['theta_lab_deg']:g}°: χ²/n "
+              f"{agreement['chi2_per_point']:.3g}, max |Δ| {agreement['max_abs_diff']:.3g} "
+              f"at {agreement['worst_wavelength_um']:g} µm")
+    print(f"pbrdf-fit check: {args.material}: {'PASS' if report.passed else 'FAIL'}")
+    return 0 if report.passed else 1
+
+
+def _cmd_init(args) -> int:
+    from pathlib import Path
+
+    from ._io_util import write_text_atomic
+    from .errors import ConfigError
+    from .starter import starter_config
+
+    path = Path(args.path)
+    if path.exists() and not args.force:
+        raise ConfigError(f"{path}: exists; choose another path or pass --force")
+    options = {}
+    for item in args.option or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--option {item!r}: expected KEY=VALUE (YAML value)")
+        import yaml
+
+        options[key] = yaml.safe_load(value)
+    text = starter_config(args.name or path.stem, args.preset, options,
+                          goniometer=args.goniometer or ["goniometer.csv"], dhr=args.dhr)
+    write_text_atomic(path, text)
+    print(f"pbrdf-fit init: wrote {path}; edit the data paths and priors, then "
+          f"`pbrdf-fit validate {path}`")
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import ReportInputs, write_report
+
+    inputs = ReportInputs.from_run_folder(args.run)
+    path, info = write_report(inputs, args.out)
+    print(f"pbrdf-fit report: wrote {path}"
+          + (f" (figures not drawn: {', '.join(info['failed'])})" if info["failed"] else ""))
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from .run import export_from_folder
+
+    paths = export_from_folder(args.run, out=args.out, force=args.force)
+    print("pbrdf-fit export: wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+COMMANDS = {"demo": _cmd_demo, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate,
+            "check": _cmd_check, "init": _cmd_init, "report": _cmd_report, "export": _cmd_export}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -57,6 +124,28 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
     v = sub.add_parser("validate", help="check a run configuration without running it")
     v.add_argument("config")
+    c = sub.add_parser("check", help="suitability tests T0-T3 on an exported material (NAME.mat)")
+    c.add_argument("material")
+    c.add_argument("--dhr", help="sphere DHR spectrum for T1 and the sphere agreement")
+    c.add_argument("--dhr-format", default=None, help="its format (pf.DHR_FORMATS; default detected)")
+    c.add_argument("--theta-lab", type=float, default=None, help="its incidence angle (deg)")
+    c.add_argument("--constituent", default=None, help="refractive-index page for T0 (e.g. Al)")
+    i = sub.add_parser("init", help="write a commented starter run file")
+    i.add_argument("path", nargs="?", default="run.yaml")
+    i.add_argument("--preset", default="priest_germer_shadowed", help="model preset (pbrdf-fit presets)")
+    i.add_argument("--option", action="append", help="model option KEY=VALUE (YAML), repeatable")
+    i.add_argument("--goniometer", action="append", help="goniometer file(s)")
+    i.add_argument("--dhr", help="sphere DHR spectrum")
+    i.add_argument("--name", help="run name (default: the file's stem)")
+    i.add_argument("--force", action="store_true", help="overwrite an existing file")
+    rp = sub.add_parser("report", help="(re)write the HTML report of a finished run folder")
+    rp.add_argument("run")
+    rp.add_argument("--out", default=None, help="report path (default RUN/report.html)")
+    e = sub.add_parser("export", help="(re)export the material files of a finished run folder")
+    e.add_argument("run")
+    e.add_argument("--out", default=None, help="folder (default: the run folder)")
+    e.add_argument("--force", action="store_true", help="export a material that fails its tests "
+                   "(recorded as forced in the files)")
     s = sub.add_parser("presets", help="list the named model presets and their parameters")
     s.add_argument("-v", "--verbose", action="store_true", help="print each preset's equations")
     return p
@@ -71,8 +160,13 @@ def main(argv=None) -> int:
     try:
         return COMMANDS[args.command](args)
     except PbrdfError as e:
-        print(f"pbrdf-fit {args.command}: error: {e}", file=sys.stderr)
+        print(f"pbrdf-fit {args.command}: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"pbrdf-fit {args.command}: interrupted; nothing half-written was left. Run the same "
+              "command again to resume (the MAP and the saved sampler steps are reused).",
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ A run file (see ``configs/*.yaml`` and ``pbrdf-fit init``)::
       n_check_draws: 10
     spectral: {approach: recommend, negative_gain: clamp}
     export: {enabled: true, force: false, material_id: 1}
+    report: {enabled: true}                # <output>/report.html
+    scenes: []                             # scene specs (pbrdf_fit.scene), rendered into the report
 
 Unknown keys are errors naming the nearest valid key and the line; types are checked; files must
 exist. :func:`resolve` returns the complete configuration with every default filled in and paths
@@ -71,6 +73,8 @@ SCHEMA = {
     }, {}),
     "spectral": ({"approach": (str, "recommend"), "negative_gain": (str, "clamp")}, {}),
     "export": ({"enabled": (bool, True), "force": (bool, False), "material_id": (int, 1)}, {}),
+    "report": ({"enabled": (bool, True)}, {}),
+    "scenes": (list, []),
 }
 REQUIRED = {"name", "data", "model", "parameters", "data.goniometer", "model.preset"}
 PATHS = {"output", "data.goniometer", "data.column_map", "data.dhr.path"}

@@ -1,11 +1,17 @@
 """The main job: load → fit → check → interpolate spectrally → export, from one run file.
 
 ``pf.run(path)`` and ``pbrdf-fit run PATH`` do the same. Everything lands in the run's output
-folder: ``resolved_config.yaml`` (written first; re-running from it repeats the run), ``fit.nc``
-(the :class:`~pbrdf_fit.fit.FitResult`), ``chain.h5`` (the sampler's resumable backend),
-``summary.json`` (verdict, suitability table, timings) and the material files of
-:func:`pbrdf_fit.export_material`. The exit code is 0 when the material passes its tests and is
-exported, 1 when it fails them (nothing exported unless ``export.force``), 2 for bad input.
+folder: ``resolved_config.yaml`` (written first; re-running from it repeats the run), ``map.json``
+(the MAP, reused when the same problem is run again), ``chain.h5`` (the sampler's resumable
+backend), ``fit.nc`` (the :class:`~pbrdf_fit.fit.FitResult`), ``scenes/`` (check renders),
+``report.html`` (the self-contained diagnostic report), ``summary.json`` (verdict, suitability
+table, timings) and the material files of :func:`pbrdf_fit.export_material`. The exit code is 0
+when the material passes its tests and is exported, 1 when it fails them (nothing exported unless
+``export.force``), 2 for bad input.
+
+An interrupted run (Ctrl-C) leaves no half-written file (every file is written atomically and the
+material's ``.mat`` last); running the same configuration again reuses the MAP and continues the
+sampler from its last saved step.
 """
 
 from __future__ import annotations
@@ -53,10 +59,31 @@ def _preflight(cfg):
         parameter_from_dict(k, v)
 
 
+def _export(cfg, out, material, report, res, sd, force):
+    from .io.material_dirsig import export_material
+
+    return export_material(out, cfg["name"], material, report, model_spec=res.model_spec,
+                           material_id=cfg["export"]["material_id"], force=force,
+                           posterior=res.convergence,
+                           provenance=[*cfg["data"]["goniometer"],
+                                       *([cfg["data"]["dhr"]["path"]] if sd is not None else [])],
+                           draws=res.suitability.get("draws"))
+
+
+def export_from_folder(folder, out=None, force=False) -> dict:
+    """Export the material of a finished run folder again (e.g. ``force`` after a failed test, or
+    into another folder); the tests recorded by the run decide, nothing is re-fitted."""
+    from .report import ReportInputs
+
+    inputs = ReportInputs.from_run_folder(folder)
+    tests = SuitabilityReport([TestResult(**t) for t in inputs.summary["suitability"]["tests"]])
+    return _export(inputs.cfg, Path(out) if out else Path(folder), inputs.material, tests,
+                   inputs.result, inputs.dhr, force)
+
+
 def run(config, progress=True, echo=print) -> dict:
     """Run the main job described by ``config`` (a path or a mapping); returns the summary."""
     from .fit import fit
-    from .io.material_dirsig import export_material
     from .spectral import check_material, interpolate, recommend
 
     cfg = load_config(config) if isinstance(config, (str, Path)) else resolve(config)
@@ -76,7 +103,7 @@ def run(config, progress=True, echo=print) -> dict:
               wavelengths=cfg["data"]["wavelengths"], dhr=sd,
               dhr_theta_deg=cfg["data"]["dhr"].get("theta_i_deg"), likelihood=f["likelihood"],
               optimizer=f["optimizer"], sampler=sampler, n_check_draws=f["n_check_draws"],
-              seed=cfg["seed"], progress=progress,
+              seed=cfg["seed"], progress=progress, map_checkpoint=out / "map.json",
               backend_path=None if sampler is False else out / "chain.h5")
     res.save(out / "fit.nc")
     steps["fit_s"] = time.perf_counter() - t0 - steps["load_s"]
@@ -100,18 +127,14 @@ def run(config, progress=True, echo=print) -> dict:
         mat_report, agreement = check_material(material, sd)
         rec = None
     steps["spectral_s"] = time.perf_counter() - t1
+    scenes = {}
     fit_tests = [TestResult(**t) for t in res.suitability["map"]["tests"] if t["name"].startswith(("T0", "T1"))]
     report = SuitabilityReport(fit_tests + list(mat_report.results))
     exported, export_error = None, None
     if cfg["export"]["enabled"]:
         try:
-            paths = export_material(out, cfg["name"], material, report,
-                                    model_spec=res.model_spec, material_id=cfg["export"]["material_id"],
-                                    force=cfg["export"]["force"], posterior=res.convergence,
-                                    provenance=[*cfg["data"]["goniometer"],
-                                                *([cfg["data"]["dhr"]["path"]] if sd is not None else [])],
-                                    draws=res.suitability.get("draws"))
-            exported = {k: str(v) for k, v in paths.items()}
+            exported = {k: str(v) for k, v in _export(cfg, out, material, report, res, sd,
+                                                       cfg["export"]["force"]).items()}
         except ModelError as e:
             export_error = str(e)
     summary = {
@@ -119,11 +142,24 @@ def run(config, progress=True, echo=print) -> dict:
         "recommendation": None if rec is None else {"choice": rec["choice"], "why": rec["why"],
                                                     "reasons": rec["reasons"]},
         "suitability": report.to_dict(), "sphere_agreement": agreement,
-        "fit_feasible": res.feasible, "map_params": res.map_params, "exported": exported,
+        "fit_feasible": res.feasible, "map_termination": res.map["termination"],
+        "sampler_resumed_from": (res.sampling or {}).get("resumed_from"), "map_params": res.map_params, "exported": exported,
         "export_error": export_error, "timings": {**steps, **res.timings,
                                                   "total_s": time.perf_counter() - t0},
         "exit_code": 0 if report.passed and (exported or not cfg["export"]["enabled"]) else 1,
     }
+    if cfg["report"]["enabled"]:
+        from .report import ReportInputs, write_report
+
+        t2 = time.perf_counter()
+        inputs = ReportInputs(cfg=cfg, tables=tables, dhr=sd, result=res, material=material,
+                              summary=summary, scenes=scenes)
+        path, info = write_report(inputs, out / "report.html")
+        summary["report"] = {"path": str(path), "failed_figures": info["failed"],
+                             "figure_s": info["seconds"]}
+        summary["timings"]["report_s"] = time.perf_counter() - t2
+        summary["timings"]["total_s"] = time.perf_counter() - t0
+        echo(f"[{cfg['name']}] report: {path}")
     from ._json import jsonable as _jsonable
 
     write_text_atomic(out / "summary.json", json.dumps(_jsonable(summary), indent=1) + "\n")

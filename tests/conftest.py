@@ -30,6 +30,25 @@ def shared_data():
     return SHARED_DATA
 
 
+FAST_RUN = ROOT / "configs" / "fast_diffuse.yaml"
+
+
+@pytest.fixture(scope="session")
+def fast_run(tmp_path_factory):
+    """(output folder, summary) of one run of configs/fast_diffuse.yaml, shared by the run and
+    report tests (the run itself is what test_run checks)."""
+    import yaml
+
+    from pbrdf_fit.config import resolve
+    from pbrdf_fit.run import run
+
+    out = tmp_path_factory.mktemp("fast_run") / "a"
+    raw = yaml.safe_load(FAST_RUN.read_text())
+    raw["output"] = str(out)
+    summary = run(resolve(raw, source=FAST_RUN), progress=False, echo=lambda *a: None)
+    return out, summary
+
+
 def have_scatmech() -> bool:
     try:
         import pySCATMECH.brdf  # noqa: F401

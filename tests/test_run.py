@@ -24,13 +24,13 @@ def _raw(**changes):
     return raw
 
 
-def test_run_end_to_end_and_again_from_the_resolved_config(tmp_path):
-    cfg = resolve(_raw(output=str(tmp_path / "a")), source=FAST)
-    s1 = run(cfg, progress=False, echo=lambda *a: None)
-    out = tmp_path / "a"
-    for name in ("resolved_config.yaml", "fit.nc", "summary.json", "fast_diffuse.mat",
-                 "fast_diffuse.params", "fast_diffuse.ems", "fast_diffuse.json", "chain.h5"):
+def test_run_end_to_end_and_again_from_the_resolved_config(tmp_path, fast_run):
+    out, s1 = fast_run
+    for name in ("resolved_config.yaml", "fit.nc", "summary.json", "fast_diffuse.mat", "map.json",
+                 "fast_diffuse.params", "fast_diffuse.ems", "fast_diffuse.json", "chain.h5",
+                 "report.html"):
         assert (out / name).is_file(), name
+    assert not list(out.glob("*.tmp*")) and not list(out.glob(".*"))
     assert s1["exit_code"] == 0 and s1["passed"] and s1["approach"] in ("I", "II", "III")
     again = load_config(out / "resolved_config.yaml")
     again["output"] = str(tmp_path / "b")
@@ -39,6 +39,42 @@ def test_run_end_to_end_and_again_from_the_resolved_config(tmp_path):
     j1 = json.loads((out / "fast_diffuse.json").read_text())
     j2 = json.loads((tmp_path / "b" / "fast_diffuse.json").read_text())
     assert j1["interpolation"] == j2["interpolation"]
+    assert "restored" not in s2.get("map_termination", "")  # a new folder: nothing to restore
+
+
+def test_export_and_check_verbs_on_a_finished_run(tmp_path, fast_run, capsys):
+    out, _ = fast_run
+    assert main(["export", str(out), "--out", str(tmp_path / "x")]) == 0
+    for suffix in (".mat", ".params", ".ems", ".json"):
+        a, b = (out / f"fast_diffuse{suffix}").read_text(), (tmp_path / "x" / f"fast_diffuse{suffix}").read_text()
+        assert a == b, suffix
+    capsys.readouterr()
+    assert main(["check", str(out / "fast_diffuse.mat")]) == 0
+    text = capsys.readouterr().out
+    assert "T2 interpolated DHR: PASS" in text and "T3 emission polarization: PASS" in text
+    # a hand-edited parameter file no longer matches its sidecar: reported, never trusted
+    params = (tmp_path / "x" / "fast_diffuse.params").read_text().splitlines()
+    i = next(k for k, line in enumerate(params) if line.strip() == "REFERENCE_BEGIN") + 2
+    wl, value = params[i].split()[:2]
+    params[i] = f"{wl} {float(value) * 1.2!r}"
+    (tmp_path / "x" / "fast_diffuse.params").write_text("\n".join(params) + "\n")
+    assert main(["check", str(tmp_path / "x" / "fast_diffuse.mat")]) == 2
+    err = capsys.readouterr().err
+    assert "disagree on reference parameter rho_L" in err and len(err.strip().splitlines()) == 1
+
+
+def test_init_writes_a_valid_commented_starter(tmp_path, capsys):
+    path = tmp_path / "starter.yaml"
+    gonio = str(ROOT / "data" / "white_paint" / "goniometer_mueller.csv")
+    dhr = str(ROOT / "data" / "white_paint" / "dhr.txt")
+    assert main(["init", str(path), "--preset", "priest_germer_shadowed", "--option",
+                 "bulk=[polarized_bulk]", "--goniometer", gonio, "--dhr", dhr]) == 0
+    cfg = load_config(path)
+    assert set(cfg["parameters"]) == {"n", "k", "sigma", "rho_B"}
+    assert cfg["model"]["options"] == {"bulk": ["polarized_bulk"]}
+    assert path.read_text().count("#") > 20
+    assert main(["init", str(path)]) == 2           # never overwrites without --force
+    assert "exists" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("edit, pattern", [

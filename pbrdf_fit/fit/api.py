@@ -7,8 +7,11 @@ without prior, a prior excluding the start, a NaN likelihood, infeasible constra
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 
@@ -18,7 +21,8 @@ from ..models import model as build_model
 from .data import fit_data
 from .diagnostics import convergence, posterior_predictive_check, to_inference_data
 from .likelihood import LikelihoodOptions, Objective
-from .optimize import find_map, start_coordinates
+from .._io_util import write_text_atomic
+from .optimize import MapResult, find_map, start_coordinates
 from .parameters import ParameterSpace
 from .._json import jsonable as _jsonable
 from .result import FitResult
@@ -68,7 +72,7 @@ def suitability_of(objective, params, rtol=1e-6):
 
 def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr=None,
         dhr_theta_deg=None, likelihood=None, elements=True, optimizer=None, sampler=None,
-        n_check_draws=20, seed=0, progress=True, backend_path=None) -> FitResult:
+        n_check_draws=20, seed=0, progress=True, backend_path=None, map_checkpoint=None) -> FitResult:
     """Fit a pBRDF model to goniometer tables (and a sphere DHR spectrum).
 
     Parameters
@@ -88,6 +92,12 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
         MAP-only fit.
     n_check_draws : int
         Posterior draws on which the suitability tests run (the pass fraction is recorded).
+    backend_path : path, optional
+        HDF5 file of the sampler; an interrupted fit resumes from its last saved step.
+    map_checkpoint : path, optional
+        JSON file of the MAP. When it exists and was written for the same problem (model,
+        parameters, data, likelihood, optimizer settings and seed — compared by a SHA-256 key), the
+        optimizer is skipped; otherwise the MAP is found and the file written (atomically).
     """
     timings = {}
     t = time.perf_counter()
@@ -98,7 +108,7 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
     opt_kw = dict(optimizer or {})
     u0 = start_coordinates(space, opt_kw.get("start"))
     timings["compile_s"] = obj.warm_up(u0)
-    mp = find_map(obj, seed=seed, **opt_kw)
+    mp = _checkpointed_map(obj, map_checkpoint, seed, opt_kw)
     timings["map_s"] = mp.seconds
     map_params = space.params_numpy(mp.u)
     calib = obj.calibrate_margin(mp.u) if obj.options.bound else None
@@ -142,6 +152,39 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
         result.suitability["draws"] = _draw_checks(obj, smp, n_check_draws, seed)
         timings["suitability_draws_s"] = time.perf_counter() - t
     return result
+
+
+def _problem_key(obj, seed, opt_kw) -> str:
+    d = obj.data
+    h = hashlib.sha256()
+    h.update(json.dumps(_jsonable({"model": obj.model_spec, "space": obj.space.describe(),
+                                   "options": asdict(obj.options), "seed": seed,
+                                   "optimizer": opt_kw}), sort_keys=True).encode())
+    for name in ("wavelengths", "wl_index", "theta_i", "theta_r", "phi", "f00", "f00_sigma", "m",
+                 "m_sigma", "m_mask", "dhr", "dhr_sigma", "dhr_theta_i"):
+        a = getattr(d, name)
+        if a is not None:
+            h.update(name.encode() + np.ascontiguousarray(np.asarray(a, dtype=np.float64)).tobytes())
+    return h.hexdigest()
+
+
+def _checkpointed_map(obj, path, seed, opt_kw):
+    if path is None:
+        return find_map(obj, seed=seed, **opt_kw)
+    path = Path(path)
+    key = _problem_key(obj, seed, opt_kw)
+    if path.is_file():
+        try:
+            saved = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            saved = None
+        if saved and saved.get("key") == key:
+            mp = MapResult.from_dict(saved["map"])
+            mp.termination = f"{mp.termination} (restored from {path.name})"
+            return mp
+    mp = find_map(obj, seed=seed, **opt_kw)
+    write_text_atomic(path, json.dumps({"key": key, "map": _jsonable(mp.to_dict())}) + "\n")
+    return mp
 
 
 def _draw_checks(obj, smp, n, seed):

@@ -58,6 +58,13 @@ class MapResult:
         d["constraints"] = self.constraints.tolist()
         return d
 
+    @classmethod
+    def from_dict(cls, d) -> "MapResult":
+        d = dict(d)
+        d["u"] = np.asarray(d["u"], dtype=np.float64)
+        d["constraints"] = np.asarray(d["constraints"], dtype=np.float64)
+        return cls(**d)
+
 
 def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constraint_tol):
     n = objective.space.ndim

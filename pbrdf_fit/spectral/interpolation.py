@@ -126,8 +126,23 @@ class InterpolatedMaterial:
 
     # ------------------------------------------------------------------ evaluation
     def first_row(self, theta_deg, wavelengths, rtol=1e-6):
-        """r_j (n_θ, n_λ, 4) on a θ × λ grid, from term-wise adaptive integrals at the references."""
-        th = np.radians(np.asarray(theta_deg, dtype=np.float64))
+        """r_j (n_θ, n_λ, 4) on a θ × λ grid, from term-wise adaptive integrals at the references.
+
+        The integrals at the references do not depend on λ; they are kept per (θ grid, rtol), so
+        a check, a report map and a scene on the same θ grid integrate once.
+        """
+        parts, err = self._reference_rows(theta_deg, rtol)
+        lam = np.asarray(wavelengths, dtype=np.float64)
+        r = self._combine(parts[0], parts[1], lam)          # (n_λ, n_θ, 4)
+        return np.swapaxes(r, 0, 1), err
+
+    def _reference_rows(self, theta_deg, rtol):
+        th_deg = np.asarray(theta_deg, dtype=np.float64)
+        key = (th_deg.tobytes(), float(rtol))
+        cache = self.__dict__.setdefault("_row_cache", {})
+        if key in cache:
+            return cache[key]
+        th = np.radians(th_deg)
         surf, bulk = split_terms(self.model)
         parts, errs = [], []
         for sub in (surf, bulk):
@@ -139,9 +154,10 @@ class InterpolatedMaterial:
                                             rtol=rtol)
             parts.append(np.asarray(res.value))          # (m, n_θ, 4)
             errs.append(float(np.max(np.asarray(res.error))))
-        lam = np.asarray(wavelengths, dtype=np.float64)
-        r = self._combine(parts[0], parts[1], lam)          # (n_λ, n_θ, 4)
-        return np.swapaxes(r, 0, 1), max(errs) if errs else 0.0
+        if len(cache) >= 8:
+            cache.pop(next(iter(cache)))
+        cache[key] = (parts, max(errs) if errs else 0.0)
+        return cache[key]
 
     def mueller(self, theta_i, theta_r, phi, wavelength, part=None):
         """Mueller BRDF (n, 4, 4) of the interpolated material at 1-D arrays of geometry and λ.
@@ -179,6 +195,22 @@ class InterpolatedMaterial:
         g = self.gain_at(lam)[:, None, None]
         kind = APPROACHES[self.approach].gain
         return s + b if kind == "none" else (s + g * b if kind == "bulk" else g * (s + b))
+
+    @classmethod
+    def from_dict(cls, d, model) -> "InterpolatedMaterial":
+        """The inverse of :meth:`to_dict` (``model`` is the :class:`Model` it was built with)."""
+        try:
+            arr = lambda k: None if d.get(k) is None else np.asarray(d[k], dtype=np.float64)  # noqa: E731
+            return cls(approach=APPROACHES.get_checked(d["approach"]).name, model=model,
+                       reference_wavelengths=arr("reference_wavelengths_um"),
+                       reference_params={k: np.asarray(v, dtype=np.float64)
+                                         for k, v in d["reference_params"].items()},
+                       gain_wavelengths=arr("gain_wavelengths_um"), gain=arr("gain"),
+                       theta_lab_deg=d.get("theta_lab_deg"), specular_included=d.get("specular_included"),
+                       negative_gain_policy=d.get("negative_gain_policy", "clamp"),
+                       negative_gain=dict(d.get("negative_gain") or {}))
+        except KeyError as e:
+            raise ModelError(f"interpolated material: missing key {e.args[0]!r}") from e
 
     def to_dict(self) -> dict:
         return {"approach": self.approach, "reference_wavelengths_um": self.reference_wavelengths.tolist(),

@@ -1,0 +1,441 @@
+"""The report's pictures: each function takes :class:`~pbrdf_fit.report.inputs.ReportInputs` and
+returns a matplotlib figure (or ``None`` when the run has nothing to show there).
+
+Figures are registered in :data:`FIGURES` in report order with a section and a caption; the HTML
+layer only iterates the registry. Every model value drawn here is computed from the fitted
+parameters (MAP) with the package's own public functions, never read back from a plot cache.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+from dataclasses import dataclass
+from typing import Callable
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..checks.suitability import DEFAULT_THETA_DEG  # noqa: E402
+from ..hemisphere.emissivity import dolp, emissivity_from_first_row, polarized_bound  # noqa: E402
+from ..registry import Registry  # noqa: E402
+
+__all__ = ["FIGURES", "Figure", "to_data_uri", "model_at_rows"]
+
+DPI = 80
+ELEMENTS = [f"m{i}{j}" for i in range(4) for j in range(4) if (i, j) != (0, 0)]
+#: θ of the report's DHR(θ) curves (accuracy of a plot, not of a test: the tests use their own grid)
+THETA_CURVE_DEG = np.concatenate([np.linspace(0, 80, 41), np.linspace(81, 89.9, 12)])
+
+
+@dataclass(frozen=True)
+class Figure:
+    section: str
+    title: str
+    caption: str
+    make: Callable
+
+
+FIGURES = Registry("report figure")
+
+
+def figure(key, section, title, caption):
+    def deco(fn):
+        FIGURES.register(key, Figure(section, title, caption, fn))
+        return fn
+    return deco
+
+
+def to_data_uri(fig) -> str:
+    """PNG data URI of a figure (the figure is closed)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    plt.close(fig)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+# ---------------------------------------------------------------------------- model at the data
+def _rows_at(table, wl):
+    return table[np.abs(table["wavelength_um"].to_numpy() - wl) < 1e-9]
+
+
+def _bucketed_mueller(inputs, ti, tr, phi, wl):
+    """mueller_brdf at 1-D angle arrays (radians), padded to a power-of-two length so that every
+    figure and wavelength shares a handful of compiled shapes."""
+    from ..models import mueller_brdf
+
+    n = ti.size
+    size = max(256, 1 << int(np.ceil(np.log2(max(n, 1)))))
+    pad = lambda a: np.concatenate([a, np.full(size - n, a[-1] if n else 0.0)])  # noqa: E731
+    F = mueller_brdf(inputs.result.model(), inputs.result.params_at(wl), pad(ti), pad(tr), pad(phi), wl)
+    return np.asarray(F)[:n]
+
+
+def model_at_rows(inputs, rows, wl):
+    """Model Mueller BRDF (n, 4, 4) at the geometry of table ``rows`` with the MAP at ``wl``."""
+    r = np.radians
+    return _bucketed_mueller(inputs, r(rows["theta_i_deg"].to_numpy(float)),
+                             r(rows["theta_r_deg"].to_numpy(float)), r(rows["phi_deg"].to_numpy(float)),
+                             wl)
+
+
+def _all_rows(inputs, wl):
+    """All data rows at ``wl`` with the model's Mueller matrix in column ``F`` (computed once)."""
+    import pandas as pd
+
+    cache = inputs.cache.setdefault("rows", {})
+    if wl not in cache:
+        parts = [_rows_at(t, wl) for t in inputs.tables]
+        parts = [p for p in parts if len(p)]
+        rows = pd.concat(parts, ignore_index=True) if parts else None
+        cache[wl] = None if rows is None else (rows, model_at_rows(inputs, rows, wl))
+    return cache[wl]
+
+
+def _main_incidences(rows, n=4):
+    th, counts = np.unique(np.round(rows["theta_i_deg"].to_numpy(), 3), return_counts=True)
+    keep = th[np.argsort(-counts)[:n]]
+    return np.sort(keep)
+
+
+# ---------------------------------------------------------------------------- data vs model
+@figure("cuts", "Data and model", "In-plane F00 per wavelength",
+        "Measured F00 (points) and the MAP model (lines) in the plane of incidence; negative θr is "
+        "the backward half-plane (φ = 180°). Colours are incidence angles.")
+def fig_cuts(inputs):
+    wls = inputs.result.wavelengths
+    fig, axes = plt.subplots(1, len(wls), figsize=(4.2 * len(wls), 3.4), squeeze=False)
+    for ax, wl in zip(axes[0], wls):
+        got = _all_rows(inputs, wl)
+        if got is None:
+            ax.set_visible(False)
+            continue
+        rows = got[0]
+        phi = np.radians(rows["phi_deg"].to_numpy())
+        inplane = np.abs(np.sin(phi)) < np.sin(np.radians(2.0))
+        sub = rows[inplane]
+        for c, ti in enumerate(_main_incidences(sub if len(sub) else rows)):
+            color = f"C{c}"
+            s = sub[np.abs(sub["theta_i_deg"] - ti) < 1e-3]
+            if len(s):
+                signed = np.where(np.cos(np.radians(s["phi_deg"])) > 0, 1, -1) * s["theta_r_deg"]
+                ax.plot(signed, s["f00"], ".", ms=3, color=color)
+            tr = np.linspace(-89, 89, 357)
+            F = _bucketed_mueller(inputs, np.full(tr.size, np.radians(ti)), np.radians(np.abs(tr)),
+                                  np.where(tr >= 0, 0.0, np.pi), wl)
+            ax.plot(tr, F[..., 0, 0], "-", lw=1, color=color, label=f"θi = {ti:g}°")
+        ax.set_yscale("log")
+        ax.set_xlabel("signed θr (deg)")
+        ax.set_ylabel("F00 (sr⁻¹)")
+        ax.set_title(f"{wl:g} µm" + ("" if len(sub) else " (no in-plane data: model only)"))
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+@figure("parity", "Data and model", "Data against model, all points",
+        "Every measured F00 against the MAP model at the same geometry (log axes); the dashed lines "
+        "are ±2σ of the stated measurement uncertainty at its median.")
+def fig_parity(inputs):
+    wls = inputs.result.wavelengths
+    fig, axes = plt.subplots(1, len(wls), figsize=(3.6 * len(wls), 3.4), squeeze=False)
+    for ax, wl in zip(axes[0], wls):
+        got = _all_rows(inputs, wl)
+        if got is None:
+            ax.set_visible(False)
+            continue
+        rows, F = got[0], got[1][:, 0, 0]
+        d = rows["f00"].to_numpy()
+        ax.loglog(F, d, ".", ms=2, alpha=0.6)
+        lo, hi = max(min(F.min(), d[d > 0].min()), 1e-8), max(F.max(), d.max())
+        xs = np.array([lo, hi])
+        rel = float(np.median(rows["f00_sigma"] / rows["f00"]))
+        ax.plot(xs, xs, "k-", lw=0.8)
+        for s in (-2, 2):
+            ax.plot(xs, xs * np.exp(s * rel), "k--", lw=0.6)
+        rms = float(np.sqrt(np.mean(np.log(np.maximum(d, 1e-300) / F) ** 2))) if np.all(F > 0) else np.nan
+        ax.set_title(f"{wl:g} µm: rms log residual {rms:.3g}")
+        ax.set_xlabel("model F00")
+        ax.set_ylabel("data F00")
+    fig.tight_layout()
+    return fig
+
+
+def _proj(rows):
+    th, ph = rows["theta_r_deg"].to_numpy(), np.radians(rows["phi_deg"].to_numpy())
+    return th * np.cos(ph), th * np.sin(ph)
+
+
+@figure("residual_maps", "Data and model", "Residual maps",
+        "log(F00 data / model) over the viewing hemisphere (θr cos φ, θr sin φ; the specular "
+        "direction is at +θi on the horizontal axis), one row per wavelength, one column per "
+        "incidence angle.")
+def fig_residual_maps(inputs):
+    wls = inputs.result.wavelengths
+    per = {wl: _all_rows(inputs, wl) for wl in wls}
+    ncol = max((len(_main_incidences(r[0])) for r in per.values() if r is not None), default=0)
+    if not ncol:
+        return None
+    fig, axes = plt.subplots(len(wls), ncol, figsize=(2.7 * ncol + 0.8, 2.5 * len(wls)), squeeze=False)
+    lim = 0.0
+    panels = []
+    for i, wl in enumerate(wls):
+        if per[wl] is None:
+            continue
+        rows, F = per[wl][0], per[wl][1][:, 0, 0]
+        res = np.log(np.maximum(rows["f00"].to_numpy(), 1e-300) / np.maximum(F, 1e-300))
+        for j, ti in enumerate(_main_incidences(rows)):
+            sel = np.abs(rows["theta_i_deg"].to_numpy() - ti) < 1e-3
+            panels.append((axes[i, j], rows[sel], res[sel], f"{wl:g} µm, θi = {ti:g}°"))
+            lim = max(lim, float(np.percentile(np.abs(res[sel]), 98)))
+    lim = lim or 1.0
+    sc = None
+    for ax, rows, res, title in panels:
+        x, y = _proj(rows)
+        sc = ax.scatter(x, y, c=res, s=6, cmap="RdBu_r", vmin=-lim, vmax=lim)
+        ax.set_aspect("equal")
+        ax.set_xlim(-92, 92)
+        ax.set_ylim(-92, 92)
+        ax.set_title(title, fontsize=8)
+        ax.tick_params(labelsize=6)
+    for ax in axes.flat:
+        if not ax.collections:
+            ax.set_visible(False)
+    if sc is not None:
+        fig.colorbar(sc, ax=axes.ravel().tolist(), shrink=0.8, label="log residual")
+    return fig
+
+
+@figure("mueller_maps", "Data and model", "Mueller element residuals",
+        "Normalised Mueller elements m_ij = F_ij/F00: data − model over the viewing hemisphere at the "
+        "incidence angle with the most Mueller data; each panel's title gives the rms difference. "
+        "Shown only when the data have Mueller elements.")
+def fig_mueller_maps(inputs):
+    best = None
+    for wl in inputs.result.wavelengths:
+        got = _all_rows(inputs, wl)
+        if got is None or not set(ELEMENTS) <= set(got[0].columns):
+            continue
+        ok = np.isfinite(got[0][ELEMENTS].to_numpy(float)).all(axis=1)
+        if ok.any() and (best is None or ok.sum() > best[1].sum()):
+            best = (wl, ok, got)
+    if best is None:
+        return None
+    wl, ok, (rows, F) = best
+    rows, F = rows[ok], F[ok]
+    ti = _main_incidences(rows, 1)[0]
+    sel = np.abs(rows["theta_i_deg"].to_numpy() - ti) < 1e-3
+    rows, F = rows[sel], F[sel]
+    m = F / F[:, :1, :1]
+    x, y = _proj(rows)
+    fig, axes = plt.subplots(4, 4, figsize=(9, 8.6))
+    sc = None
+    for i in range(4):
+        for j in range(4):
+            ax = axes[i, j]
+            if i == j == 0:
+                r = np.log(rows["f00"].to_numpy() / F[:, 0, 0])
+                label = "log F00 ratio"
+            else:
+                r = rows[f"m{i}{j}"].to_numpy() - m[:, i, j]
+                label = f"m{i}{j}"
+            sc = ax.scatter(x, y, c=r, s=9, cmap="RdBu_r", vmin=-0.2, vmax=0.2)
+            ax.set_title(f"{label}: rms {np.sqrt(np.mean(r ** 2)):.3f}", fontsize=7)
+            ax.set_aspect("equal")
+            ax.set_xlim(-92, 92)
+            ax.set_ylim(-92, 92)
+            ax.set_xticks([])
+            ax.set_yticks([])
+    fig.suptitle(f"{wl:g} µm, θi = {ti:g}° (colour range ±0.2)", fontsize=9)
+    fig.colorbar(sc, ax=axes.ravel().tolist(), shrink=0.6)
+    return fig
+
+
+# ---------------------------------------------------------------------------- posterior
+def _posterior_columns(inputs, cap=10):
+    idata = inputs.result.idata
+    if idata is None or "posterior" not in idata.groups():
+        return {}
+    post = idata.posterior
+    cols = {}
+    for name in post.data_vars:
+        v = post[name].values
+        if v.ndim == 3:
+            for k, wl in enumerate(post["wavelength"].values):
+                cols[f"{name}@{float(wl):g}"] = v[:, :, k]
+        else:
+            cols[name] = v
+    return dict(list(cols.items())[:cap])
+
+
+@figure("traces", "Posterior", "Traces",
+        "Posterior draws after burn-in and thinning, one line per walker (emcee's walkers are the "
+        "chains of the R-hat table).")
+def fig_traces(inputs):
+    cols = _posterior_columns(inputs)
+    if not cols:
+        return None
+    fig, axes = plt.subplots(len(cols), 1, figsize=(7.5, 1.05 * len(cols) + 0.6), squeeze=False,
+                             sharex=True)
+    for ax, (name, v) in zip(axes[:, 0], cols.items()):
+        ax.plot(v.T, lw=0.4, alpha=0.5)
+        ax.set_ylabel(name, fontsize=7, rotation=0, ha="right")
+        ax.tick_params(labelsize=6)
+    axes[-1, 0].set_xlabel("draw")
+    fig.tight_layout()
+    return fig
+
+
+@figure("pairs", "Posterior", "Pair plot",
+        "Marginal histograms and pairwise scatter of the posterior draws; the red cross is the MAP.")
+def fig_pairs(inputs):
+    cols = _posterior_columns(inputs, cap=8)
+    if len(cols) < 2:
+        return None
+    names = list(cols)
+    flat = {k: v.ravel() for k, v in cols.items()}
+    mp = {}
+    for name in names:
+        p, _, wl = name.partition("@")
+        vals = inputs.result.map_params[p]
+        mp[name] = float(vals[inputs.result.wavelengths.index(float(wl))] if wl else vals[0])
+    n = len(names)
+    fig, axes = plt.subplots(n, n, figsize=(1.5 * n + 0.5, 1.5 * n + 0.5))
+    for i in range(n):
+        for j in range(n):
+            ax = axes[i, j]
+            ax.tick_params(labelsize=5)
+            if j > i:
+                ax.set_visible(False)
+            elif i == j:
+                ax.hist(flat[names[i]], bins=30, color="0.4")
+                ax.axvline(mp[names[i]], color="r", lw=0.8)
+            else:
+                ax.plot(flat[names[j]], flat[names[i]], ".", ms=1, alpha=0.3, color="0.2")
+                ax.plot(mp[names[j]], mp[names[i]], "r+", ms=8)
+            if i == n - 1:
+                ax.set_xlabel(names[j], fontsize=6)
+            if j == 0 and i > 0:
+                ax.set_ylabel(names[i], fontsize=6)
+    fig.tight_layout()
+    return fig
+
+
+# ---------------------------------------------------------------------------- hemispherical
+@figure("dhr_theta", "Hemispherical checks", "DHR(θ) at the reference wavelengths (paper Fig. 4)",
+        "Directional-hemispherical reflectance r0(θ) of the fitted (not interpolated) model at each "
+        "reference wavelength (solid) and the polarized-input bound r0 + |r⃗| (dashed), against the "
+        "integrating-sphere value at its incidence angle (point with ±σ). Above the grey line is "
+        "non-physical.")
+def fig_dhr_theta(inputs):
+    from ..hemisphere import hemispherical_reflectance
+
+    res, model = inputs.result, inputs.result.model()
+    th = THETA_CURVE_DEG
+    wl = np.asarray(res.wavelengths, float)[:, None]
+    p = {k: np.asarray(v, float)[:, None] for k, v in res.map_params.items()}
+    R = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, :], wl, rtol=1e-5).value)
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for c, (wl, r) in enumerate(zip(res.wavelengths, R)):
+        ax.plot(th, r[:, 0], "-", color=f"C{c}", label=f"{wl:g} µm: r0")
+        ax.plot(th, polarized_bound(r), "--", color=f"C{c}", lw=0.8)
+        sd = inputs.dhr
+        if sd is not None and sd.wavelength_um[0] <= wl <= sd.wavelength_um[-1]:
+            sig = np.interp(wl, sd.wavelength_um, sd.sigma) if sd.sigma is not None else 0.0
+            ax.errorbar([sd.theta_i_deg or 8.0], [float(sd.at(wl))], yerr=[sig], fmt="o",
+                        color=f"C{c}", ms=4, capsize=3)
+    ax.axhline(1.0, color="0.5", lw=1)
+    ax.set_xlabel("incidence θ (deg)")
+    ax.set_ylabel("DHR")
+    ax.set_xlim(0, 90)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def material_grid(inputs, n_lambda=48):
+    """(θ, λ, r (nθ, nλ, 4)) of the interpolated material on the report's map grid."""
+    mat = inputs.material
+    ref = np.asarray(mat.reference_wavelengths)
+    if mat.gain_wavelengths is not None:
+        gw = np.asarray(mat.gain_wavelengths)
+        lam = gw[(gw >= ref[0]) & (gw <= ref[-1])]
+        if lam.size > n_lambda:
+            lam = lam[np.linspace(0, lam.size - 1, n_lambda).round().astype(int)]
+    else:
+        lam = np.linspace(ref[0], ref[-1], n_lambda)
+    lam = np.unique(np.concatenate([lam, ref]))
+    r, _ = mat.first_row(DEFAULT_THETA_DEG, lam)       # the T2/T3 grid: integrals are shared
+    return DEFAULT_THETA_DEG, lam, np.asarray(r)
+
+
+def _map(ax, fig, th, lam, z, bad, label, vmax=None):
+    pc = ax.pcolormesh(lam, th, z, shading="nearest", cmap="viridis", vmin=0,
+                       vmax=vmax if vmax is not None else float(np.nanmax(z)))
+    fig.colorbar(pc, ax=ax, label=label)
+    if bad.any():
+        ax.contourf(lam, th, bad.astype(float), levels=[0.5, 1.5], colors="none", hatches=["xxx"])
+        ax.contour(lam, th, bad.astype(float), levels=[0.5], colors="r", linewidths=1.2)
+    ax.set_xlabel("wavelength (µm)")
+    ax.set_ylabel("θ (deg)")
+
+
+@figure("maps", "Hemispherical checks", "DHR(θ, λ) and emissivity DoLP(θ, λ) after interpolation",
+        "The interpolated material on the θ × λ grid of the report; regions that fail T2 "
+        "(r0 + |r⃗| > 1 or r0 < 0) or T3 (e0 ≤ 0 or DoLP > 1) are outlined in red and hatched.")
+def fig_maps(inputs):
+    th, lam, r = material_grid(inputs)
+    e = np.asarray(emissivity_from_first_row(r))
+    d = dolp(e)
+    bad2 = (polarized_bound(r) > 1 + 1e-6) | (r[..., 0] < 0)
+    bad3 = ~(d <= 1 + 1e-6)
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 3.8))
+    _map(axes[0], fig, th, lam, r[..., 0], bad2, "DHR r0", vmax=max(1.0, float(r[..., 0].max())))
+    axes[0].set_title(f"DHR, approach {inputs.material.approach} (fails: {int(bad2.sum())} cells)")
+    _map(axes[1], fig, th, lam, np.where(np.isfinite(d), d, 0.0), bad3, "DoLP(e)")
+    axes[1].set_title(f"emission DoLP (fails: {int(bad3.sum())} cells)")
+    fig.tight_layout()
+    return fig
+
+
+@figure("sphere", "Spectral interpolation", "Sphere DHR against the interpolated model",
+        "Integrating-sphere DHR (grey, ±σ band) and the interpolated material at the sphere's "
+        "incidence angle (line); reference wavelengths are marked. Right: the approach's gain g(λ).")
+def fig_sphere(inputs):
+    sd, mat = inputs.dhr, inputs.material
+    if sd is None:
+        return None
+    ref = np.asarray(mat.reference_wavelengths)
+    lam = sd.wavelength_um[(sd.wavelength_um >= ref[0]) & (sd.wavelength_um <= ref[-1])]
+    if lam.size > 200:
+        lam = lam[np.linspace(0, lam.size - 1, 200).round().astype(int)]
+    theta_lab = mat.theta_lab_deg if mat.theta_lab_deg is not None else (sd.theta_i_deg or 8.0)
+    r, _ = mat.first_row([theta_lab], lam)
+    fig, axes = plt.subplots(1, 2, figsize=(10.5, 3.4))
+    ax = axes[0]
+    lab = np.asarray(sd.at(lam))
+    sig = np.interp(lam, sd.wavelength_um, sd.sigma) if sd.sigma is not None else np.zeros_like(lam)
+    ax.fill_between(lam, lab - sig, lab + sig, color="0.85")
+    ax.plot(lam, lab, color="0.4", label="sphere")
+    ax.plot(lam, np.asarray(r)[0, :, 0], "C0", label=f"model ({mat.approach}) at {theta_lab:g}°")
+    for w in ref:
+        ax.axvline(w, color="C3", lw=0.6, ls=":")
+    ax.set_xlabel("wavelength (µm)")
+    ax.set_ylabel("DHR")
+    ax.legend(fontsize=7)
+    ax = axes[1]
+    if mat.gain is not None:
+        ax.plot(mat.gain_wavelengths, mat.gain, "C1", label="gain")
+        if mat.raw_gain is not None:
+            ax.plot(mat.gain_wavelengths, mat.raw_gain, "C1:", lw=0.8, label="before clamping")
+        ax.axhline(0, color="0.5", lw=0.6)
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "approach I: no gain", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel("wavelength (µm)")
+    ax.set_ylabel("g(λ)")
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,167 @@
+"""The effects a scene can ask for, each computing only what it needs (DESIGN §5, §8).
+
+Every sphere point sees a uniform unpolarized environment of radiance 1: the sky above and, for
+``mirror_sphere``, the mirror below, which reflects the same sky (diag(1, 1, −1, −1) leaves
+unpolarized light unpolarized). The sphere's occlusion of its own environment (and of the mirror
+under it) is ignored, as in the paper's virtual-DHR construction (DESIGN §8: "each visible point
+sees a uniform hemisphere"); the mirror image of the sun and sun glints on the mirror are not
+rendered.
+
+* ``sky``: by reciprocity the reflected Stokes radiance towards ``v`` is the exact column form
+  L_j = ∫ F_j0(ωi → ωv) cos θi dΩi = δ_j0 − e_j(θv) = q_j r_j(θv), q = (1, 1, −1, 1) (Kirchhoff,
+  :mod:`pbrdf_fit.hemisphere.emissivity`), in the local basis ``s = unit(n × v)``. Sky and ground
+  pixels add radiance 1 (S0 only).
+* ``emission``: L_j = B(λ, T) e_j(θv), e_j = δ_j0 − q_j r_j, B the Planck radiance in
+  W m⁻² sr⁻¹ µm⁻¹ (the sky's radiance 1 is in the same unit). The mirror emits nothing.
+* ``sun``: a collimated unpolarized source of irradiance 1: L_j = F_j0(θi → θv, φ) cos θi at lit
+  samples — the one effect that evaluates the BRDF per pixel (F00 alone for ``s0`` renders).
+
+``sky`` and ``emission`` need only r_j(θ) on one θ table per wavelength, which every pixel looks
+up (:meth:`RenderContext.lookup`); no per-pixel integral and no per-pixel BRDF evaluation.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ..hemisphere.emissivity import Q_SIGNS
+from ..registry import Registry
+from .geometry import REGIONS, SceneGeometry, sun_geometry
+from .material import SceneMaterial
+from .spec import SceneSpec
+
+__all__ = ["Effect", "EFFECTS", "RenderContext", "Contribution", "planck_radiance"]
+
+# CODATA 2018: c1 = 2hc² (W m² sr⁻¹), c2 = hc/k (m K)
+_C1 = 2.0 * 6.62607015e-34 * 299792458.0 ** 2
+_C2 = 6.62607015e-34 * 299792458.0 / 1.380649e-23
+
+
+def planck_radiance(wavelength_um, temperature_k):
+    """Planck spectral radiance B(λ, T) in W m⁻² sr⁻¹ µm⁻¹ (λ in µm, T in K); underflows to 0,
+    never overflows (computed as c1 λ⁻⁵ e^{−x} / (1 − e^{−x}), x = c2 / λT)."""
+    lam = np.asarray(wavelength_um, dtype=np.float64) * 1e-6
+    x = _C2 / (lam * float(temperature_k))
+    return _C1 / lam ** 5 * np.exp(-x) / -np.expm1(-x) * 1e-6
+
+
+@dataclass
+class Contribution:
+    """Local Stokes radiance ``(n_λ, n_c, n)`` at the sphere samples and S0 ``(n_λ, n_bg)`` at
+    the background (sky/ground) pixels, or None where the effect adds nothing there."""
+
+    local: np.ndarray
+    background: np.ndarray | None = None
+
+
+@dataclass
+class RenderContext:
+    """What the effects share: spec, geometry, material, counters and the lazily built θ table."""
+
+    spec: SceneSpec
+    geom: SceneGeometry
+    material: SceneMaterial
+    counts: dict
+    table_nodes: int
+    rtol: float
+    order: int | None
+    timings: dict = field(default_factory=dict)
+    _table: tuple | None = None
+    _lookup: np.ndarray | None = None
+
+    @property
+    def ncomp(self) -> int:
+        return 4 if self.spec.stokes else 1
+
+    @property
+    def background_index(self) -> np.ndarray:
+        flat = self.geom.region.ravel()
+        return np.flatnonzero((flat == REGIONS["sky"]) | (flat == REGIONS["ground"]))
+
+    def table(self):
+        """(θ nodes (rad), r (n_θ, n_λ, 4), max error): built once, on the first request.
+
+        The nodes are uniform on [0, θ_top], θ_top the largest view angle of any sphere sample
+        (< 90°), so grazing divergences of G = 1 models exactly at 90° never enter the spline."""
+        if self._table is None:
+            t0 = time.perf_counter()
+            top = max(float(np.max(self.geom.theta_v, initial=0.0)), np.radians(1.0))
+            theta = np.linspace(0.0, top, self.table_nodes)
+            r, err = self.material.first_row(theta, self.spec.wavelengths, self.counts,
+                                             rtol=self.rtol, order=self.order)
+            self._table = (theta, r, err)
+            self.timings["table_s"] = time.perf_counter() - t0
+        return self._table
+
+    def lookup(self) -> np.ndarray:
+        """r_j(θv) ``(n_λ, n_c, n)`` at every sphere sample (cubic spline in θ; r_0 alone for
+        ``s0`` renders)."""
+        if self._lookup is None:
+            theta, r, _ = self.table()
+            nc = self.ncomp
+            spline = CubicSpline(theta, r[:, :, :nc].reshape(theta.size, -1), axis=0)
+            vals = spline(self.geom.theta_v).reshape(-1, r.shape[1], nc)
+            self._lookup = np.ascontiguousarray(np.transpose(vals, (1, 2, 0)))
+        return self._lookup
+
+    def emissivity(self) -> np.ndarray:
+        """e_j(θv) ``(n_λ, n_c, n)`` by Kirchhoff from the looked-up first row."""
+        r = self.lookup()
+        q = np.asarray(Q_SIGNS[: self.ncomp])[None, :, None]
+        delta = np.zeros(self.ncomp)
+        delta[0] = 1.0
+        return delta[None, :, None] - q * r
+
+
+@dataclass(frozen=True)
+class Effect:
+    """A named effect: its contribution function and whether it needs the θ table or per-pixel
+    BRDF evaluations."""
+
+    name: str
+    fn: Callable[[RenderContext], Contribution]
+    needs_table: bool
+    per_pixel_brdf: bool
+    doc: str
+
+
+def _sky(ctx: RenderContext) -> Contribution:
+    q = np.asarray(Q_SIGNS[: ctx.ncomp])[None, :, None]
+    nl = ctx.spec.wavelengths.size
+    return Contribution(q * ctx.lookup(), np.ones((nl, ctx.background_index.size)))
+
+
+def _emission(ctx: RenderContext) -> Contribution:
+    b = planck_radiance(ctx.spec.wavelengths, ctx.spec.temperature_k)
+    return Contribution(b[:, None, None] * ctx.emissivity())
+
+
+def _sun(ctx: RenderContext) -> Contribution:
+    spec, geom = ctx.spec, ctx.geom
+    sun = sun_geometry(geom, spec.sun_zenith_deg, spec.sun_azimuth_deg)
+    out = np.zeros((spec.wavelengths.size, ctx.ncomp, geom.n_samples))
+    lit = np.flatnonzero(sun.lit)
+    if lit.size:
+        cos_i = np.cos(sun.theta_i)
+        for k, lam in enumerate(spec.wavelengths):
+            col = ctx.material.first_column(sun.theta_i, sun.theta_r, sun.phi, k, lam,
+                                            not spec.stokes, ctx.counts)
+            out[k][:, lit] = (col * cos_i[:, None]).T
+        # where θv = 0 the local basis is the model's θr → 0 limit along φ (elsewhere identical)
+        normal_view = lit[sun.theta_r < 1e-9]
+        geom.s_local[normal_view] = sun.s_out[sun.theta_r < 1e-9]
+    return Contribution(out)
+
+
+EFFECTS: Registry[Effect] = Registry("scene effect")
+EFFECTS.register("sky", Effect("sky", _sky, True, False,
+                               "uniform unpolarized sky of radiance 1 (mirror: the same below)"))
+EFFECTS.register("emission", Effect("emission", _emission, True, False,
+                                    "thermal emission B(λ, T) e(θv) (Kirchhoff)"))
+EFFECTS.register("sun", Effect("sun", _sun, False, True,
+                               "collimated unpolarized source of irradiance 1"))

@@ -1,0 +1,141 @@
+"""One adapter for the two kinds of material a scene can render, so the renderer has one code path.
+
+* an :class:`~pbrdf_fit.spectral.interpolation.InterpolatedMaterial` (any λ in its range);
+* a ``(model, params)`` pair: ``params`` values are scalars (the same parameters at every
+  wavelength of the scene, i.e. a spectrally flat material) or arrays of shape ``(n_λ,)`` giving
+  the parameters at each of the scene's wavelengths.
+
+The adapter exposes only the two things a scene ever needs — the first-row table r_j(θ) and the
+first column F_j0 of the Mueller BRDF at given geometries — and counts its work in the renderer's
+``counts`` dict where it is done.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..errors import ModelError
+from ..hemisphere.dhr import hemispherical_reflectance
+from ..models.pbrdf import Model, validate_params
+from ..spectral.interpolation import InterpolatedMaterial, split_terms
+
+__all__ = ["SceneMaterial", "as_scene_material"]
+
+
+@partial(jax.jit, static_argnums=(0, 5))
+def _first_column(model, params, theta_i, theta_r, phi, s0_only):
+    """F_j0 (n, 4), or F00 (n, 1) for ``s0_only``: under jit only the returned elements are
+    computed (XLA drops the unused Mueller elements)."""
+    comps = model.components(params, theta_i, theta_r, phi)
+    shape = jnp.shape(theta_i)
+    rows = (0,) if s0_only else (0, 1, 2, 3)
+    return jnp.stack([jnp.broadcast_to(comps.get((j, 0), jnp.zeros(shape)), shape)
+                      for j in rows], -1)
+
+
+class SceneMaterial:
+    """Adapter: ``first_row`` tables and ``first_column`` evaluations of a material.
+
+    Build it with :func:`as_scene_material`.
+    """
+
+    def __init__(self, label: str):
+        self.label = label
+
+    def first_row(self, theta, wavelengths, counts, rtol=1e-6, order=None):
+        """r_j (n_θ, n_λ, 4) at θ (radians) and λ (µm) and the largest error estimate."""
+        raise NotImplementedError
+
+    def first_column(self, theta_i, theta_r, phi, k, wavelength, s0_only, counts):
+        """F_j0 (n, 4) — or F00 (n, 1) for ``s0_only`` — at the ``k``-th scene wavelength."""
+        raise NotImplementedError
+
+
+class _ModelMaterial(SceneMaterial):
+    def __init__(self, model: Model, params, wavelengths):
+        super().__init__(model.name)
+        p = validate_params(model, params)
+        n = len(wavelengths)
+        out = {}
+        for name, v in p.items():
+            a = np.asarray(v, dtype=np.float64)
+            if a.ndim == 0:
+                out[name] = a
+            elif a.shape == (n,):
+                out[name] = a
+            else:
+                raise ModelError(f"parameter {name!r} has shape {a.shape}; allowed a scalar (the "
+                                 f"same value at every wavelength) or shape ({n},), one value per "
+                                 f"scene wavelength {list(wavelengths)}")
+        self.model, self.params, self.n_lambda = model, out, n
+        self.flat = all(a.ndim == 0 for a in out.values())
+
+    def first_row(self, theta, wavelengths, counts, rtol=1e-6, order=None):
+        theta = np.asarray(theta, dtype=np.float64)
+        lam = np.asarray(wavelengths, dtype=np.float64)
+        if self.flat:   # the model depends on λ only through its parameters: one table serves all
+            res = hemispherical_reflectance(self.model, self.params, theta, float(lam[0]),
+                                            rtol=rtol, order=order)
+            r = np.broadcast_to(np.asarray(res.value)[:, None, :], (theta.size, lam.size, 4))
+            counts["table_integrals"] += theta.size
+        else:
+            p = {k: (v[:, None] if v.ndim else v) for k, v in self.params.items()}
+            res = hemispherical_reflectance(self.model, p, theta[None, :], lam[:, None],
+                                            rtol=rtol, order=order)
+            r = np.swapaxes(np.asarray(res.value), 0, 1)
+            counts["table_integrals"] += theta.size * lam.size
+        return np.array(r, dtype=np.float64), float(np.max(np.asarray(res.error)))
+
+    def first_column(self, theta_i, theta_r, phi, k, wavelength, s0_only, counts):
+        p = {name: jnp.asarray(v if v.ndim == 0 else v[k]) for name, v in self.params.items()}
+        out = _first_column(self.model, p, jnp.asarray(theta_i), jnp.asarray(theta_r),
+                            jnp.asarray(phi), bool(s0_only))
+        counts["brdf_evaluations"] += int(np.size(theta_i))
+        return np.asarray(out, dtype=np.float64)
+
+
+class _InterpolatedMaterial(SceneMaterial):
+    def __init__(self, material: InterpolatedMaterial, wavelengths):
+        super().__init__(f"{material.model.name} (approach {material.approach})")
+        material._weights(np.asarray(wavelengths, dtype=np.float64))  # raises outside the range
+        self.material = material
+
+    def first_row(self, theta, wavelengths, counts, rtol=1e-6, order=None):
+        if order is not None:
+            raise ModelError(f"order = {order!r}: an InterpolatedMaterial integrates its tables "
+                             "adaptively; pass rtol instead (order=None)")
+        theta = np.asarray(theta, dtype=np.float64)
+        r, err = self.material.first_row(np.degrees(theta), wavelengths, rtol=rtol)
+        n_sub = sum(s is not None for s in split_terms(self.material.model))
+        counts["table_integrals"] += theta.size * self.material.reference_wavelengths.size * n_sub
+        return np.asarray(r, dtype=np.float64), float(err)
+
+    def first_column(self, theta_i, theta_r, phi, k, wavelength, s0_only, counts):
+        n = int(np.size(theta_i))
+        F = self.material.mueller(theta_i, theta_r, phi, np.full(n, float(wavelength)))
+        counts["brdf_evaluations"] += n
+        F = np.asarray(F, dtype=np.float64)
+        return F[:, :1, 0] if s0_only else F[:, :, 0]
+
+
+def as_scene_material(material, wavelengths) -> SceneMaterial:
+    """Wrap an ``InterpolatedMaterial`` or a ``(model, params)`` pair for the scene wavelengths.
+
+    Raises
+    ------
+    ModelError
+        Anything else; parameters of the wrong shape; wavelengths outside an interpolated
+        material's range (no extrapolation).
+    """
+    if isinstance(material, SceneMaterial):
+        return material
+    if isinstance(material, InterpolatedMaterial):
+        return _InterpolatedMaterial(material, wavelengths)
+    if (isinstance(material, tuple) and len(material) == 2 and isinstance(material[0], Model)):
+        return _ModelMaterial(material[0], material[1], list(wavelengths))
+    raise ModelError(f"material must be an InterpolatedMaterial or a (model, params) pair with a "
+                     f"pbrdf_fit Model, got {type(material).__name__}")

@@ -1,0 +1,143 @@
+"""The HTML report: self-contained (every image embedded and decodable, nothing fetched), escaped,
+and working in a real browser (headless Chromium: images decode, no request leaves the file, a
+screenshot is saved)."""
+
+import base64
+import io
+import json
+import os
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from pbrdf_fit.report import FIGURES, ReportInputs, render_report
+
+from conftest import ROOT
+
+SCREENSHOTS = ROOT / "reports" / "screenshots"
+
+
+def _images(html):
+    return re.findall(r'<img src="([^"]*)"', html)
+
+
+def test_report_is_self_contained_and_every_figure_is_drawn(fast_run):
+    out, summary = fast_run
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert summary["report"]["failed_figures"] == {}
+    assert 'http-equiv="Content-Security-Policy"' in html and "default-src 'none'" in html
+    # no reference to anything outside the file: every src/href is a data URI or an anchor
+    refs = re.findall(r'(?:src|href)="([^"]*)"', html)
+    assert refs and all(r.startswith(("data:image/png;base64,", "#")) for r in refs), \
+        [r[:40] for r in refs if not r.startswith(("data:", "#"))]
+    assert "<script" not in html and "@import" not in html and "url(" not in html
+    imgs = _images(html)
+    # the fast run has Mueller data and a posterior: every registered figure is drawn
+    drawn = set(re.findall(r'<figure id="fig-([a-z_]+)"', html))
+    assert drawn == set(FIGURES), drawn
+    for uri in imgs:
+        png = base64.b64decode(uri.split(",", 1)[1], validate=True)
+        with Image.open(io.BytesIO(png)) as im:
+            im.load()                              # decodes the whole image (raises if corrupt)
+            assert im.format == "PNG" and min(im.size) > 50
+    for test in summary["suitability"]["tests"]:
+        assert test["name"] in html
+    assert "Resolved configuration" in html and summary["name"] in html
+
+
+def test_report_text_is_escaped(fast_run):
+    out, _ = fast_run
+    inputs = ReportInputs.from_run_folder(out)
+    inputs.summary = dict(inputs.summary, export_error="<script>alert(1)</script> & <b>",
+                          exported=None)
+    html, info = render_report(inputs)
+    assert "<script>alert(1)</script>" not in html
+    assert "&lt;script&gt;alert(1)&lt;/script&gt; &amp; &lt;b&gt;" in html
+    assert info["failed"] == {}
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    if os.environ.get("CI"):
+        pytest.fail("CI: headless Chromium is required for the report test (.ci/run installs "
+                    "Debian's chromium package)")
+    pytest.skip("no Chromium on this machine (apt-get install chromium)")
+
+
+_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+          "--disable-component-update", "--no-first-run", "--disable-sync", "--hide-scrollbars"]
+
+_PROBE = """<script>
+addEventListener('load', () => {
+  const r = [...document.images].map(i => [i.complete, i.naturalWidth, i.naturalHeight]);
+  const el = document.createElement('pre'); el.id = 'probe'; el.textContent = JSON.stringify(r);
+  document.body.appendChild(el);
+});
+</script>"""
+
+
+def _page_requests(netlog):
+    """URLs the page asked for (initiator = the page's opaque file origin "null"); the browser's
+    own background requests carry initiator "not an origin" and are not the report's doing."""
+    d = json.loads(netlog.read_text())
+    start = d["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+    urls = set()
+    for e in d["events"]:
+        p = e.get("params") or {}
+        if e["type"] == start and "url" in p and p.get("initiator") != "not an origin" \
+                and not p["url"].startswith(("data:", "file:")):
+            urls.add(p["url"])
+    return sorted(urls)
+
+
+def _browse(chromium, page, tmp_path, *extra):
+    netlog = tmp_path / (page.stem + ".netlog.json")
+    proc = subprocess.run([chromium, *_FLAGS, f"--log-net-log={netlog}", *extra, page.as_uri()],
+                          capture_output=True, text=True, timeout=180)
+    return proc, netlog
+
+
+def test_report_in_headless_chromium(fast_run, tmp_path):
+    chromium = _chromium()
+    out, _ = fast_run
+    report = out / "report.html"
+    html = report.read_text(encoding="utf-8")
+    n_img = len(_images(html))
+    # 1. the report as written: screenshot, and no request leaves the file
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    shot = SCREENSHOTS / "fast_diffuse_report.png"
+    proc, netlog = _browse(chromium, report, tmp_path, f"--screenshot={shot}", "--window-size=1280,2400")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert _page_requests(netlog) == []
+    with Image.open(shot) as im:
+        arr = np.asarray(im.convert("L"), dtype=float)
+    assert im.size == (1280, 2400) and arr.std() > 10        # a rendered page, not a blank one
+    # 2. every image decodes in the browser (a probe script in a copy whose policy allows it)
+    probe = tmp_path / "probe.html"
+    probe.write_text(html.replace("default-src 'none';", "default-src 'none'; script-src 'unsafe-inline';")
+                     .replace("</body>", _PROBE + "</body>"), encoding="utf-8")
+    proc, _ = _browse(chromium, probe, tmp_path, "--dump-dom", "--virtual-time-budget=10000")
+    found = re.search(r'<pre id="probe">(.*?)</pre>', proc.stdout)
+    assert found, proc.stdout[-500:]
+    state = json.loads(found.group(1))
+    assert len(state) == n_img > 5 and all(c and w > 50 and h > 50 for c, w, h in state), state
+    # 3. the checks can fail: an outside image and style sheet are seen when the policy is removed
+    leaky = tmp_path / "leaky.html"
+    leaky.write_text(re.sub(r'<meta http-equiv="Content-Security-Policy"[^>]*>', "", html).replace(
+        "<body>", '<body><img src="http://example.invalid/x.png">'
+                  '<link rel="stylesheet" href="https://cdn.example.invalid/a.css">'), encoding="utf-8")
+    proc, netlog = _browse(chromium, leaky, tmp_path, "--dump-dom", "--virtual-time-budget=3000")
+    assert _page_requests(netlog) == ["http://example.invalid/x.png", "https://cdn.example.invalid/a.css"]
+    # ... and the written report's policy blocks the same request
+    guarded = tmp_path / "guarded.html"
+    guarded.write_text(html.replace("<body>", '<body><img src="http://example.invalid/x.png">'),
+                       encoding="utf-8")
+    proc, netlog = _browse(chromium, guarded, tmp_path, "--dump-dom", "--virtual-time-budget=3000")
+    assert _page_requests(netlog) == []
