@@ -11,6 +11,7 @@ Public API (DESIGN §11)::
     table = pf.load_goniometer(path)            # canonical pandas table (format detected or named)
     sd = pf.load_dhr_spectrum(path, format="two-column")   # DHRSpectrum (colour SD + metadata)
     N = pf.refractive_index("Al")(wavelength)   # n + ik from the offline refractiveindex.info data
+    images = pf.scene.render((m, params), pf.scene.scene_spec_from_dict({...}))   # check scenes
 """
 
 from ._jax import enable_compile_cache, enable_x64
@@ -24,6 +25,7 @@ from .run import run
 from .models import PRESETS, Model, model, mueller_brdf
 from .physics.facets import DISTRIBUTIONS
 from .physics.shadowing import SHADOWING
+from . import scene
 
 __version__ = "0.1.0"
 
@@ -49,6 +51,7 @@ __all__ = [
     "PRESETS",
     "DISTRIBUTIONS",
     "SHADOWING",
+    "scene",
     "PbrdfError",
     "ModelError",
     "ConfigError",

@@ -102,3 +102,55 @@ def test_validate_command(capsys):
     assert "is valid" in capsys.readouterr().out
     with pytest.raises(ConfigError, match="does not exist"):
         load_config(ROOT / "configs" / "missing.yaml")
+
+
+def test_interrupted_run_leaves_no_material_and_resumes(tmp_path):
+    """Ctrl-C during sampling: exit 130, no material file; the same command again reuses the MAP
+    and continues the chain from its last saved step."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from pbrdf_fit.fit.sample import ChainFile
+
+    raw = _raw(output=str(tmp_path / "out"))
+    raw["fit"]["sampler"] = {"max_steps": 100000, "check_every": 10**9, "nwalkers": 12}
+    raw["report"] = {"enabled": False}          # not what this test is about
+    raw = {**raw, "data": {**raw["data"], "goniometer": [str((FAST.parent / g).resolve())
+                                                         for g in raw["data"]["goniometer"]],
+                           "dhr": {**raw["data"]["dhr"],
+                                   "path": str((FAST.parent / raw["data"]["dhr"]["path"]).resolve())}}}
+    cfg = tmp_path / "long.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    chain = tmp_path / "out" / "chain.h5"
+    proc = subprocess.Popen([sys.executable, "-m", "pbrdf_fit.cli", "run", str(cfg), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline, saved = time.time() + 240, 0
+        while time.time() < deadline and proc.poll() is None and saved < 30:
+            time.sleep(0.5)
+            if chain.exists():
+                try:
+                    saved = ChainFile(str(chain), name="mcmc", read_only=True).iteration
+                except (OSError, KeyError):
+                    pass
+        assert saved >= 30, f"the run did not reach the sampler (rc={proc.poll()})"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err[-1500:]
+    assert "interrupted" in err and "Traceback" not in err
+    out = tmp_path / "out"
+    assert (out / "map.json").is_file() and (out / "resolved_config.yaml").is_file()
+    assert not list(out.glob("*.mat")) and not list(out.glob("*.params")) and not (out / "summary.json").exists()
+    n_saved = int(ChainFile(str(chain), name="mcmc", read_only=True).iteration)
+    raw["fit"]["sampler"]["max_steps"] = n_saved + 40
+    cfg.write_text(yaml.safe_dump(raw))
+    summary = run(cfg, progress=False, echo=lambda *a: None)
+    assert summary["sampler_resumed_from"] == n_saved
+    assert "restored from map.json" in summary["map_termination"]
+    assert summary["exit_code"] == 0 and (out / "fast_diffuse.mat").is_file()

@@ -63,6 +63,8 @@ class MapResult:
         d = dict(d)
         d["u"] = np.asarray(d["u"], dtype=np.float64)
         d["constraints"] = np.asarray(d["constraints"], dtype=np.float64)
+        for k in ("logpost", "loglik", "max_violation", "seconds"):
+            d[k] = float(d[k])              # JSON keeps ±inf as text ("-inf")
         return cls(**d)
 
 

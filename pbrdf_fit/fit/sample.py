@@ -15,7 +15,10 @@ resumes from the last saved step (nothing saved is lost, the chain continues fro
 
 from __future__ import annotations
 
+import contextlib
 import errno
+import signal
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -82,6 +85,29 @@ class SampleResult:
         return burn, thin
 
 
+@contextlib.contextmanager
+def _deferred_interrupt():
+    """Ctrl-C during sampling stops after the step in progress is saved (raised from the loop as
+    ``KeyboardInterrupt``, never from inside the density); a second Ctrl-C stops at once."""
+    flag = {"stop": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):
+        if flag["stop"]:
+            signal.signal(signal.SIGINT, previous)
+            raise KeyboardInterrupt
+        flag["stop"] = True
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def initial_ball(objective, u_center, nwalkers, rng, scale=1e-3, max_tries=200):
     """``nwalkers`` feasible points (finite sampler density) in a small ball around ``u_center``.
 
@@ -140,21 +166,10 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     if isinstance(start_state, np.ndarray):  # a resumed State carries its own random state
         sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()
     t0 = time.perf_counter()
-    tau_old = np.full(ndim, np.inf)
-    tau = np.full(ndim, np.nan)
-    converged = False
     remaining = max(0, max_steps - done)
-    for _ in sampler.sample(start_state, iterations=remaining, progress=progress,
-                            progress_kwargs={"desc": "emcee", "leave": False}):
-        it = sampler.iteration
-        if it % check_every:
-            continue
-        tau = sampler.get_autocorr_time(tol=0)
-        if np.all(np.isfinite(tau)) and np.all(tau * tau_factor < it) \
-                and np.all(np.abs(tau_old - tau) < tau_rtol * tau):
-            converged = True
-            break
-        tau_old = tau
+    with _deferred_interrupt() as interrupt:
+        converged, tau = _run_chain(sampler, start_state, remaining, progress, check_every,
+                                    tau_factor, tau_rtol, ndim, interrupt)
     chain = sampler.get_chain()
     if chain.shape[0] >= 2 * check_every and not np.all(np.isfinite(tau)):
         tau = sampler.get_autocorr_time(tol=0)
@@ -163,6 +178,25 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
                         converged=converged, steps=int(chain.shape[0]), resumed_from=done,
                         seconds=time.perf_counter() - t0, nan_count=nan_count[0],
                         backend_path=None if backend_path is None else str(backend_path))
+
+
+def _run_chain(sampler, start_state, remaining, progress, check_every, tau_factor, tau_rtol, ndim,
+               interrupt):
+    tau_old = np.full(ndim, np.inf)
+    tau = np.full(ndim, np.nan)
+    for _ in sampler.sample(start_state, iterations=remaining, progress=progress,
+                            progress_kwargs={"desc": "emcee", "leave": False}):
+        if interrupt["stop"]:          # this step is saved; stop here
+            raise KeyboardInterrupt
+        it = sampler.iteration
+        if it % check_every:
+            continue
+        tau = sampler.get_autocorr_time(tol=0)
+        if np.all(np.isfinite(tau)) and np.all(tau * tau_factor < it) \
+                and np.all(np.abs(tau_old - tau) < tau_rtol * tau):
+            return True, tau
+        tau_old = tau
+    return False, tau
 
 
 def _iterations(backend) -> int:

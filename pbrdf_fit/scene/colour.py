@@ -20,9 +20,12 @@ import numpy as np
 
 from ..errors import ModelError
 
-__all__ = ["cmf_matrix", "to_srgb", "figure3_panel"]
+__all__ = ["cmf_matrix", "to_srgb", "figure3_panel", "CLIP_TOL"]
 
 _OBSERVER = "CIE 1931 2 Degree Standard Observer"
+#: linear sRGB within this of [0, 1] is not counted as clipped (a perfect white comes out at
+#: 1 + 3e-5 from the tabulated CMFs and illuminant)
+CLIP_TOL = 1e-3
 _DOMAIN_NM = (360.0, 780.0)
 
 
@@ -71,7 +74,8 @@ def to_srgb(images, wavelengths_um=None, illuminant: str = "D65", wavelength_axi
     -------
     rgb : (H, W, 3) float64
     clipped_fraction : float
-        Pixels with any linear channel outside [0, 1] before clipping.
+        Pixels with any linear channel outside [0, 1] (by more than :data:`CLIP_TOL`) before
+        clipping.
     """
     import colour
 
@@ -87,7 +91,7 @@ def to_srgb(images, wavelengths_um=None, illuminant: str = "D65", wavelength_axi
     m, white = cmf_matrix(lam, illuminant)
     xyz = np.tensordot(s0, m, axes=(0, 0))                       # (H, W, 3)
     linear = colour.XYZ_to_sRGB(xyz, illuminant=white, apply_cctf_encoding=False)
-    clipped = np.any((linear < 0.0) | (linear > 1.0), axis=-1)
+    clipped = np.any((linear < -CLIP_TOL) | (linear > 1.0 + CLIP_TOL), axis=-1)
     rgb = colour.models.eotf_inverse_sRGB(np.clip(linear, 0.0, 1.0))
     return np.clip(np.asarray(rgb, dtype=np.float64), 0.0, 1.0), float(clipped.mean())
 

@@ -115,9 +115,15 @@ def write_scene(images, folder) -> dict:
     if images.emission_dolp is not None:
         summary["dolp_above_one_pixels"] = int(images.dolp_above_one.any(axis=0).sum())
         summary["emission_nonpositive_pixels"] = int(images.emission_nonpositive.any(axis=0).sum())
-    meta = {"spec": images.spec.to_dict(), "material": images.material, "counts": images.counts,
+    spec = images.spec
+    caption = (f"{spec.name}: {spec.kind}, effects {list(spec.effects)}, {spec.polarization}, "
+               f"view zenith {spec.view_zenith_deg:g}°, material {images.material}")
+    meta = {"spec": spec.to_dict(), "material": images.material, "counts": images.counts,
             "table_error": images.table_error, "timings": images.timings, "summary": summary,
-            "files": sorted(paths) + ["scene.json"]}
+            "files": sorted(paths) + ["scene.json"], "caption": caption,
+            # the layout the HTML report reads (pbrdf_fit.report.inputs): kind → PNG path
+            "png": {Path(n).stem: str(p.resolve()) for n, p in paths.items() if n.endswith(".png")},
+            "meta": {**summary, **images.counts}}
     write_text_atomic(folder / "scene.json", json.dumps(jsonable(meta), indent=2) + "\n")
     paths["scene.json"] = folder / "scene.json"
     return paths

@@ -108,10 +108,15 @@ class _InterpolatedMaterial(SceneMaterial):
         if order is not None:
             raise ModelError(f"order = {order!r}: an InterpolatedMaterial integrates its tables "
                              "adaptively; pass rtol instead (order=None)")
-        theta = np.asarray(theta, dtype=np.float64)
-        r, err = self.material.first_row(np.degrees(theta), wavelengths, rtol=rtol)
-        n_sub = sum(s is not None for s in split_terms(self.material.model))
-        counts["table_integrals"] += theta.size * self.material.reference_wavelengths.size * n_sub
+        theta_deg = np.degrees(np.asarray(theta, dtype=np.float64))
+        # InterpolatedMaterial keeps its reference integrals per (θ grid, rtol): a repeat costs
+        # nothing and is not counted
+        cached = (theta_deg.tobytes(), float(rtol)) in self.material.__dict__.get("_row_cache", {})
+        r, err = self.material.first_row(theta_deg, wavelengths, rtol=rtol)
+        if not cached:
+            n_sub = sum(s is not None for s in split_terms(self.material.model))
+            counts["table_integrals"] += (theta_deg.size * n_sub
+                                          * self.material.reference_wavelengths.size)
         return np.asarray(r, dtype=np.float64), float(err)
 
     def first_column(self, theta_i, theta_r, phi, k, wavelength, s0_only, counts):

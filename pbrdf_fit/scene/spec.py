@@ -246,7 +246,8 @@ def scene_spec_from_dict(d, where: str = "scene") -> SceneSpec:
                                  lower_open=(key == "temperature_k"))
         elif key in d:
             _fail(where, key, f"{d[key]!r} given but effect {effect!r} is not in effects "
-                              f"{effects}; add it or remove the key")
+                              f"{effects}; allowed only with {effect!r}: add it to effects or "
+                              "remove the key")
     return SceneSpec(name=name, wavelengths_um=_wavelengths(where, d), kind=kind,
                      effects=tuple(sorted(effects)), polarization=pol, size=size,
                      view_zenith_deg=view, **extra)

@@ -1,0 +1,374 @@
+"""Check scenes (pbrdf_fit.scene, DESIGN §8): physics of the renders, work done on demand, spec
+validation, files.
+
+Speed: every table uses TABLE_NODES ≤ 128 θ nodes and a fixed quadrature ORDER, so each model
+compiles its integral once (one 128-wide batch bucket) and direct comparisons at ≤ 128 angles reuse
+that compilation.
+"""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+import pbrdf_fit as pf
+from pbrdf_fit.hemisphere.emissivity import dolp
+from pbrdf_fit.scene import (figure3_panel, load_scene_spec, render, scene_spec_from_dict,
+                             to_srgb, virtual_dhr_curve, write_scene)
+from pbrdf_fit.scene.effects import EFFECTS, planck_radiance
+from pbrdf_fit.scene.geometry import REGIONS
+from pbrdf_fit.scene.images import MARK_COLOURS
+from pbrdf_fit.scene.png import decode_png
+from pbrdf_fit.scene.spec import EFFECT_NAMES
+from pbrdf_fit.spectral.interpolation import interpolate
+
+SIZE = 64
+ORDER = 32          # fixed quadrature order: both routes of a comparison share the same rule
+TABLE_NODES = 121   # h = θ_top/120 ≈ 0.73°: cubic-spline error ~1e-8 on these materials
+LAMBERTIAN = pf.model("priest_germer", specular=False, bulk=("lambertian",))
+FACET = pf.model("beckmann_smith", shadowing="none")
+FACET_SMITH = pf.model("beckmann_smith")
+ALUMINIUM = dict(n=1.2, k=7.0, alpha=0.3)
+GLOSSY_PAINT = pf.model("priest_germer", bulk=("lambertian",))          # DESIGN §7 example
+GLOSSY_PARAMS = dict(n=1.5, k=0.0, sigma=0.05, rho_L=0.55)
+
+
+def spec(**kw):
+    d = {"name": "test", "wavelengths_um": [0.55], "size": SIZE}
+    d.update(kw)
+    return scene_spec_from_dict({k: v for k, v in d.items() if v is not None})
+
+
+def rend(material, s, **kw):
+    kw.setdefault("table_nodes", TABLE_NODES)
+    if not isinstance(material, tuple) or material[0] is not LAMBERTIAN:
+        kw.setdefault("order", ORDER)
+    return render(material, s, **kw)
+
+
+def image_plane(s):
+    """Image-plane coordinates (x right, y up) of the pixel centres, as the camera frames them."""
+    sin_c = np.sin(np.radians(s.view_zenith_deg))
+    half = 1.05 * (1.0 + sin_c)
+    u = (np.arange(s.size) + 0.5) / s.size * 2.0 - 1.0
+    return np.meshgrid(u * half, -u * half), sin_c
+
+
+@pytest.fixture(scope="module")
+def shared_or_local_dhr():
+    """The sample white paint's sphere DHR spectrum (8°, specular included)."""
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "data" / "white_paint" / "dhr.txt"
+    return pf.load_dhr_spectrum(path, format="two-column", theta_i_deg=8.0,
+                                specular_included=True)
+
+
+@pytest.fixture(scope="module")
+def facet_none():
+    return rend((FACET, ALUMINIUM), spec())
+
+
+@pytest.fixture(scope="module")
+def glossy_emission():
+    return rend((GLOSSY_PAINT, GLOSSY_PARAMS),
+                spec(effects=["emission"], temperature_k=300.0, wavelengths_um=[10.0]))
+
+
+# 1 ------------------------------------------------------------------------------------------
+def test_lambertian_sphere_on_mirror_is_uniform_and_unpolarized():
+    """ρ = 0.7 Lambertian under a uniform sky: DHR ≡ 0.7, so every sphere pixel (direct and in
+    the mirror) has S0 = 0.7 and no polarization; the ground mirrors the sky (S0 = 1)."""
+    im = rend((LAMBERTIAN, {"rho_L": 0.7}), spec())
+    sphere = im.sphere_mask
+    assert (im.region == REGIONS["sphere"]).sum() > 500
+    assert (im.region == REGIONS["mirror_image"]).sum() > 300
+    np.testing.assert_allclose(im.s0[0][sphere], 0.7, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(im.s0[0][~sphere], 1.0, rtol=0, atol=1e-12)
+    for s in (im.s1, im.s2, im.s3):
+        assert np.all(s == 0.0)
+    for a in (im.stokes, im.dolp, im.aop, im.virtual_dhr):
+        assert a.dtype == np.float64 and np.all(np.isfinite(a))
+
+
+def test_reflected_sky_is_polarized_tangentially_to_the_limb():
+    """Reflection is s-polarized (perpendicular to the plane of n and v, which contains the image
+    radius): the AoP is tangential around the sphere's image and around its mirror image. A wrong
+    frame rotation or a missing S2 sign flip of the mirror breaks the pattern."""
+    s = spec()
+    im = rend((FACET_SMITH, dict(n=1.5, k=0.0, alpha=0.3)), s)
+    (x, y), sin_c = image_plane(s)
+    for region, yc in (("sphere", sin_c), ("mirror_image", -sin_c)):
+        sel = (im.region == REGIONS[region]) & (im.dolp[0] > 1e-3)
+        assert sel.sum() > 300
+        radial = np.arctan2(y - yc, x)
+        dev = np.angle(np.exp(2j * (im.aop[0] - radial - np.pi / 2))) / 2
+        assert np.max(np.abs(dev[sel])) < 1e-9
+
+
+# 2 ------------------------------------------------------------------------------------------
+def test_unshadowed_facet_metal_shows_virtual_dhr_above_one_at_the_limb(facet_none):
+    im = facet_none
+    above = im.above_one[0]
+    assert above.sum() > 10
+    assert np.all(im.sphere_mask[above])
+    assert im.theta_v_deg[above].min() > 60.0                       # near the limb only
+    np.testing.assert_array_equal(above, im.sphere_mask & (im.virtual_dhr[0] > 1 + 1e-9))
+    # the brightest pixel agrees with the direct integral at its view angle: DHR > 1 there
+    i = np.unravel_index(np.argmax(np.where(im.sphere_mask, im.virtual_dhr[0], 0)), above.shape)
+    direct = pf.hemispherical_reflectance(FACET, ALUMINIUM, np.radians([im.theta_v_deg[i]]), 0.55,
+                                          order=ORDER)
+    assert float(direct.value[0, 0]) > 1.05
+    np.testing.assert_allclose(im.virtual_dhr[0][i], float(direct.value[0, 0]), rtol=1e-6)
+    shadowed = rend((FACET_SMITH, ALUMINIUM), spec())
+    assert shadowed.above_one.sum() < above.sum()
+    assert shadowed.above_one.sum() == 0
+    assert shadowed.virtual_dhr[0][shadowed.sphere_mask].max() < 1.0
+
+
+# 3 ------------------------------------------------------------------------------------------
+def test_emission_dolp_image_equals_direct_emissivity():
+    """The image looks e(θv) up in the θ table; the direct route integrates at each pixel's θv
+    with the same rule and order, so the difference is the cubic-spline error only
+    (O(h⁴ f⁗), h ≈ 0.73°: ~1e-8 here; 1e-6 leaves room for steeper materials)."""
+    params = dict(n=1.5, k=0.0, alpha=0.3)
+    im = rend((FACET_SMITH, params), spec(effects=["emission"], temperature_k=300.0,
+                                          wavelengths_um=[10.0]))
+    m = im.sphere_mask
+    theta = im.theta_v_deg[m]
+    pick = np.unique(np.concatenate([np.random.default_rng(3).choice(theta.size, 120, False),
+                                     [np.argmax(theta), np.argmin(theta)]]))
+    e = pf.emissivity(FACET_SMITH, params, np.radians(theta[pick]), 10.0, order=ORDER)
+    expected = dolp(np.asarray(e.value))
+    np.testing.assert_allclose(im.emission_dolp[0][m][pick], expected, rtol=0, atol=1e-6)
+    # emission only: the rendered image's DoLP is that of e (B cancels; rotations keep |S_lin|)
+    np.testing.assert_allclose(im.dolp[0][m][pick], expected, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(im.s0[0][m][pick], planck_radiance(10.0, 300.0)
+                               * np.asarray(e.value)[:, 0], rtol=1e-6)
+    assert not im.dolp_above_one.any() and not im.emission_nonpositive.any()
+
+
+def test_planck_radiance_matches_colour_science():
+    import colour
+
+    lam = np.array([0.5, 4.0, 10.0])
+    h, c, k = 6.62607015e-34, 299792458.0, 1.380649e-23                # CODATA 2018 (exact)
+    # colour's c1 is the exitance constant 2πhc² (it divides by π); its defaults are rounded
+    ref = colour.colorimetry.planck_law(lam * 1e-6, 300.0, c1=2 * np.pi * h * c ** 2,
+                                        c2=h * c / k) * 1e-6           # W m⁻² sr⁻¹ µm⁻¹
+    np.testing.assert_allclose(planck_radiance(lam, 300.0), ref, rtol=1e-9)
+    assert planck_radiance(0.3, 10.0) == 0.0                         # underflow, no overflow
+
+
+def test_glossy_paint_of_design_7_shows_dolp_above_one(glossy_emission):
+    """DESIGN §7: DoLP of e is 1.66 at 80° and e0 < 0 at 85° (r0 crosses 1 near 83°): the maps flag
+    both, in that order towards the limb."""
+    im = glossy_emission
+    above, nonpos = im.dolp_above_one[0], im.emission_nonpositive[0]
+    assert above.sum() > 10 and nonpos.sum() > 0
+    assert im.theta_v_deg[above].min() > 70.0
+    assert im.theta_v_deg[above].max() < im.theta_v_deg[nonpos].min()   # e0 < 0 further out
+    assert im.theta_v_deg[nonpos].min() > 80.0
+    assert not np.any(above & nonpos)
+    e = pf.emissivity(GLOSSY_PAINT, GLOSSY_PARAMS, np.radians([80.0]), 10.0, order=ORDER)
+    assert float(dolp(np.asarray(e.value))[0]) == pytest.approx(1.66, abs=0.01)
+
+
+# 4 ------------------------------------------------------------------------------------------
+def test_virtual_dhr_curve_agrees_with_direct_integral(facet_none):
+    """Each route tests the other: pixels binned by θv (2° bins) against the integral at each
+    bin's mean θv. Tolerance per bin: ½ max|DHR''| (w/2)² (bin averaging, second-order Taylor
+    bound; DHR'' by finite differences of the direct curve around the bin, ×1.5) + 1e-7 (spline).
+    """
+    bin_deg = 2.0
+    curve = virtual_dhr_curve(facet_none, bin_deg=bin_deg, max_theta_deg=80.0)
+    assert curve.theta_deg.size >= 35 and curve.count.sum() > 1000
+    direct = pf.hemispherical_reflectance(FACET, ALUMINIUM, np.radians(curve.theta_deg), 0.55,
+                                          order=ORDER)
+    fine_deg = np.linspace(0.0, 82.0, 83)
+    r_fine = np.asarray(pf.hemispherical_reflectance(FACET, ALUMINIUM, np.radians(fine_deg), 0.55,
+                                                     order=ORDER).value)[:, 0]
+    d2 = np.abs(np.diff(r_fine, 2)) / np.radians(1.0) ** 2            # at fine_deg[1:-1]
+    local = np.array([d2[np.abs(fine_deg[1:-1] - t) <= bin_deg + 1.0].max()
+                      for t in curve.theta_deg])
+    tol = 0.5 * 1.5 * local * np.radians(bin_deg / 2) ** 2 + 1e-7
+    err = np.abs(curve.dhr - np.asarray(direct.value)[:, 0])
+    assert np.all(err <= tol), np.max(err / tol)
+    assert np.median(tol) < 2e-4                          # the check is sharp, not vacuous
+
+
+# 5 ------------------------------------------------------------------------------------------
+def test_effects_are_computed_on_demand_and_counted():
+    s0 = rend((FACET_SMITH, ALUMINIUM), spec(polarization="s0"))
+    assert s0.counts == {"brdf_evaluations": 0, "table_integrals": TABLE_NODES,
+                         "mueller_products": 0, "stokes_rotations": 0}
+    assert s0.s1 is None and s0.dolp is None and s0.stokes.shape == (1, 1, SIZE, SIZE)
+    full = rend((FACET_SMITH, ALUMINIUM), spec())
+    n_sphere = int(full.sphere_mask.sum())
+    n_mirror = int((full.region == REGIONS["mirror_image"]).sum())
+    assert full.counts == {"brdf_evaluations": 0, "table_integrals": TABLE_NODES,
+                           "mueller_products": n_mirror, "stokes_rotations": n_sphere}
+    np.testing.assert_allclose(s0.s0, full.s0, rtol=0, atol=1e-15)   # S0 needs no polarization
+    emission = rend((FACET_SMITH, ALUMINIUM), spec(effects=["emission"], temperature_k=500.0,
+                                                   polarization="s0"))
+    assert emission.counts["brdf_evaluations"] == 0
+    assert emission.counts["table_integrals"] == TABLE_NODES
+
+    lam = (LAMBERTIAN, {"rho_L": 0.6})
+    sun = dict(sun_zenith_deg=35.0, sun_azimuth_deg=40.0)
+    sun_only = rend(lam, spec(effects=["sun"], polarization="s0", **sun))
+    lit = int((sun_only.s0[0][sun_only.sphere_mask] > 0).sum())    # Lambertian: S0 = ρ/π cos θi
+    assert 0 < lit < n_sphere
+    assert sun_only.counts == {"brdf_evaluations": lit, "table_integrals": 0,
+                               "mueller_products": 0, "stokes_rotations": 0}
+    assert sun_only.virtual_dhr is None
+    sky = rend(lam, spec(polarization="s0"))
+    both = rend(lam, spec(effects=["sky", "sun"], polarization="s0", **sun))
+    assert both.counts["brdf_evaluations"] - sky.counts["brdf_evaluations"] == lit
+    np.testing.assert_allclose(both.s0, sky.s0 + sun_only.s0, rtol=0, atol=1e-14)
+    assert sun_only.s0.max() <= 0.6 / np.pi + 1e-15
+
+
+def test_sun_glint_sits_at_the_specular_direction():
+    """A near-mirror metal: the brightest direct pixel has its normal halfway between sun and
+    camera (θi = θv = 20° for sun zenith 20° and view zenith 60° at the same azimuth). φ = π
+    instead of 0 (the other azimuth convention) would put no glint there."""
+    s = spec(effects=["sun"], sun_zenith_deg=20.0, sun_azimuth_deg=0.0)
+    im = rend((FACET_SMITH, dict(n=1.2, k=7.0, alpha=0.05)), s)
+    direct = np.where(im.region == REGIONS["sphere"], im.s0[0], 0.0)
+    i = np.unravel_index(np.argmax(direct), direct.shape)
+    assert abs(im.theta_v_deg[i] - 20.0) < 2.0
+    (x, _), _ = image_plane(s)
+    assert abs(x[i]) < 0.05                                     # in the plane of sun and camera
+
+
+def test_interpolated_material_and_figure3_panel(shared_or_local_dhr):
+    """Adapter path of an InterpolatedMaterial: a Lambertian pair interpolated with I, II and III.
+    Under the sky its virtual DHR is angle independent: ρ(λ) interpolated linearly (I) or the lab
+    DHR spectrum itself (II, III: the gain matches DHR_lab at θ_lab, and a Lambertian DHR is the
+    same at every θ)."""
+    refs, rho = [0.4, 0.7], {"rho_L": [0.5, 0.8]}
+    mats = {a: interpolate(LAMBERTIAN, refs, rho, approach=a, dhr=shared_or_local_dhr)
+            for a in ("I", "II", "III")}
+    s = spec(band={"start_um": 0.4, "stop_um": 0.7, "step_um": 0.05}, wavelengths_um=None,
+             effects=["sky", "sun"], sun_zenith_deg=30.0, sun_azimuth_deg=0.0, size=32)
+    out = figure3_panel(mats, s)
+    lam = s.wavelengths
+    for a, p in out["panels"].items():
+        im = p["images"]
+        want = np.interp(lam, refs, rho["rho_L"]) if a == "I" else shared_or_local_dhr.at(lam)
+        got = im.virtual_dhr[:, im.sphere_mask]
+        np.testing.assert_allclose(got, np.broadcast_to(np.asarray(want)[:, None], got.shape),
+                                   rtol=1e-9)
+        assert p["srgb"].shape == (32, 32, 3) and 0.0 <= p["clipped_fraction"] <= 1.0
+        assert np.all(p["s1"] == 0.0)                       # a Lambertian reflects unpolarized
+        assert im.counts["brdf_evaluations"] > 0            # the sun: per-pixel evaluations
+    assert not np.allclose(out["panels"]["I"]["srgb"], out["panels"]["II"]["srgb"])
+
+
+def test_to_srgb_of_white_and_grey():
+    lam = np.arange(0.38, 0.781, 0.01)
+    white = np.ones((lam.size, 4, 5))
+    rgb, clipped = to_srgb(white, lam)
+    np.testing.assert_allclose(rgb, 1.0, atol=2e-3)        # D65-lit perfect white → sRGB white
+    grey, _ = to_srgb(0.18 * white, lam)
+    np.testing.assert_allclose(grey, np.broadcast_to(grey[..., :1], grey.shape), atol=2e-3)
+    assert 0.4 < grey[0, 0, 0] < 0.5 and clipped == 0.0      # 18 % grey ≈ sRGB 0.46
+    _, clipped = to_srgb(1.5 * white, lam)
+    assert clipped == 1.0
+    with pytest.raises(pf.ModelError, match="visible"):
+        to_srgb(white, lam + 1.0)
+
+
+# 6 ------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("change, key, value", [
+    ({"effects": ["sky", "glint"]}, "scene.effects", "'glint'"),
+    ({"kind": "cube"}, "scene.kind", "'cube'"),
+    ({"polarization": "full"}, "scene.polarization", "'full'"),
+    ({"size": 8}, "scene.size", "8"),
+    ({"size": 64.0}, "scene.size", "64.0"),
+    ({"view_zenith_deg": 95}, "scene.view_zenith_deg", "95"),
+    ({"wavelengths_um": [0.6, 0.5]}, "scene.wavelengths_um", "0.6"),
+    ({"wavelengths_um": [0.5, -1]}, "scene.wavelengths_um[1]", "-1"),
+    ({"temperature_k": 300}, "scene.temperature_k", "300"),
+    ({"effects": ["emission"]}, "scene.temperature_k", "emission"),
+    ({"effects": ["emission"], "temperature_k": "hot"}, "scene.temperature_k", "'hot'"),
+    ({"colour": True}, "scene", "'colour'"),
+    ({"wavelengths_um": None, "band": {"start_um": 0.4, "stop_um": 0.7, "step_um": 0.07}},
+     "scene.band.step_um", "0.07"),
+    ({"wavelengths_um": None, "band": {"start_um": 0.4, "stop_um": 0.7, "stpe_um": 0.1}},
+     "scene.band", "'stpe_um'"),
+    ({"effects": ["sun"], "sun_zenith_deg": 91, "sun_azimuth_deg": 0}, "scene.sun_zenith_deg",
+     "91"),
+])
+def test_bad_spec_names_key_and_value(change, key, value):
+    d = {"name": "bad", "wavelengths_um": [0.55]}
+    d.update(change)
+    d = {k: v for k, v in d.items() if v is not None}
+    with pytest.raises(pf.ConfigError) as exc:
+        scene_spec_from_dict(d)
+    msg = str(exc.value)
+    assert msg.startswith(key) and value in msg, msg
+    assert "allowed" in msg or "required" in msg or "missing" in msg, msg
+
+
+def test_spec_band_defaults_and_yaml_round_trip(tmp_path):
+    s = scene_spec_from_dict({"name": "b", "band": {"start_um": 0.4, "stop_um": 0.7,
+                                                     "step_um": 0.01}, "effects": ["sun", "sky"],
+                              "sun_zenith_deg": 30, "sun_azimuth_deg": 10})
+    assert len(s.wavelengths_um) == 31 and s.wavelengths_um[-1] == pytest.approx(0.7)
+    assert s.effects == ("sky", "sun") and s.kind == "mirror_sphere" and s.size == 128
+    assert s.view_zenith_deg == 60.0 and s.polarization == "stokes"
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(s.to_dict()), encoding="utf-8")
+    assert load_scene_spec(path) == s
+    path.write_text("name: x\nwavelengths_um: [0.5]\nsize: 3\n", encoding="utf-8")
+    with pytest.raises(pf.ConfigError, match=r"scene\.yaml: scene\.size: 3"):
+        load_scene_spec(path)
+    assert set(EFFECTS) == set(EFFECT_NAMES)
+
+
+def test_render_rejects_bad_material_and_out_of_range_wavelengths():
+    with pytest.raises(pf.ModelError, match="InterpolatedMaterial or a"):
+        render("paint", spec())
+    with pytest.raises(pf.ModelError, match="shape"):
+        render((LAMBERTIAN, {"rho_L": np.array([0.5, 0.6])}), spec())
+    material = interpolate(LAMBERTIAN, [0.5, 0.6], {"rho_L": [0.5, 0.6]},
+                                                     approach="I")
+    with pytest.raises(pf.ModelError, match="outside the reference range"):
+        render(material, spec(wavelengths_um=[0.7]))
+
+
+# 7 ------------------------------------------------------------------------------------------
+def test_write_scene_round_trip(facet_none, glossy_emission, tmp_path):
+    paths = write_scene(facet_none, tmp_path / "vdhr")
+    folder = tmp_path / "vdhr"
+    assert sorted(p.name for p in folder.iterdir()) == sorted(paths)   # no temp files left
+    assert {"virtual_dhr.png", "srgb.png", "stokes.npy", "above_one.npy", "scene.json"} <= set(paths)
+    png = decode_png(paths["virtual_dhr.png"].read_bytes())
+    above = facet_none.above_one[0]
+    assert png.shape == (SIZE, SIZE, 3)
+    assert np.all(png[above] == MARK_COLOURS["above_one"])
+    ground = facet_none.region == REGIONS["ground"]
+    assert np.all(png[ground] == 128)                                  # DHR 1 = mid-grey
+    dark = facet_none.sphere_mask & ~above
+    assert np.all(png[dark][:, 0] == np.round(facet_none.virtual_dhr[0][dark] / 2 * 255))
+    np.testing.assert_array_equal(np.load(paths["stokes.npy"]), facet_none.stokes)
+    np.testing.assert_array_equal(np.load(paths["above_one.npy"]), facet_none.above_one)
+    meta = json.loads(paths["scene.json"].read_text())
+    assert meta["counts"] == facet_none.counts and meta["summary"]["above_one_pixels"] == above.sum()
+    try:
+        from PIL import Image
+    except ImportError:       # optional cross-check; our own decoder verified the CRCs above
+        Image = None
+    if Image is not None:
+        with Image.open(paths["virtual_dhr.png"]) as pil:
+            np.testing.assert_array_equal(np.asarray(pil), png)
+    epaths = write_scene(glossy_emission, tmp_path / "emission")
+    ep = decode_png(epaths["emission_dolp.png"].read_bytes())
+    assert np.all(ep[glossy_emission.dolp_above_one[0]] == MARK_COLOURS["dolp_above_one"])
+    assert np.all(ep[glossy_emission.emission_nonpositive[0]]
+                  == MARK_COLOURS["emission_nonpositive"])
+    assert "srgb.png" not in epaths                                    # 10 µm has no colour
+    assert not any(p.name.startswith(".") for p in (tmp_path / "emission").iterdir())
