@@ -14,8 +14,8 @@ import yaml
 
 import pbrdf_fit as pf
 from pbrdf_fit.hemisphere.emissivity import dolp
-from pbrdf_fit.scene import (figure3_panel, load_scene_spec, render, scene_spec_from_dict,
-                             to_srgb, virtual_dhr_curve, write_scene)
+from pbrdf_fit.scene import (as_scene_material, figure3_panel, load_scene_spec, render,
+                             scene_spec_from_dict, to_srgb, virtual_dhr_curve, write_scene)
 from pbrdf_fit.scene.effects import EFFECTS, planck_radiance
 from pbrdf_fit.scene.geometry import REGIONS
 from pbrdf_fit.scene.images import MARK_COLOURS
@@ -42,7 +42,8 @@ def spec(**kw):
 
 def rend(material, s, **kw):
     kw.setdefault("table_nodes", TABLE_NODES)
-    if not isinstance(material, tuple) or material[0] is not LAMBERTIAN:
+    if isinstance(material, tuple) and material[0] is not LAMBERTIAN or \
+            getattr(material, "model", None) is FACET_SMITH:
         kw.setdefault("order", ORDER)
     return render(material, s, **kw)
 
@@ -210,6 +211,12 @@ def test_effects_are_computed_on_demand_and_counted():
     assert full.counts == {"brdf_evaluations": 0, "table_integrals": TABLE_NODES,
                            "mueller_products": n_mirror, "stokes_rotations": n_sphere}
     np.testing.assert_allclose(s0.s0, full.s0, rtol=0, atol=1e-15)   # S0 needs no polarization
+    shared = as_scene_material((FACET_SMITH, ALUMINIUM), [0.55])      # one table, two renders
+    first, again = rend(shared, spec()), rend(shared, spec(polarization="s0"))
+    assert first.counts["table_integrals"] == TABLE_NODES
+    assert again.counts["table_integrals"] == 0
+    np.testing.assert_array_equal(first.stokes, full.stokes)
+    np.testing.assert_array_equal(again.s0, s0.s0)
     emission = rend((FACET_SMITH, ALUMINIUM), spec(effects=["emission"], temperature_k=500.0,
                                                    polarization="s0"))
     assert emission.counts["brdf_evaluations"] == 0

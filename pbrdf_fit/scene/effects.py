@@ -92,8 +92,8 @@ class RenderContext:
             t0 = time.perf_counter()
             top = max(float(np.max(self.geom.theta_v, initial=0.0)), np.radians(1.0))
             theta = np.linspace(0.0, top, self.table_nodes)
-            r, err = self.material.first_row(theta, self.spec.wavelengths, self.counts,
-                                             rtol=self.rtol, order=self.order)
+            r, err = self.material.cached_first_row(theta, self.spec.wavelengths, self.counts,
+                                                    rtol=self.rtol, order=self.order)
             self._table = (theta, r, err)
             self.timings["table_s"] = time.perf_counter() - t0
         return self._table

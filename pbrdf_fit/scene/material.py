@@ -7,7 +7,10 @@
 
 The adapter exposes only the two things a scene ever needs — the first-row table r_j(θ) and the
 first column F_j0 of the Mueller BRDF at given geometries — and counts its work in the renderer's
-``counts`` dict where it is done.
+``counts`` dict where it is done. An adapter keeps the tables it has built (per θ grid, λ grid and
+accuracy): pass the same adapter (``as_scene_material(...)``) to several renders of one geometry
+— S0 and Stokes, with and without sun — and the table is integrated once (later renders count no
+``table_integrals``).
 """
 
 from __future__ import annotations
@@ -45,6 +48,22 @@ class SceneMaterial:
 
     def __init__(self, label: str):
         self.label = label
+        self._tables: dict = {}
+
+    def check_wavelengths(self, wavelengths) -> None:
+        """Raise ModelError if this adapter cannot serve ``wavelengths`` (µm)."""
+
+    def cached_first_row(self, theta, wavelengths, counts, rtol=1e-6, order=None):
+        """:meth:`first_row`, reusing a table built before for the same grids and accuracy."""
+        theta = np.asarray(theta, dtype=np.float64)
+        lam = np.asarray(wavelengths, dtype=np.float64)
+        key = (theta.tobytes(), lam.tobytes(), float(rtol), order)
+        if key not in self._tables:
+            if len(self._tables) >= 8:
+                self._tables.pop(next(iter(self._tables)))
+            self._tables[key] = self.first_row(theta, lam, counts, rtol=rtol, order=order)
+        r, err = self._tables[key]
+        return r.copy(), err
 
     def first_row(self, theta, wavelengths, counts, rtol=1e-6, order=None):
         """r_j (n_θ, n_λ, 4) at θ (radians) and λ (µm) and the largest error estimate."""
@@ -74,6 +93,11 @@ class _ModelMaterial(SceneMaterial):
         self.model, self.params, self.n_lambda = model, out, n
         self.flat = all(a.ndim == 0 for a in out.values())
 
+    def check_wavelengths(self, wavelengths) -> None:
+        if not self.flat and len(wavelengths) != self.n_lambda:
+            raise ModelError(f"this material holds parameters for {self.n_lambda} wavelengths; the "
+                             f"scene has {len(wavelengths)}")
+
     def first_row(self, theta, wavelengths, counts, rtol=1e-6, order=None):
         theta = np.asarray(theta, dtype=np.float64)
         lam = np.asarray(wavelengths, dtype=np.float64)
@@ -101,8 +125,11 @@ class _ModelMaterial(SceneMaterial):
 class _InterpolatedMaterial(SceneMaterial):
     def __init__(self, material: InterpolatedMaterial, wavelengths):
         super().__init__(f"{material.model.name} (approach {material.approach})")
-        material._weights(np.asarray(wavelengths, dtype=np.float64))  # raises outside the range
         self.material = material
+        self.check_wavelengths(wavelengths)
+
+    def check_wavelengths(self, wavelengths) -> None:
+        self.material._weights(np.asarray(wavelengths, dtype=np.float64))  # raises outside range
 
     def first_row(self, theta, wavelengths, counts, rtol=1e-6, order=None):
         if order is not None:
@@ -137,6 +164,7 @@ def as_scene_material(material, wavelengths) -> SceneMaterial:
         material's range (no extrapolation).
     """
     if isinstance(material, SceneMaterial):
+        material.check_wavelengths(list(wavelengths))
         return material
     if isinstance(material, InterpolatedMaterial):
         return _InterpolatedMaterial(material, wavelengths)

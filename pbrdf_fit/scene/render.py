@@ -119,8 +119,9 @@ def render(material, spec: SceneSpec, *, table_nodes: int = 181, rtol: float = 1
 
     Parameters
     ----------
-    material : InterpolatedMaterial or (Model, params)
-        See :mod:`pbrdf_fit.scene.material`.
+    material : InterpolatedMaterial, (Model, params) or SceneMaterial
+        See :mod:`pbrdf_fit.scene.material`; a ``SceneMaterial`` from ``as_scene_material``
+        reuses its θ tables across renders of the same geometry.
     spec : SceneSpec
     table_nodes : int
         Nodes of the θ table (uniform on [0, θ_top]; cubic spline between them), ≥ 8. The spline
