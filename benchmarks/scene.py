@@ -7,8 +7,10 @@ Materials: the sample white paint (``data/white_paint/truth.json``: Priest–Ger
 shadowing and a polarized bulk term) and the sample aluminium (GGX + Smith), both at their
 0.6328 µm anchor, on the ``mirror_sphere`` scene. Each mode is rendered once first (its time,
 JAX compilation included, is reported as ``first_call_s``), then ``repeats`` times in turn.
-Writes reports/benchmarks/scene.json: per material and mode the median / min wall time, the part
-spent building the θ table, the work counters, image size and sphere pixel count.
+Writes reports/benchmarks/scene.json: per material and mode the median / min wall time of a full
+render, the part spent building the θ table, the median / min time with the table reused (one
+``as_scene_material`` adapter: the per-pixel work of the mode alone), the work counters, image
+size and sphere pixel count.
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ def main():
     args = ap.parse_args()
     import pbrdf_fit as pf
     from pbrdf_fit._io_util import write_text_atomic
-    from pbrdf_fit.scene import render, scene_spec_from_dict
+    from pbrdf_fit.scene import as_scene_material, render, scene_spec_from_dict
 
     pf.enable_x64()
     results = {}
@@ -63,7 +65,9 @@ def main():
         material = _material(name)
         specs = {mode: scene_spec_from_dict({"name": f"{name}_{mode}", "wavelengths_um": [WAVELENGTH],
                                              "size": args.size, **kw}) for mode, kw in MODES.items()}
-        entry, times, table = {}, {m: [] for m in MODES}, {m: [] for m in MODES}
+        shared = as_scene_material(material, [WAVELENGTH])   # its θ table is built once
+        entry = {}
+        times = {m: {"cold": [], "table": [], "shared": []} for m in MODES}
         for mode, spec in specs.items():
             t = time.perf_counter()
             im = render(material, spec, table_nodes=TABLE_NODES, order=ORDER)
@@ -72,18 +76,27 @@ def main():
                            "sphere_pixels": int(im.sphere_mask.sum()),
                            "table_nodes": TABLE_NODES, "order": ORDER,
                            "table_error": im.table_error}
+            render(shared, spec, table_nodes=TABLE_NODES, order=ORDER)     # warm the shared table
         for _ in range(args.repeats):
             for mode, spec in specs.items():       # interleaved: modes share machine conditions
                 t = time.perf_counter()
                 im = render(material, spec, table_nodes=TABLE_NODES, order=ORDER)
-                times[mode].append(time.perf_counter() - t)
-                table[mode].append(im.timings.get("table_s", 0.0))
+                times[mode]["cold"].append(time.perf_counter() - t)
+                times[mode]["table"].append(im.timings.get("table_s", 0.0))
+                t = time.perf_counter()
+                im = render(shared, spec, table_nodes=TABLE_NODES, order=ORDER)
+                times[mode]["shared"].append(time.perf_counter() - t)
+                entry[mode]["shared_counts"] = im.counts
         for mode in MODES:
-            entry[mode].update(median_s=statistics.median(times[mode]), min_s=min(times[mode]),
-                               table_median_s=statistics.median(table[mode]),
-                               repeats=args.repeats)
-            print(f"{name} {mode}: median {entry[mode]['median_s'] * 1e3:.1f} ms "
-                  f"(table {entry[mode]['table_median_s'] * 1e3:.1f} ms), {entry[mode]['counts']}")
+            tm = times[mode]
+            entry[mode].update(median_s=statistics.median(tm["cold"]), min_s=min(tm["cold"]),
+                               table_median_s=statistics.median(tm["table"]),
+                               shared_table_median_s=statistics.median(tm["shared"]),
+                               shared_table_min_s=min(tm["shared"]), repeats=args.repeats)
+            e = entry[mode]
+            print(f"{name} {mode}: median {e['median_s'] * 1e3:.1f} ms (table "
+                  f"{e['table_median_s'] * 1e3:.1f} ms); table reused "
+                  f"{e['shared_table_median_s'] * 1e3:.1f} ms; {e['counts']}")
         results[f"{name}@{WAVELENGTH:g}um"] = {"model": material[0].name, "params": material[1],
                                                "modes": entry}
     report = {"benchmark": "scene", "python": platform.python_version(),

@@ -81,6 +81,25 @@ def export_from_folder(folder, out=None, force=False) -> dict:
                    inputs.result, inputs.dhr, force)
 
 
+def _table(summary) -> str:
+    """The end-of-run table: parameters at each reference λ, time per step, files written."""
+    wl = summary.get("wavelengths") or []
+    rows = [("parameter", *[f"{w:g} µm" for w in wl])]
+    for k, v in summary["map_params"].items():
+        rows.append((k, *[f"{x:.5g}" for x in v]))
+    width = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, width)) for r in rows]
+    t = summary["timings"]
+    steps = [(k[:-2], v) for k, v in t.items() if k.endswith("_s") and isinstance(v, (int, float))]
+    lines.append("time (s): " + ", ".join(f"{k} {v:.1f}" for k, v in steps))
+    files = list((summary.get("exported") or {}).values())
+    if summary.get("report"):
+        files.append(summary["report"]["path"])
+    if files:
+        lines.append("written: " + ", ".join(files))
+    return "\n".join(lines)
+
+
 def run(config, progress=True, echo=print) -> dict:
     """Run the main job described by ``config`` (a path or a mapping); returns the summary."""
     from .fit import fit
@@ -142,6 +161,7 @@ def run(config, progress=True, echo=print) -> dict:
         "recommendation": None if rec is None else {"choice": rec["choice"], "why": rec["why"],
                                                     "reasons": rec["reasons"]},
         "suitability": report.to_dict(), "sphere_agreement": agreement,
+        "wavelengths": list(res.wavelengths),
         "fit_feasible": res.feasible, "map_termination": res.map["termination"],
         "sampler_resumed_from": (res.sampling or {}).get("resumed_from"), "map_params": res.map_params, "exported": exported,
         "export_error": export_error, "timings": {**steps, **res.timings,
@@ -164,6 +184,7 @@ def run(config, progress=True, echo=print) -> dict:
 
     write_text_atomic(out / "summary.json", json.dumps(_jsonable(summary), indent=1) + "\n")
     echo(report.summary())
+    echo(_table(summary))
     echo(f"[{cfg['name']}] {'PASS' if report.passed else 'FAIL'}; results in {out}"
          + ("" if exported else f" (not exported: {export_error})" if export_error else ""))
     return summary

@@ -41,9 +41,10 @@ def spec(**kw):
 
 
 def rend(material, s, **kw):
+    """render() with the test table, and ORDER for numerically integrated (model, params)."""
     kw.setdefault("table_nodes", TABLE_NODES)
-    if isinstance(material, tuple) and material[0] is not LAMBERTIAN or \
-            getattr(material, "model", None) is FACET_SMITH:
+    model = material[0] if isinstance(material, tuple) else getattr(material, "model", None)
+    if model is not None and model is not LAMBERTIAN:
         kw.setdefault("order", ORDER)
     return render(material, s, **kw)
 
