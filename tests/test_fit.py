@@ -225,3 +225,40 @@ def test_infeasible_dhr_constraint_is_reported_before_the_optimizer():
     with pytest.raises(FitError, match=r"satisfies the constraints: they look infeasible"):
         find_map(obj)
     assert time.perf_counter() - t < 120
+
+
+class _GaussianObjective:
+    """A correlated 2-D Gaussian posterior in the sampler's interface (closed-form moments)."""
+
+    def __init__(self, cov):
+        self.cov = np.asarray(cov)
+        self.prec = np.linalg.inv(self.cov)
+
+        class _Space:
+            ndim = 2
+
+            @staticmethod
+            def bounds_u():
+                return np.full(2, -np.inf), np.full(2, np.inf)
+
+        self.space = _Space()
+
+    def batch_logprob(self, U):
+        U = np.atleast_2d(U)
+        return -0.5 * np.einsum("ni,ij,nj->n", U, self.prec, U), np.zeros(len(U), bool)
+
+
+@pytest.mark.parametrize("moves", ["stretch", "de_snooker"])
+def test_sampler_moves_recover_a_correlated_gaussian(moves):
+    cov = [[1.0, 0.95 * 0.1], [0.95 * 0.1, 0.01]]   # correlation 0.95, scales 1 and 0.1
+    res = sample_posterior(_GaussianObjective(cov), np.zeros(2), nwalkers=16, max_steps=4000,
+                           check_every=500, progress=False, seed=4, moves=moves, init_scale=0.5)
+    burn, thin = res.burn_thin()
+    X = res.chain[burn::thin].reshape(-1, 2)
+    n_eff = len(X)
+    se = np.sqrt(np.diag(cov) / n_eff) * 4        # generous: thinned draws are nearly independent
+    assert np.all(np.abs(X.mean(axis=0)) < 4 * se), (X.mean(axis=0), se)
+    np.testing.assert_allclose(np.cov(X.T), cov, rtol=0.15, atol=0.02 * 0.01)
+    with pytest.raises(FitError, match="unknown emcee move 'nuts'"):
+        sample_posterior(_GaussianObjective(cov), np.zeros(2), nwalkers=16, max_steps=10,
+                         progress=False, moves="nuts")

@@ -26,9 +26,17 @@ from pathlib import Path
 import emcee
 import numpy as np
 
-from ..errors import FitError
+from ..errors import FitError, ModelError
+from ..registry import Registry
 
-__all__ = ["SampleResult", "sample_posterior", "initial_ball", "ChainFile"]
+__all__ = ["SampleResult", "sample_posterior", "initial_ball", "ChainFile", "MOVES"]
+
+#: emcee proposal moves by name: the affine-invariant stretch move (emcee's default) or a mixture of
+#: differential-evolution moves, which emcee's documentation recommends for correlated or
+#: multi-modal posteriors.
+MOVES = Registry("emcee move")
+MOVES.register("stretch", lambda: emcee.moves.StretchMove())
+MOVES.register("de_snooker", lambda: [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)])
 
 #: How long a save waits for another process (a report, a progress monitor) to release the chain file.
 LOCK_WAIT_S = 60.0
@@ -133,8 +141,9 @@ def initial_ball(objective, u_center, nwalkers, rng, scale=1e-3, max_tries=200):
 
 def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_every=100,
                      tau_factor=50.0, tau_rtol=0.02, backend_path=None, resume=True, seed=0,
-                     progress=True, init_scale=1e-3) -> SampleResult:
-    """Sample the posterior of ``objective`` with emcee's stretch move (see the module docstring)."""
+                     progress=True, init_scale=1e-3, moves="stretch") -> SampleResult:
+    """Sample the posterior of ``objective`` with emcee (see the module docstring); ``moves`` is a
+    name in :data:`MOVES`."""
     ndim = objective.space.ndim
     nwalkers = int(nwalkers or max(32, 2 * ndim + 2))
     if nwalkers < 2 * ndim:
@@ -162,7 +171,12 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
             backend.reset(nwalkers, ndim)
     if start_state is None:
         start_state = initial_ball(objective, np.asarray(u_map, float), nwalkers, rng, init_scale)
-    sampler = emcee.EnsembleSampler(nwalkers, ndim, log_prob, vectorize=True, backend=backend)
+    try:
+        move = MOVES[moves]()
+    except ModelError as e:
+        raise FitError(f"sampler.moves: {e}") from e
+    sampler = emcee.EnsembleSampler(nwalkers, ndim, log_prob, vectorize=True, backend=backend,
+                                    moves=move)
     if isinstance(start_state, np.ndarray):  # a resumed State carries its own random state
         sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()
     t0 = time.perf_counter()
