@@ -1,7 +1,7 @@
 """Render times of the check scenes: the same sphere as S0 only, full Stokes, emission + reflection
 and reflection + sun (median of repeats, modes interleaved in one run).
 
-    .venv/bin/python benchmarks/scene.py [--repeats 3] [--size 128]
+    .venv/bin/python benchmarks/scene.py [--repeats 3] [--shared-repeats 15] [--size 128]
 
 Materials: the sample white paint (``data/white_paint/truth.json``: Priest–Germer with V-groove
 shadowing and a polarized bulk term) and the sample aluminium (GGX + Smith), both at their
@@ -53,6 +53,8 @@ def _material(name):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--shared-repeats", type=int, default=15,
+                    help="repeats of the (cheap) renders that reuse the θ table")
     ap.add_argument("--size", type=int, default=128)
     args = ap.parse_args()
     import pbrdf_fit as pf
@@ -77,12 +79,15 @@ def main():
                            "table_nodes": TABLE_NODES, "order": ORDER,
                            "table_error": im.table_error}
             render(shared, spec, table_nodes=TABLE_NODES, order=ORDER)     # warm the shared table
-        for _ in range(args.repeats):
+        for rep in range(max(args.repeats, args.shared_repeats)):
             for mode, spec in specs.items():       # interleaved: modes share machine conditions
-                t = time.perf_counter()
-                im = render(material, spec, table_nodes=TABLE_NODES, order=ORDER)
-                times[mode]["cold"].append(time.perf_counter() - t)
-                times[mode]["table"].append(im.timings.get("table_s", 0.0))
+                if rep < args.repeats:
+                    t = time.perf_counter()
+                    im = render(material, spec, table_nodes=TABLE_NODES, order=ORDER)
+                    times[mode]["cold"].append(time.perf_counter() - t)
+                    times[mode]["table"].append(im.timings.get("table_s", 0.0))
+                if rep >= args.shared_repeats:
+                    continue
                 t = time.perf_counter()
                 im = render(shared, spec, table_nodes=TABLE_NODES, order=ORDER)
                 times[mode]["shared"].append(time.perf_counter() - t)
@@ -92,7 +97,8 @@ def main():
             entry[mode].update(median_s=statistics.median(tm["cold"]), min_s=min(tm["cold"]),
                                table_median_s=statistics.median(tm["table"]),
                                shared_table_median_s=statistics.median(tm["shared"]),
-                               shared_table_min_s=min(tm["shared"]), repeats=args.repeats)
+                               shared_table_min_s=min(tm["shared"]), repeats=args.repeats,
+                               shared_repeats=args.shared_repeats)
             e = entry[mode]
             print(f"{name} {mode}: median {e['median_s'] * 1e3:.1f} ms (table "
                   f"{e['table_median_s'] * 1e3:.1f} ms); table reused "

@@ -16,3 +16,5 @@ fit:
   n_check_draws: 2
 spectral: {approach: recommend}
 export: {enabled: true}
+scenes:
+  - {name: mirror, kind: mirror_sphere, effects: [sky], polarization: stokes, wavelengths_um: [0.6328], size: 48}

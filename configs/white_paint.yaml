@@ -23,3 +23,8 @@ fit:
   n_check_draws: 3
 spectral: {approach: recommend}
 export: {enabled: true}
+scenes:
+  # the paper's virtual DHR (Figs. 5-6): a sphere on a perfect mirror under a uniform sky
+  - {name: virtual_dhr, kind: mirror_sphere, effects: [sky], polarization: stokes, wavelengths_um: [0.6328, 0.8, 1.06], size: 128}
+  # thermal emission (Fig. 7): the DoLP image marks any region with DoLP > 1
+  - {name: emission, kind: sphere, effects: [emission], temperature_k: 300, polarization: stokes, wavelengths_um: [1.06], size: 128}

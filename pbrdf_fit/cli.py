@@ -110,7 +110,23 @@ def _cmd_export(args) -> int:
     return 0
 
 
-COMMANDS = {"demo": _cmd_demo, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate,
+def _cmd_render(args) -> int:
+    from pathlib import Path
+
+    from .checks.material_file import load_material
+    from .scene import load_scene_spec, render, write_scene
+
+    spec = load_scene_spec(args.scene)
+    material, _ = load_material(args.material)
+    images = render(material, spec)
+    out = Path(args.out) if args.out else Path(args.material).parent / "scenes" / spec.name
+    paths = write_scene(images, out)
+    print(f"pbrdf-fit render: {spec.name} ({', '.join(spec.effects)}, {spec.polarization}) → {out} "
+          f"({len(paths)} files; counts {images.counts})")
+    return 0
+
+
+COMMANDS = {"demo": _cmd_demo, "render": _cmd_render, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate,
             "check": _cmd_check, "init": _cmd_init, "report": _cmd_report, "export": _cmd_export}
 
 
@@ -141,6 +157,10 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="(re)write the HTML report of a finished run folder")
     rp.add_argument("run")
     rp.add_argument("--out", default=None, help="report path (default RUN/report.html)")
+    rn = sub.add_parser("render", help="render a check scene (YAML scene spec) of an exported material")
+    rn.add_argument("material", help="NAME.mat")
+    rn.add_argument("scene", help="scene spec (YAML; see pbrdf_fit.scene)")
+    rn.add_argument("--out", default=None, help="folder (default: next to the material, scenes/NAME)")
     e = sub.add_parser("export", help="(re)export the material files of a finished run folder")
     e.add_argument("run")
     e.add_argument("--out", default=None, help="folder (default: the run folder)")

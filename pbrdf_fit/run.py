@@ -57,6 +57,51 @@ def _preflight(cfg):
                           f"missing {missing}, unknown {unknown}")
     for k, v in cfg["parameters"].items():
         parameter_from_dict(k, v)
+    return _scene_specs(cfg)
+
+
+def _scene_specs(cfg):
+    from .scene import scene_spec_from_dict
+
+    specs = [scene_spec_from_dict(d, where=f"scenes[{i}]") for i, d in enumerate(cfg["scenes"])]
+    names = [s.name for s in specs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        from .errors import ConfigError
+
+        raise ConfigError(f"scenes: names must be unique; repeated {dup}")
+    return specs
+
+
+def _check_scene_range(specs, tables, wavelengths):
+    """Scenes render the interpolated material, which does not extrapolate: their wavelengths
+    must lie in the fit's range (checked before the fit, so a typo costs nothing)."""
+    import numpy as np
+
+    from .errors import ConfigError
+
+    lines = np.asarray(wavelengths if wavelengths else
+                       np.unique(np.concatenate([t["wavelength_um"].to_numpy() for t in tables])), float)
+    lo, hi = float(lines.min()), float(lines.max())
+    for i, spec in enumerate(specs):
+        bad = [w for w in spec.wavelengths_um if not lo - 1e-9 <= w <= hi + 1e-9]
+        if bad:
+            raise ConfigError(f"scenes[{i}] ({spec.name}): wavelengths {bad} µm lie outside the fit's "
+                              f"reference range [{lo:g}, {hi:g}] µm; the material does not extrapolate")
+
+
+def _render_scenes(specs, material, out, echo):
+    from .scene import render, write_scene
+
+    scenes = {}
+    for spec in specs:
+        t = time.perf_counter()
+        images = render(material, spec)
+        paths = write_scene(images, out / "scenes" / spec.name)
+        scenes[spec.name] = json.loads(paths["scene.json"].read_text(encoding="utf-8"))
+        echo(f"[scene {spec.name}] {', '.join(spec.effects)} ({spec.polarization}) rendered in "
+             f"{time.perf_counter() - t:.1f} s → {out / 'scenes' / spec.name}")
+    return scenes
 
 
 def _export(cfg, out, material, report, res, sd, force):
@@ -106,7 +151,7 @@ def run(config, progress=True, echo=print) -> dict:
     from .spectral import check_material, interpolate, recommend
 
     cfg = load_config(config) if isinstance(config, (str, Path)) else resolve(config)
-    _preflight(cfg)
+    specs = _preflight(cfg)
     out = Path(cfg["output"])
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "resolved_config.yaml", dump_config(cfg))
@@ -114,6 +159,7 @@ def run(config, progress=True, echo=print) -> dict:
     steps = {}
     tables, sd = _load_data(cfg)
     steps["load_s"] = time.perf_counter() - t0
+    _check_scene_range(specs, tables, cfg["data"]["wavelengths"])
     echo(f"[{cfg['name']}] loaded {sum(len(t) for t in tables)} goniometer rows"
          + (f" and a {len(sd.wavelength_um)}-point DHR spectrum" if sd is not None else ""))
     m, f = cfg["model"], cfg["fit"]
@@ -146,7 +192,10 @@ def run(config, progress=True, echo=print) -> dict:
         mat_report, agreement = check_material(material, sd)
         rec = None
     steps["spectral_s"] = time.perf_counter() - t1
-    scenes = {}
+    t1 = time.perf_counter()
+    scenes = _render_scenes(specs, material, out, echo)
+    if specs:
+        steps["scenes_s"] = time.perf_counter() - t1
     fit_tests = [TestResult(**t) for t in res.suitability["map"]["tests"] if t["name"].startswith(("T0", "T1"))]
     report = SuitabilityReport(fit_tests + list(mat_report.results))
     exported, export_error = None, None
@@ -163,6 +212,7 @@ def run(config, progress=True, echo=print) -> dict:
         "suitability": report.to_dict(), "sphere_agreement": agreement,
         "wavelengths": list(res.wavelengths),
         "fit_feasible": res.feasible, "map_termination": res.map["termination"],
+        "scenes": {k: v.get("summary") for k, v in scenes.items()},
         "sampler_resumed_from": (res.sampling or {}).get("resumed_from"), "map_params": res.map_params, "exported": exported,
         "export_error": export_error, "timings": {**steps, **res.timings,
                                                   "total_s": time.perf_counter() - t0},

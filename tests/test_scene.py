@@ -14,8 +14,16 @@ import yaml
 
 import pbrdf_fit as pf
 from pbrdf_fit.hemisphere.emissivity import dolp
-from pbrdf_fit.scene import (as_scene_material, figure3_panel, load_scene_spec, render,
-                             scene_spec_from_dict, to_srgb, virtual_dhr_curve, write_scene)
+from pbrdf_fit.scene import (
+    as_scene_material,
+    figure3_panel,
+    load_scene_spec,
+    render,
+    scene_spec_from_dict,
+    to_srgb,
+    virtual_dhr_curve,
+    write_scene,
+)
 from pbrdf_fit.scene.effects import EFFECTS, planck_radiance
 from pbrdf_fit.scene.geometry import REGIONS
 from pbrdf_fit.scene.images import MARK_COLOURS

@@ -23,8 +23,8 @@ up (:meth:`RenderContext.lookup`); no per-pixel integral and no per-pixel BRDF e
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from scipy.interpolate import CubicSpline

@@ -82,9 +82,7 @@ class _ModelMaterial(SceneMaterial):
         out = {}
         for name, v in p.items():
             a = np.asarray(v, dtype=np.float64)
-            if a.ndim == 0:
-                out[name] = a
-            elif a.shape == (n,):
+            if a.ndim == 0 or a.shape == (n,):
                 out[name] = a
             else:
                 raise ModelError(f"parameter {name!r} has shape {a.shape}; allowed a scalar (the "

@@ -24,6 +24,7 @@ a band whose step does not divide it are all errors.
 from __future__ import annotations
 
 import difflib
+import itertools
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -176,8 +177,8 @@ def _wavelengths(where, d):
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
             _fail(bw, "step_um", f"{band['step_um']!r} does not divide [{start:g}, {stop:g}] µm "
                                  f"into whole steps ({n:.6g}); allowed a step that does")
-        lam = list(start + step * np.arange(int(round(n)) + 1))
-    if any(b <= a for a, b in zip(lam, lam[1:])):
+        lam = list(start + step * np.arange(round(n) + 1))
+    if any(b <= a for a, b in itertools.pairwise(lam)):
         _fail(where, "wavelengths_um", f"{lam!r} is not strictly increasing; allowed strictly "
                                        "increasing wavelengths")
     return tuple(float(v) for v in lam)
