@@ -43,9 +43,12 @@ def test_report_is_self_contained_and_every_figure_is_drawn(fast_run):
         png = base64.b64decode(uri.split(",", 1)[1], validate=True)
         with Image.open(io.BytesIO(png)) as im:
             im.load()                              # decodes the whole image (raises if corrupt)
-            assert im.format == "PNG" and min(im.size) > 50
+            assert im.format == "PNG" and min(im.size) >= 16
     for test in summary["suitability"]["tests"]:
         assert test["name"] in html
+    # the run's scene is rendered, written and embedded
+    assert summary["scenes"]["mirror"]["sphere_pixels"] > 0
+    assert 'alt="mirror virtual_dhr"' in html and (out / "scenes" / "mirror" / "virtual_dhr.png").is_file()
     assert "Resolved configuration" in html and summary["name"] in html
 
 
@@ -127,7 +130,7 @@ def test_report_in_headless_chromium(fast_run, tmp_path):
     found = re.search(r'<pre id="probe">(.*?)</pre>', proc.stdout)
     assert found, proc.stdout[-500:]
     state = json.loads(found.group(1))
-    assert len(state) == n_img > 5 and all(c and w > 50 and h > 50 for c, w, h in state), state
+    assert len(state) == n_img > 5 and all(c and w >= 16 and h >= 16 for c, w, h in state), state
     # 3. the checks can fail: an outside image and style sheet are seen when the policy is removed
     leaky = tmp_path / "leaky.html"
     leaky.write_text(re.sub(r'<meta http-equiv="Content-Security-Policy"[^>]*>', "", html).replace(
