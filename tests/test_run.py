@@ -48,6 +48,12 @@ def test_export_and_check_verbs_on_a_finished_run(tmp_path, fast_run, capsys):
     for suffix in (".mat", ".params", ".ems", ".json"):
         a, b = (out / f"fast_diffuse{suffix}").read_text(), (tmp_path / "x" / f"fast_diffuse{suffix}").read_text()
         assert a == b, suffix
+    scene = tmp_path / "scene.yaml"
+    scene.write_text("name: s0_sky\nkind: mirror_sphere\neffects: [sky]\npolarization: s0\n"
+                     "wavelengths_um: [0.6328, 1.06]\nsize: 32\n")
+    assert main(["render", str(out / "fast_diffuse.mat"), str(scene), "--out", str(tmp_path / "r")]) == 0
+    meta = json.loads((tmp_path / "r" / "scene.json").read_text())
+    assert meta["counts"]["mueller_products"] == 0 and (tmp_path / "r" / "virtual_dhr.png").is_file()
     capsys.readouterr()
     assert main(["check", str(out / "fast_diffuse.mat")]) == 0
     text = capsys.readouterr().out
