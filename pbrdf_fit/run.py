@@ -152,14 +152,14 @@ def run(config, progress=True, echo=print) -> dict:
 
     cfg = load_config(config) if isinstance(config, (str, Path)) else resolve(config)
     specs = _preflight(cfg)
+    t0 = time.perf_counter()
+    steps = {}
+    tables, sd = _load_data(cfg)          # bad data or scene wavelengths: nothing is written
+    steps["load_s"] = time.perf_counter() - t0
+    _check_scene_range(specs, tables, cfg["data"]["wavelengths"])
     out = Path(cfg["output"])
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "resolved_config.yaml", dump_config(cfg))
-    t0 = time.perf_counter()
-    steps = {}
-    tables, sd = _load_data(cfg)
-    steps["load_s"] = time.perf_counter() - t0
-    _check_scene_range(specs, tables, cfg["data"]["wavelengths"])
     echo(f"[{cfg['name']}] loaded {sum(len(t) for t in tables)} goniometer rows"
          + (f" and a {len(sd.wavelength_um)}-point DHR spectrum" if sd is not None else ""))
     m, f = cfg["model"], cfg["fit"]

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from pbrdf_fit.cli import main
-from pbrdf_fit.config import load_config, resolve
+from pbrdf_fit.config import load_config
 from pbrdf_fit.errors import ConfigError
 from pbrdf_fit.run import run
 
@@ -91,6 +91,9 @@ def test_init_writes_a_valid_commented_starter(tmp_path, capsys):
     (lambda t: t.replace("preset: priest_germer", "preset: priest_germr"), r"unknown preset 'priest_germr'"),
     (lambda t: t.replace("  dhr: {path", "  xdhr: {path").replace("xdhr", "#dhr"), r"needs data.dhr.path"),
     (lambda t: t.replace("rho_L: {prior", "rho_X: {prior"), r"missing \['rho_L'\], unknown \['rho_X'\]"),
+    (lambda t: t.replace("effects: [sky]", "effects: [skies]"), r"scenes\[0\]\.effects: unknown effect 'skies'"),
+    (lambda t: t.replace("wavelengths_um: [0.6328]", "wavelengths_um: [12.0]"),
+     r"scenes\[0\] \(mirror\): wavelengths \[12.0\] µm lie outside the fit's reference range"),
 ])
 def test_bad_configs_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, edit, pattern):
     text = edit(FAST.read_text()).replace("../", str(ROOT) + "/").replace(

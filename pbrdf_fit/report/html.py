@@ -63,7 +63,7 @@ def _parameter_rows(res):
     return rows
 
 
-def _timing_rows(summary, res):
+def _timing_rows(summary):
     rows = []
     t = dict(summary.get("timings", {}))
     comp = t.pop("compile_s", None)
@@ -123,7 +123,7 @@ def render_report(inputs, progress=None) -> tuple[str, dict]:
         agreement=summary.get("sphere_agreement"),
         convergence=res.convergence or {}, sampling=res.sampling,
         ppc=res.ppc, likelihood=res.likelihood, integrals=res.integrals,
-        timings=_timing_rows(summary, res), sections=sections, failed=failed,
+        timings=_timing_rows(summary), sections=sections, failed=failed,
         scenes=_scene_images(inputs.scenes), exported=summary.get("exported"),
         export_error=summary.get("export_error"), config_text=dump_config(inputs.cfg),
         data_summary=res.data_summary)
