@@ -90,11 +90,13 @@ def _check_scene_range(specs, tables, wavelengths):
                               f"reference range [{lo:g}, {hi:g}] µm; the material does not extrapolate")
 
 
-def _render_scenes(specs, material, out, echo):
+def _render_scenes(specs, material, out, echo, progress=False):
+    from tqdm import tqdm
+
     from .scene import render, write_scene
 
     scenes = {}
-    for spec in specs:
+    for spec in tqdm(specs, desc="scenes", leave=False, disable=not progress or not specs):
         t = time.perf_counter()
         images = render(material, spec)
         paths = write_scene(images, out / "scenes" / spec.name)
@@ -193,7 +195,7 @@ def run(config, progress=True, echo=print) -> dict:
         rec = None
     steps["spectral_s"] = time.perf_counter() - t1
     t1 = time.perf_counter()
-    scenes = _render_scenes(specs, material, out, echo)
+    scenes = _render_scenes(specs, material, out, echo, progress)
     if specs:
         steps["scenes_s"] = time.perf_counter() - t1
     fit_tests = [TestResult(**t) for t in res.suitability["map"]["tests"] if t["name"].startswith(("T0", "T1"))]
@@ -219,12 +221,15 @@ def run(config, progress=True, echo=print) -> dict:
         "exit_code": 0 if report.passed and (exported or not cfg["export"]["enabled"]) else 1,
     }
     if cfg["report"]["enabled"]:
-        from .report import ReportInputs, write_report
+        from .report import FIGURES, ReportInputs, write_report
 
         t2 = time.perf_counter()
         inputs = ReportInputs(cfg=cfg, tables=tables, dhr=sd, result=res, material=material,
                               summary=summary, scenes=scenes)
-        path, info = write_report(inputs, out / "report.html")
+        from tqdm import tqdm
+
+        with tqdm(total=len(FIGURES), desc="report figures", leave=False, disable=not progress) as bar:
+            path, info = write_report(inputs, out / "report.html", progress=lambda key: bar.update())
         summary["report"] = {"path": str(path), "failed_figures": info["failed"],
                              "figure_s": info["seconds"]}
         summary["timings"]["report_s"] = time.perf_counter() - t2

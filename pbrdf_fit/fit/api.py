@@ -108,7 +108,7 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
     opt_kw = dict(optimizer or {})
     u0 = start_coordinates(space, opt_kw.get("start"))
     timings["compile_s"] = obj.warm_up(u0)
-    mp = _checkpointed_map(obj, map_checkpoint, seed, opt_kw)
+    mp = _checkpointed_map(obj, map_checkpoint, seed, opt_kw, progress)
     timings["map_s"] = mp.seconds
     map_params = space.params_numpy(mp.u)
     calib = obj.calibrate_margin(mp.u) if obj.options.bound else None
@@ -149,7 +149,7 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
     result.ppc = posterior_predictive_check(idata)
     if n_check_draws:
         t = time.perf_counter()
-        result.suitability["draws"] = _draw_checks(obj, smp, n_check_draws, seed)
+        result.suitability["draws"] = _draw_checks(obj, smp, n_check_draws, seed, progress)
         timings["suitability_draws_s"] = time.perf_counter() - t
     return result
 
@@ -168,11 +168,13 @@ def _problem_key(obj, seed, opt_kw) -> str:
     return h.hexdigest()
 
 
-def _checkpointed_map(obj, path, seed, opt_kw):
+def _checkpointed_map(obj, path, seed, opt_kw, progress=False):
+    opt_kw = dict(opt_kw)
+    opt_kw.setdefault("progress", progress)
     if path is None:
         return find_map(obj, seed=seed, **opt_kw)
     path = Path(path)
-    key = _problem_key(obj, seed, opt_kw)
+    key = _problem_key(obj, seed, {k: v for k, v in opt_kw.items() if k != "progress"})
     if path.is_file():
         try:
             saved = json.loads(path.read_text(encoding="utf-8"))
@@ -187,13 +189,15 @@ def _checkpointed_map(obj, path, seed, opt_kw):
     return mp
 
 
-def _draw_checks(obj, smp, n, seed):
+def _draw_checks(obj, smp, n, seed, progress=False):
+    from tqdm import tqdm
+
     burn, thin = smp.burn_thin()
     flat = smp.chain[burn::thin].reshape(-1, obj.space.ndim)
     rng = np.random.default_rng(seed + 1)
     pick = flat[rng.choice(len(flat), size=min(n, len(flat)), replace=False)]
     passed, per_test = [], {}
-    for u in pick:
+    for u in tqdm(pick, desc="checks on posterior draws", leave=False, disable=not progress):
         rep = suitability_of(obj, obj.space.params_numpy(u))
         passed.append(rep.passed)
         for r in rep.results:

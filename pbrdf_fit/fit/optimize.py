@@ -111,7 +111,8 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
 
 
 def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SLSQP",
-             xtol_rel=1e-9, ftol_rel=1e-12, maxeval=3000, constraint_tol=1e-9, seed=0) -> MapResult:
+             xtol_rel=1e-9, ftol_rel=1e-12, maxeval=3000, constraint_tol=1e-9, seed=0,
+             progress=False) -> MapResult:
     """Find the MAP of ``objective`` (a :class:`~pbrdf_fit.fit.likelihood.Objective`).
 
     Parameters
@@ -154,7 +155,9 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
                            "under these priors (e.g. a DHR constraint no parameter value can meet)")
         starts += [U[i] for i in feasible[: n_starts - 1]]
     runs = []
-    for u0 in starts:
+    from tqdm import tqdm
+
+    for u0 in tqdm(starts, desc="MAP starts", leave=False, disable=not progress):
         u, code, nev, msg = _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval,
                                    constraint_tol)
         alg = algorithm
