@@ -294,6 +294,8 @@ def _synthetic_objective(model, preset, options, rng):
                     for c in (0.0, 90.0, 180.0)])
     ti, tr, ph = np.deg2rad(geo.T)
     F = np.asarray(pf.mueller_brdf(model, truth, ti, tr, ph, 0.6328))
+    keep = F[:, 0, 0] > 1e-100  # log residuals need F00 > 0 (a bare lobe underflows at 89°)
+    geo, F = geo[keep], F[keep]
     f = F[:, 0, 0] * np.exp(rng.normal(0.0, 0.03, len(geo)))
     t = pd.DataFrame({"wavelength_um": 0.6328, "theta_i_deg": geo[:, 0], "phi_i_deg": 180.0,
                       "theta_r_deg": geo[:, 1], "phi_r_deg": geo[:, 2], "phi_deg": geo[:, 2],
@@ -354,6 +356,8 @@ def sweep_likelihood(model, n, seed=0, batch=2_000, n_constraints=None, options=
                   on_bounds=int(np.sum(np.any((U == obj.space.bounds_u()[0])
                                               | (U == obj.space.bounds_u()[1]), axis=1))))
     nc = n // 10 if n_constraints is None else n_constraints
+    if nc == 0:
+        return {"likelihood": res}
     t1 = time.perf_counter()
     cb = max(1, min(batch // 10, nc))
     cfn = jax.jit(jax.vmap(lambda u: (obj._constraints(u, a), jax.jacfwd(obj._constraints)(u, a))))

@@ -134,12 +134,17 @@ class Objective:
         d, s = a["f00"], a["f00_sigma"]
         if o.f00_residual == "log":
             rel = s / d
-            r = (jnp.log(jnp.maximum(f, 1e-300)) - jnp.log(d)) / rel
+            # floor 1e-200 (was 1e-300; stability sweep, issue #9): the reverse-mode cotangent
+            # r/(rel·f) reached ~1e305 at f ~ 1e-300 and overflowed to inf when multiplied by
+            # ∂f/∂σ of a narrow lobe; below the floor the log residual is flat (zero gradient)
+            r = (jnp.log(jnp.maximum(f, 1e-200)) - jnp.log(d)) / rel
             out = {"f00": _logdensity(r, jnp.log(rel), o)}
         else:
             out = {"f00": _logdensity((f - d) / s, jnp.log(s), o)}
         if self._elements:
-            fsafe = jnp.where(f > 0, f, 1.0)
+            # floor 1e-150, not 0 (stability sweep, issue #9): d(F_ij/f)/df = -F_ij/f², and f²
+            # underflows to 0 for f < ~1e-154 (narrow lobe far from its peak): inf · 0 = NaN grads
+            fsafe = jnp.where(f > 1e-150, f, 1.0)
             mm = jnp.stack([comps.get(ij, jnp.zeros_like(f)) / fsafe for ij in self._elements], -1)
             r = (mm - a["m"]) / a["m_sigma"]
             out["elements"] = _logdensity(r, jnp.log(a["m_sigma"]), o) * a["m_mask"]
