@@ -32,6 +32,8 @@ bench: $(TSTAMP)
 	$(BIN)/python benchmarks/model_eval.py
 	$(BIN)/python benchmarks/accuracy_vs_time.py
 	$(BIN)/python benchmarks/loaders.py
+	$(BIN)/python benchmarks/scene.py
+	$(BIN)/python benchmarks/stability_sweep.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache
