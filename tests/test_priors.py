@@ -54,3 +54,31 @@ def test_literature_prior_resolves_to_the_database_value():
 def test_bad_prior_declarations(spec, pattern):
     with pytest.raises(FitError, match=pattern):
         prior_from_dict(spec)
+
+
+def test_log_coordinate_box_edges_stay_inside_the_prior_support():
+    """exp(log 10) = 10.000000000000002: without care the upper edge of a log-uniform box lies
+    outside the prior and the log prior is −inf exactly where the optimizer may stop."""
+    import math
+
+    import jax.numpy as jnp
+
+    import pbrdf_fit as pf
+    from pbrdf_fit.fit import ParameterSpace
+
+    assert math.exp(math.log(10.0)) > 10.0        # the rounding this guards against
+    m = pf.model("beard_maxwell")
+    decl = {p: {"prior": "uniform", "lower": 0.0, "upper": 1.0} for p in m.parameter_names}
+    decl.update(n={"prior": "uniform", "lower": 1.1, "upper": 3.0},
+                tau={"prior": "log_uniform", "lower": 0.001, "upper": 10.0},
+                omega={"prior": "log_uniform", "lower": 0.001, "upper": 10.0},
+                g={"prior": "log_uniform", "lower": 1e-4, "upper": 2.0})
+    space = ParameterSpace(m, [0.6328], decl)
+    lo, hi = space.bounds_u()
+    for edge in (lo, hi, (lo + hi) / 2):
+        assert np.isfinite(float(space.log_prior(jnp.asarray(edge))))
+    x = np.asarray(space.natural(hi))
+    assert np.all(x <= np.array([e.upper for e in space.entries]))
+    beyond = hi.copy()
+    beyond[0] += 1e-9
+    assert float(space.log_prior(jnp.asarray(beyond))) == -np.inf    # outside the box: still rejected

@@ -145,6 +145,8 @@ class ParameterSpace:
         if not self.entries:
             raise FitError("every parameter is fixed: there is nothing to fit")
         self._is_log = np.array([e.coordinate == "log" for e in self.entries])
+        self._lower = np.array([e.lower for e in self.entries], dtype=np.float64)
+        self._upper = np.array([e.upper for e in self.entries], dtype=np.float64)
         # gather map: parameter -> (nλ,) indices into concat(x, fixed)
         n = len(self.entries)
         self._gather = {}
@@ -173,7 +175,13 @@ class ParameterSpace:
     def natural(self, u):
         """Natural values of the free coordinates (JAX-traceable)."""
         u = jnp.asarray(u)
-        return jnp.where(self._is_log, jnp.exp(jnp.where(self._is_log, u, 0.0)), u)
+        x = jnp.exp(jnp.where(self._is_log, u, 0.0))
+        # exp(log(upper)) can round above upper (exp(log 10) = 10.000000000000002), which put the
+        # box edge outside the prior support (log prior −inf exactly on the optimizer's bound;
+        # found by the stability sweep). Points outside the box are rejected in u-space by
+        # log_prior, so pulling x back inside the natural box only undoes that rounding.
+        x = jnp.where(x > self._upper, self._upper, jnp.where(x < self._lower, self._lower, x))
+        return jnp.where(self._is_log, x, u)
 
     def to_u(self, x):
         x = np.asarray(x, dtype=np.float64)
