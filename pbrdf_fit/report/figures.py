@@ -102,18 +102,27 @@ def _main_incidences(rows, n=4):
 
 
 # ---------------------------------------------------------------------------- data vs model
-@figure("cuts", "Data and model", "In-plane F00 per wavelength",
-        "Measured F00 (points) and the MAP model (lines) in the plane of incidence; negative θr is "
-        "the backward half-plane (φ = 180°). Colours are incidence angles.")
-def fig_cuts(inputs):
+def _per_wavelength(inputs, width):
+    """(figure, [(axis, λ, rows, F), ...]): one panel per fit wavelength that has data; panels of
+    wavelengths without data are hidden."""
     wls = inputs.result.wavelengths
-    fig, axes = plt.subplots(1, len(wls), figsize=(4.2 * len(wls), 3.4), squeeze=False)
+    fig, axes = plt.subplots(1, len(wls), figsize=(width * len(wls), 3.4), squeeze=False)
+    panels = []
     for ax, wl in zip(axes[0], wls):
         got = _all_rows(inputs, wl)
         if got is None:
             ax.set_visible(False)
-            continue
-        rows = got[0]
+        else:
+            panels.append((ax, wl, *got))
+    return fig, panels
+
+
+@figure("cuts", "Data and model", "In-plane F00 per wavelength",
+        "Measured F00 (points) and the MAP model (lines) in the plane of incidence; negative θr is "
+        "the backward half-plane (φ = 180°). Colours are incidence angles.")
+def fig_cuts(inputs):
+    fig, panels = _per_wavelength(inputs, 4.2)
+    for ax, wl, rows, _ in panels:
         phi = np.radians(rows["phi_deg"].to_numpy())
         inplane = np.abs(np.sin(phi)) < np.sin(np.radians(2.0))
         sub = rows[inplane]
@@ -140,14 +149,9 @@ def fig_cuts(inputs):
         "Every measured F00 against the MAP model at the same geometry (log axes); the dashed lines "
         "are ±2σ of the stated measurement uncertainty at its median.")
 def fig_parity(inputs):
-    wls = inputs.result.wavelengths
-    fig, axes = plt.subplots(1, len(wls), figsize=(3.6 * len(wls), 3.4), squeeze=False)
-    for ax, wl in zip(axes[0], wls):
-        got = _all_rows(inputs, wl)
-        if got is None:
-            ax.set_visible(False)
-            continue
-        rows, F = got[0], got[1][:, 0, 0]
+    fig, panels = _per_wavelength(inputs, 3.6)
+    for ax, wl, rows, F in panels:
+        F = F[:, 0, 0]
         d = rows["f00"].to_numpy()
         ax.loglog(F, d, ".", ms=2, alpha=0.6)
         lo, hi = max(min(F.min(), d[d > 0].min()), 1e-8), max(F.max(), d.max())
