@@ -34,6 +34,7 @@ bench: $(TSTAMP)
 	$(BIN)/python benchmarks/loaders.py
 	$(BIN)/python benchmarks/scene.py
 	$(BIN)/python benchmarks/stability_sweep.py
+	$(BIN)/python benchmarks/batch.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

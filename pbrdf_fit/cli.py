@@ -126,7 +126,26 @@ def _cmd_render(args) -> int:
     return 0
 
 
-COMMANDS = {"demo": _cmd_demo, "render": _cmd_render, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate,
+def _cmd_batch(args) -> int:
+    from .batch import catalogue_from_configs, load_catalogue, run_batch
+    from .config import read_yaml
+    from .errors import ConfigError
+
+    first = read_yaml(args.inputs[0], what="catalogue or run file")
+    if isinstance(first, dict) and "materials" in first:
+        if len(args.inputs) > 1:
+            raise ConfigError(f"{args.inputs[0]} is a catalogue; give it alone, not with other files")
+        cat = load_catalogue(args.inputs[0], output=args.out, scheduler=args.scheduler,
+                             workers=args.workers)
+    else:
+        cat = catalogue_from_configs(args.inputs, args.out or "batch", scheduler=args.scheduler,
+                                     workers=args.workers)
+    summary = run_batch(cat, serial=args.serial, progress=not args.no_progress)
+    c = summary["counts"]
+    return 0 if c["failed"] == 0 and c["passed"] == len(cat.materials) else 1
+
+
+COMMANDS = {"batch": _cmd_batch, "demo": _cmd_demo, "render": _cmd_render, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate,
             "check": _cmd_check, "init": _cmd_init, "report": _cmd_report, "export": _cmd_export}
 
 
@@ -166,6 +185,17 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", default=None, help="folder (default: the run folder)")
     e.add_argument("--force", action="store_true", help="export a material that fails its tests "
                    "(recorded as forced in the files)")
+    b = sub.add_parser("batch", help="fit a catalogue of materials on Dask (local cluster or --scheduler)")
+    b.add_argument("inputs", nargs="+", help="a catalogue file (YAML with 'materials:') or run files")
+    b.add_argument("--out", default=None, help="output folder (default: the catalogue's 'output', "
+                   "or ./batch for run files)")
+    b.add_argument("--scheduler", default=None, help="address of a running Dask scheduler "
+                   "(tcp://host:8786); default: a local cluster")
+    b.add_argument("--workers", type=int, default=None, help="local cluster: worker processes "
+                   "(default: one per core)")
+    b.add_argument("--serial", action="store_true", help="run the materials one by one in this "
+                   "process, without Dask")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar")
     s = sub.add_parser("presets", help="list the named model presets and their parameters")
     s.add_argument("-v", "--verbose", action="store_true", help="print each preset's equations")
     return p

@@ -39,7 +39,7 @@ import yaml
 
 from .errors import ConfigError
 
-__all__ = ["load_config", "resolve", "dump_config", "SCHEMA"]
+__all__ = ["load_config", "read_yaml", "resolve", "dump_config", "SCHEMA"]
 
 _ANY = object()
 
@@ -161,9 +161,14 @@ def _path(value, full, mapping, key, source, base):
 
 def load_config(path) -> dict:
     """Read and validate a run file; returns the resolved configuration (see :func:`resolve`)."""
+    return resolve(read_yaml(path), source=Path(path))
+
+
+def read_yaml(path, what="run configuration"):
+    """The mapping in a YAML file (line-numbered for error messages), not yet validated."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"run configuration {str(path)!r} does not exist")
+        raise ConfigError(f"{what} {str(path)!r} does not exist")
     try:
         raw = yaml.load(path.read_text(encoding="utf-8"), Loader=_Loader)
     except yaml.YAMLError as e:
@@ -172,7 +177,7 @@ def load_config(path) -> dict:
         raise ConfigError(f"{path}{where}: not valid YAML ({getattr(e, 'problem', e)})") from e
     except UnicodeDecodeError as e:
         raise ConfigError(f"{path}: not UTF-8 text") from e
-    return resolve(raw, source=path)
+    return raw
 
 
 def resolve(raw, source="<config>") -> dict:
