@@ -262,3 +262,24 @@ def test_sampler_moves_recover_a_correlated_gaussian(moves):
     with pytest.raises(FitError, match="unknown emcee move 'nuts'"):
         sample_posterior(_GaussianObjective(cov), np.zeros(2), nwalkers=16, max_steps=10,
                          progress=False, moves="nuts")
+
+
+def test_vectorized_nanquantile_matches_numpy():
+    """The posterior predictive check's one-sort quantile equals np.nanquantile (linear method),
+    NaN columns included (numpy warns and gives NaN there; so must we, silently)."""
+    import warnings
+
+    from pbrdf_fit.fit.diagnostics import _nanquantile0
+
+    r = np.random.default_rng(3)
+    a = r.normal(size=(97, 40, 3))
+    a[r.random(a.shape) < 0.2] = np.nan
+    a[:, 7, 1] = np.nan
+    a[:96, 8, 2] = np.nan                                # one finite value
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ref = np.nanquantile(a, [0.05, 0.5, 0.95], axis=0)
+    got = _nanquantile0(a, [0.05, 0.5, 0.95])
+    for q in range(3):
+        np.testing.assert_array_equal(np.isnan(got[q]), np.isnan(ref[q]))
+        np.testing.assert_allclose(got[q], ref[q], rtol=0, atol=1e-15, equal_nan=True)

@@ -94,6 +94,23 @@ def convergence(idata) -> dict:
     return out
 
 
+def _nanquantile0(a, qs):
+    """``np.nanquantile(a, qs, axis=0)`` (linear method) in one sort: numpy's own loops over every
+    column in Python (3.6 s for 14,400 columns of 120 draws; this takes milliseconds). Columns with
+    no finite value give NaN."""
+    s = np.sort(a, axis=0)                       # NaN sorts last
+    n = np.sum(~np.isnan(a), axis=0)
+    out = []
+    for q in qs:
+        pos = q * np.maximum(n - 1, 0)
+        lo = np.floor(pos).astype(int)
+        hi = np.minimum(lo + 1, np.maximum(n - 1, 0))
+        v_lo = np.take_along_axis(s, lo[None], axis=0)[0]
+        v_hi = np.take_along_axis(s, hi[None], axis=0)[0]
+        out.append(np.where(n > 0, v_lo + (pos - lo) * (v_hi - v_lo), np.nan))
+    return out
+
+
 def posterior_predictive_check(idata, level=0.9) -> dict:
     """Fraction of observations inside the central ``level`` predictive interval (≈ level if the
     model and its noise are adequate), per observed group; and the χ²-type Bayesian p-value."""
@@ -103,7 +120,7 @@ def posterior_predictive_check(idata, level=0.9) -> dict:
         pred = np.asarray(idata.posterior_predictive[name])
         obs = np.asarray(idata.observed_data[name])
         flat = pred.reshape(-1, *obs.shape)
-        lo, hi = np.nanquantile(flat, [lo_q, hi_q], axis=0)
+        lo, hi = _nanquantile0(flat, [lo_q, hi_q])
         ok = np.isfinite(obs)
         inside = (obs >= lo) & (obs <= hi)
         mean = flat.mean(0)
