@@ -29,12 +29,19 @@ test: $(TSTAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(TSTAMP)
+	@# every benchmark, then reports/performance.md from their JSON (1.5-2 h on 2 cores)
 	$(BIN)/python benchmarks/model_eval.py
 	$(BIN)/python benchmarks/accuracy_vs_time.py
+	$(BIN)/python benchmarks/dhr_vs_scatmech.py
+	$(BIN)/python benchmarks/fit_baseline.py
+	$(BIN)/python benchmarks/scaling.py
 	$(BIN)/python benchmarks/loaders.py
 	$(BIN)/python benchmarks/scene.py
 	$(BIN)/python benchmarks/stability_sweep.py
 	$(BIN)/python benchmarks/batch.py
+	$(BIN)/python benchmarks/fit.py
+	$(BIN)/python benchmarks/fit_moves.py
+	$(BIN)/python benchmarks/performance_report.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

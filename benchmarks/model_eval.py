@@ -3,8 +3,8 @@
     .venv/bin/python benchmarks/model_eval.py [--quick]
 
 Writes reports/benchmarks/model_eval.json. For each preset: median wall time of the jitted
-evaluation (compile excluded, reported separately) on random batches of 1e4, 1e5 and 1e6
-geometries, both using the whole machine (XLA's own threads) and pinned to one core (a child
+evaluation (compile excluded, reported separately) on random batches of 1e4, 1e5, 1e6 and 1e7
+geometries (1e7 as ten consecutive 1e6 calls), using the whole machine (XLA's threads) and pinned to one core (a child
 process); and the per-geometry time of the closest SCATMECH model called through pySCATMECH
 (one geometry per call — its API — single-threaded). Presets without a SCATMECH counterpart are
 compared with the nearest one, named in the JSON ("scatmech_model").
@@ -24,6 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "reports" / "benchmarks" / "model_eval.json"
+CHUNK = 10**6
 
 PARAMS = dict(n=1.5, k=0.02, sigma=0.2, alpha=0.25, g=0.15, tau=0.3, omega=0.7, bias=0.04,
               rho_L=0.3, rho_V=0.05, rho_B=0.6)
@@ -67,18 +68,32 @@ def time_ours(sizes, repeats):
         f = jax.jit(m.evaluate)
         rows = {}
         for n in sizes:
-            g = [jnp.asarray(rng.uniform(0, 1.45, n)) for _ in range(3)]
+            # above CHUNK geometries the batch runs as consecutive CHUNK-sized calls (a 1e7 batch
+            # in one call would hold ~20 GB of intermediates); the chunks are generated up front
+            m_chunks = max(1, n // CHUNK)
+            size = n // m_chunks
+            chunks = [[jnp.asarray(rng.uniform(0, 1.45, size)) for _ in range(3)] for _ in range(m_chunks)]
+
+            def run():
+                out = [f(p, *g) for g in chunks]
+                out[-1].block_until_ready()
+                return out
+
             t0 = time.perf_counter()
-            f(p, *g).block_until_ready()
+            run()
             compile_s = time.perf_counter() - t0
             ts = []
-            for _ in range(repeats):
+            for _ in range(repeats if m_chunks == 1 else max(3, repeats // 2)):
                 t = time.perf_counter()
-                f(p, *g).block_until_ready()
+                r = run()
+                for x in r:
+                    x.block_until_ready()
                 ts.append(time.perf_counter() - t)
+                del r
             med = statistics.median(ts)
             rows[str(n)] = dict(median_s=med, us_per_geometry=med / n * 1e6,
-                                evals_per_s=n / med, first_call_s=compile_s, repeats=repeats)
+                                evals_per_s=n / med, first_call_s=compile_s, repeats=len(ts),
+                                chunks=m_chunks)
         out[name] = rows
     return out
 
@@ -114,7 +129,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="1e4 and 1e5 only, fewer repeats")
     ap.add_argument("--child-single-core", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    sizes = [10**4, 10**5] if args.quick else [10**4, 10**5, 10**6]
+    sizes = [10**4, 10**5] if args.quick else [10**4, 10**5, 10**6, 10**7]
     repeats = 3 if args.quick else 7
     if args.child_single_core:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})

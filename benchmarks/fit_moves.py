@@ -1,0 +1,143 @@
+"""Which emcee moves reach a converged posterior sooner: stretch against differential evolution.
+
+    .venv/bin/python benchmarks/fit_moves.py [--steps 3000] [--every 250] [--cases ptfe_532 white_paint_5l]
+
+For each case (the constrained PTFE fit at 0.532 µm and the 5-λ synthetic glossy paint of
+``benchmarks/fit.py``, same data, priors and constraints) the MAP is found once (cached in a
+``map.json`` beside the chain) and the sampler then runs ``--steps`` steps with each move set of
+``pbrdf_fit.fit.sample.MOVES``, the autocorrelation stopping rule switched off so both chains have
+the same length. Every ``--every`` steps the chain so far is judged the way a user would judge it:
+the first half is discarded, R-hat (rank-normalized, split) and bulk/tail ESS come from arviz over
+the walkers. The first checkpoint where every parameter has R-hat < 1.01 and bulk ESS ≥ 400 is the
+step (and, by the measured seconds per step, the time) to a converged posterior. Writes
+``reports/benchmarks/fit_moves.json``. Both move sets run in the same process one after the other,
+so their seconds per step are comparable; the machine is noisy (2 cores), so quote the ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+OUT = ROOT / "reports" / "benchmarks" / "fit_moves.json"
+NIST = ROOT.parent / "shared" / "data" / "nist_ptfe_mueller_brdf"
+TARGET = {"r_hat_below": 1.01, "ess_bulk_at_least": 400}
+
+
+def _ptfe():
+    import pbrdf_fit as pf
+
+    train = pf.load_goniometer(NIST / "PTFE.data.csv")
+    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
+                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 2.0},
+                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.5})
+    return dict(tables=train, preset="priest_germer_shadowed", parameters=priors,
+                model_options={"bulk": ("lambertian",)}, wavelengths=[0.532],
+                likelihood=dict(dhr="none", bound=True))
+
+
+def _paint():
+    import pbrdf_fit as pf
+
+    folder = ROOT / "data" / "white_paint"
+    tables = [pf.load_goniometer(folder / f) for f in ("goniometer_mueller.csv", "goniometer_scalar.csv")]
+    sd = pf.load_dhr_spectrum(folder / "dhr.txt", format="two-column", theta_i_deg=8,
+                              specular_included=True)
+    priors = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.5},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.5},
+                  sigma={"prior": "log_uniform", "lower": 0.01, "upper": 1.0, "shared": True},
+                  rho_B={"prior": "uniform", "lower": 0.0, "upper": 0.99})
+    return dict(tables=tables, preset="priest_germer_shadowed", parameters=priors,
+                model_options=dict(bulk=("polarized_bulk",)), dhr=sd)
+
+
+CASES = {"ptfe_532": _ptfe, "white_paint_5l": _paint}
+
+
+def judge(chain, every):
+    """R-hat / ESS of the first ``s`` steps (first half discarded) at s = every, 2·every, …"""
+    import arviz as az
+
+    rows = []
+    for s in range(every, chain.shape[0] + 1, every):
+        kept = chain[s // 2:s]                                   # (draws, walkers, ndim)
+        ds = az.convert_to_dataset(np.transpose(kept, (1, 0, 2)))
+        rhat = az.rhat(ds)["x"].values
+        ess = az.ess(ds, method="bulk")["x"].values
+        ess_t = az.ess(ds, method="tail")["x"].values
+        ok = bool(np.all(rhat < TARGET["r_hat_below"]) and np.all(ess >= TARGET["ess_bulk_at_least"]))
+        rows.append({"steps": s, "r_hat_max": float(np.max(rhat)), "ess_bulk_min": float(np.min(ess)),
+                     "ess_tail_min": float(np.min(ess_t)), "converged": ok})
+    return rows
+
+
+def race(case, steps, every, folder):
+    from pbrdf_fit.fit import fit
+    from pbrdf_fit.fit.sample import MOVES
+
+    spec = CASES[case]()
+    out = {}
+    for moves in MOVES:
+        chain_file = folder / f"{case}_{moves}.h5"
+        t = time.perf_counter()
+        res = fit(**spec, sampler=dict(max_steps=steps, moves=moves, tau_factor=1e9),
+                  n_check_draws=0, progress=False, backend_path=chain_file,
+                  map_checkpoint=folder / f"{case}_map.json", seed=0)
+        total = time.perf_counter() - t
+        import emcee
+
+        chain = emcee.backends.HDFBackend(str(chain_file), read_only=True).get_chain()
+        rows = judge(chain, every)
+        sps = res.timings["sample_s"] / chain.shape[0]
+        first = next((r for r in rows if r["converged"]), None)
+        out[moves] = {
+            "walkers": int(chain.shape[1]), "ndim": int(chain.shape[2]), "steps": int(chain.shape[0]),
+            "acceptance_mean": res.sampling["acceptance_mean"], "tau_last": res.sampling.get("tau"),
+            "seconds_per_step": sps, "sample_s": res.timings["sample_s"], "map_s": res.timings["map_s"],
+            "total_s": total, "checkpoints": rows,
+            "converged_at_step": first and first["steps"],
+            "time_to_converged_s": first and first["steps"] * sps + res.timings["map_s"],
+        }
+        print(case, moves, json.dumps({k: out[moves][k] for k in
+                                       ("seconds_per_step", "converged_at_step", "acceptance_mean")}),
+              "last", rows[-1] if rows else None, flush=True)
+    a, b = (out[m].get("converged_at_step") for m in ("stretch", "de_snooker"))
+    out["faster"] = (None if not (a or b) else "de_snooker" if (b and (not a or b < a)) else "stretch")
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--every", type=int, default=250)
+    ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
+    ap.add_argument("--out", default=str(OUT))
+    args = ap.parse_args()
+    import pbrdf_fit as pf
+    from pbrdf_fit._io_util import write_text_atomic
+    from pbrdf_fit._json import jsonable
+
+    pf.enable_x64()
+    report = {"benchmark": "fit_moves", "python": platform.python_version(),
+              "machine": platform.machine(), "target": TARGET, "steps": args.steps,
+              "every": args.every, "cases": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for case in args.cases:
+            report["cases"][case] = race(case, args.steps, args.every, Path(tmp))
+            write_text_atomic(Path(args.out), json.dumps(jsonable(report), indent=1) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

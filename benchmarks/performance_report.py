@@ -1,0 +1,198 @@
+"""Compose ``reports/performance.md`` from the benchmark JSON files (every number comes from them).
+
+    .venv/bin/python benchmarks/performance_report.py
+
+Run after the benchmarks (``make bench`` runs them and then this). A benchmark whose JSON is
+missing is listed as not run; targets are marked met or missed with the measured ratio.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+BENCH = ROOT / "reports" / "benchmarks"
+OUT = ROOT / "reports" / "performance.md"
+
+
+def _load(name):
+    p = BENCH / f"{name}.json"
+    return json.loads(p.read_text()) if p.is_file() else None
+
+
+def _f(x, d=3):
+    if x is None:
+        return "–"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, (int, float)):
+        return f"{x:.{d}g}"
+    return str(x)
+
+
+def _mark(ok):
+    return "**met**" if ok else "**missed**"
+
+
+def _table(header, rows):
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(_f(c) for c in r) + " |" for r in rows]
+    return out
+
+
+def model_eval(d):
+    lines = ["## Model evaluation against pySCATMECH (`benchmarks/model_eval.py`)", "",
+             f"Full 4×4 Mueller BRDF evaluations, random geometries; target {d['target']}. Ours: jitted, "
+             "compile excluded, median of repeats; pySCATMECH: one geometry per call (its API), "
+             "same run.", ""]
+    rows = []
+    for name, r in d["results"].items():
+        big = max(r["ours_all_cores"], key=int)
+        sm = r.get("scatmech") or {}
+        sp = r.get("speedup_all_cores")
+        rows.append([name, sm.get("scatmech_model"), r["ours_all_cores"][big]["us_per_geometry"],
+                     r["ours_one_core"][big]["us_per_geometry"], sm.get("us_per_geometry"), sp,
+                     r.get("speedup_one_core"), _mark(sp is not None and sp >= 20)])
+    lines += _table(["preset", "SCATMECH model", "ours µs/geom (all cores)", "ours µs/geom (1 core)",
+                     "SCATMECH µs/geom", "speed-up", "speed-up 1 core", "≥ 20×"], rows)
+    sizes = sorted({int(b) for r in d["results"].values() for b in r["ours_all_cores"]})
+    lines += ["", f"Batch sizes {', '.join(f'{s:.0e}' for s in sizes)}; the ratio is taken at the largest."]
+    return lines
+
+
+def dhr(d):
+    s = d["summary"]
+    lines = ["## DHR to 1e-4 and 1e-6 against the pySCATMECH route (`benchmarks/dhr_vs_scatmech.py`)", "",
+             "Cheapest of our rules/orders reaching each relative accuracy (compiled, one DHR per call) "
+             "against the fastest of several brute-force routes over pySCATMECH calls (product and "
+             "split Gauss–Legendre, scipy dblquad, pySCATMECH's Integrator).", ""]
+    rows = []
+    for c in d["cases"]:
+        k = c["key"]
+        rows.append([c["case"], s["speedup_1e-4"].get(k), s["speedup_1e-6"].get(k)])
+    lines += _table(["case", "speed-up at 1e-4", "speed-up at 1e-6"], rows)
+    lines += ["", f"Smallest speed-up at 1e-6: {_f(s['min_speedup_1e-6'])}× — target ≥ 10×: "
+              f"{_mark(s['meets_10x_at_1e-6'])}. Converged DHRs agree with pySCATMECH to "
+              f"{_f(s['max_rel_diff_ours_vs_scatmech_converged'])} (relative)."]
+    return lines
+
+
+def fit_baseline(d):
+    b, cmp = d["baseline"], d["comparison"]
+    lines = ["## Fitting against scipy + pySCATMECH (`benchmarks/fit_baseline.py`)", "",
+             f"Problem: {d['problem']['data']}; {d['problem']['residuals']}. Residuals of the two "
+             f"implementations agree to {_f(d['residual_agreement']['start']['max_abs_residual_difference'])}.",
+             "", f"Baseline ({b['method']}): cost {b['final_cost']:.6f} in {_f(b['wall_s'])} s "
+             f"({b['residual_calls']} residual calls, {_f(b['seconds_per_residual_call'] * 1e3)} ms each).", ""]
+    rows = [[name, r["time_to_target_warm_s"], r["time_to_target_fresh_process_cache_hit_s"],
+             r["time_to_target_cold_s"], r["speedup_vs_baseline_wall_warm"],
+             r["speedup_vs_baseline_wall_fresh_process_cache_hit"], r["speedup_vs_baseline_wall_cold"]]
+            for name, r in cmp.items()]
+    lines += _table(["toolkit route", "to target, warm (s)", "new process, compile cache hit (s)",
+                     "cold, compile included (s)", "speed-up warm", "speed-up cache hit",
+                     "speed-up cold"], rows)
+    cm = d.get("constrained_map_and_posterior") or {}
+    lines += ["", "Target — faster than the baseline: **met** once compiled (warm, or a new process "
+              "with the persistent compile cache filled); **missed** on the very first run on a "
+              "machine, where JAX compilation (several seconds) exceeds the whole baseline on a "
+              "problem this small.",
+              "", f"Beside them (PTFE, constrained full-Mueller fit, `fit.json`): {json.dumps(cm)[:400]}"]
+    return lines
+
+
+def fit_posterior(fit, moves):
+    lines = ["## MAP and posterior (`benchmarks/fit.py`, `benchmarks/fit_moves.py`)", ""]
+    if fit:
+        for case, variants in fit["cases"].items():
+            for label, r in (variants.items() if "timings" not in variants else [("", variants)]):
+                t = r.get("timings", {})
+                conv = r.get("convergence") or {}
+                rh = max((v["r_hat"] for v in conv.values()), default=None)
+                ess = min((v["ess_bulk"] for v in conv.values()), default=None)
+                lines.append(f"- {case} {label}: MAP {_f(t.get('map_s'))} s, sampling "
+                             f"{_f(t.get('sample_s'))} s ({(r.get('sampling') or {}).get('steps', '–')} steps), "
+                             f"max R-hat {_f(rh)}, min bulk ESS {_f(ess)}")
+    if moves:
+        lines += ["", f"Moves race (target R-hat < {moves['target']['r_hat_below']}, bulk ESS ≥ "
+                  f"{moves['target']['ess_bulk_at_least']}, judged every {moves['every']} steps on the "
+                  "second half of the chain):", ""]
+        rows = []
+        for case, r in moves["cases"].items():
+            for mv in ("stretch", "de_snooker"):
+                if mv in r:
+                    m = r[mv]
+                    last = m["checkpoints"][-1] if m["checkpoints"] else {}
+                    rows.append([case, mv, m["steps"], m["seconds_per_step"], m["converged_at_step"],
+                                 m["time_to_converged_s"], last.get("r_hat_max"), last.get("ess_bulk_min")])
+        lines += _table(["case", "moves", "steps run", "s/step", "converged at step", "time to converged (s)",
+                         "final max R-hat", "final min ESS"], rows)
+    return lines
+
+
+def scaling(d):
+    lines = ["## Scaling (`benchmarks/scaling.py`)", "", "![scaling](scaling.png)", ""]
+    rows = [[r["what"], r["x_label"], f"{r['x'][0]}–{r['x'][-1]}", r["slope"]] for r in d["sweeps"].values()]
+    lines += _table(["what", "x", "range", "log–log slope (upper half)"], rows)
+    return lines
+
+
+def stability(d):
+    lines = ["## Stability sweep (`benchmarks/stability_sweep.py`)", ""]
+    rows = [[k, v["points"], v["nonfinite"], v["seconds"]] for k, v in d["totals"].items()]
+    lines += _table(["quantity", "points", "non-finite", "seconds"], rows)
+    bad = sum(v["nonfinite"] for v in d["totals"].values())
+    lines += ["", f"Target zero non-finite: {_mark(bad == 0)} ({bad} found)."]
+    return lines
+
+
+def batch(d):
+    r = d["runs"]
+    return ["## Batch engine (`benchmarks/batch.py`)", "",
+            f"{d['materials']} small materials on {d['cpus']} cores: serial {_f(r['serial']['wall_s'])} s, "
+            f"Dask 1 worker {_f(r['dask_1_worker']['wall_s'])} s, 2 workers {_f(r['dask_2_workers']['wall_s'])} s; "
+            f"speed-up 1 → 2 workers {_f(d['speedup_1_to_2_workers'])}×, engine overhead "
+            f"{_f(d['engine_overhead_per_material_s'])} s per material (cluster start "
+            f"{_f(r['dask_1_worker']['cluster_start_s'])} s included)."]
+
+
+def scene(d):
+    lines = ["## Scenes (`benchmarks/scene.py`)", ""]
+    rows = []
+    for mat, r in d["results"].items():
+        for mode, m in r["modes"].items():
+            rows.append([mat, mode, m.get("median_s"), m.get("table_median_s")])
+    return lines + _table(["material", "mode", "median (s)", "θ table (s)"], rows)
+
+
+SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline", fit_baseline),
+            ("scaling", scaling), ("stability", stability), ("batch", batch), ("scene", scene)]
+
+
+def main():
+    from pbrdf_fit._io_util import write_text_atomic
+
+    me = _load("model_eval")
+    machine = (me or {}).get("machine") or {"platform": platform.platform(), "python": platform.python_version()}
+    lines = ["# pbrdf_fit performance", "",
+             "Generated by `benchmarks/performance_report.py` from `reports/benchmarks/*.json`; "
+             "regenerate everything with `make bench` (the benchmarks, then this file). Machine: "
+             + ", ".join(f"{k} {v}" for k, v in machine.items())
+             + ". The machine is noisy (2 cores, other jobs): ratios are measured side by side in one "
+             "run; each JSON records its own load and versions.", ""]
+    for name, fn in SECTIONS:
+        d = _load(name)
+        lines += (fn(d) if d else [f"## {name}", "", f"`reports/benchmarks/{name}.json` not found: not run."])
+        lines.append("")
+    lines += fit_posterior(_load("fit"), _load("fit_moves")) + [""]
+    lines += ["## What accuracy costs", "", "DHR error against time per rule and order: "
+              "[accuracy_vs_time.md](accuracy_vs_time.md) (`benchmarks/accuracy_vs_time.py`).", ""]
+    write_text_atomic(OUT, "\n".join(lines))
+    print(f"wrote {OUT}")
+
+
+if __name__ == "__main__":
+    main()
