@@ -14,7 +14,7 @@ from scipy import stats
 import pbrdf_fit as pf
 from pbrdf_fit.errors import FitError
 from pbrdf_fit.fit.sample import ChainFile
-from pbrdf_fit.fit import (FitResult, LikelihoodOptions, Objective, ParameterSpace, fit, fit_data,
+from pbrdf_fit.fit import (FitResult, LikelihoodOptions, Objective, ParameterSpace, fit, fit_data, prepare,
                            find_map, sample_posterior)
 
 from fit_cases import synthetic_table
@@ -283,3 +283,23 @@ def test_vectorized_nanquantile_matches_numpy():
     for q in range(3):
         np.testing.assert_array_equal(np.isnan(got[q]), np.isnan(ref[q]))
         np.testing.assert_allclose(got[q], ref[q], rtol=0, atol=1e-15, equal_nan=True)
+
+
+def test_map_single_start_moves_on_a_large_real_objective(shared_data):
+    """1,824 PTFE points: log posterior ~1e5 and gradients ~1e5 at the declared start. Unscaled,
+    SLSQP's identity-Hessian first step left the box and it stopped after one evaluation at the
+    start, claiming "ftol reached" (found by benchmarks/fit_baseline.py)."""
+    table = pf.load_goniometer(shared_data / "nist_ptfe_mueller_brdf" / "PTFE.data.csv")
+    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
+                  sigma={"prior": "uniform", "lower": 0.02, "upper": 2.0},
+                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.5})
+    obj = prepare(table, "priest_germer_shadowed", priors, model_options={"bulk": ("lambertian",)},
+                  wavelengths=[0.532], likelihood={"dhr": "none", "bound": False, "use_elements": False})
+    start = [1.55, 0.05, 0.2, 0.75]
+    v0, _ = obj.logpost(obj.space.to_u(np.asarray(start)))
+    mp = find_map(obj, start=start, n_starts=1, n_screen=0)
+    assert v0 < -1e5 and mp.n_evaluations > 5
+    assert mp.logpost > 0.9 * v0 + 0.1 * abs(v0) and mp.logpost - v0 > 1e5, (v0, mp.logpost)
+    many = find_map(obj, start=start)                     # the multistart default finds the same
+    assert abs(many.logpost - mp.logpost) < 1e-6 * abs(mp.logpost)

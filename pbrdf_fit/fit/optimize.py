@@ -73,6 +73,15 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
     opt = nlopt.opt(getattr(nlopt, algorithm), n)
     count = {"f": 0}
     best = {"u": np.array(u0, dtype=np.float64), "f": -np.inf}
+    # SLSQP starts from an identity Hessian, so its first step is the raw gradient: with a log
+    # posterior of ~1e4 and gradients of ~1e5 (1,824 PTFE points) it leaves the box, the line
+    # search fails and it stops after one evaluation claiming "ftol reached" at the start. The
+    # objective is therefore divided by |log posterior| at the start (ftol_rel is unaffected).
+    # Measured on PTFE at 0.532 µm from the declared start: unscaled, F00 only stops at the start
+    # (log posterior −119,276 after 1 evaluation; scaled: −2,064 after 41) and the constrained
+    # full-Mueller fit ends on an infeasible point (scaled: the feasible optimum in 9).
+    v0, _ = objective.logpost(np.clip(u0, lo, hi))
+    scale = max(1.0, abs(float(v0))) if np.isfinite(v0) else 1.0
 
     def f(u, grad):
         count["f"] += 1
@@ -82,10 +91,10 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
                 grad[:] = 0.0
             return -1e300
         if grad.size:
-            grad[:] = np.nan_to_num(g)
+            grad[:] = np.nan_to_num(g) / scale
         if val > best["f"]:
             best["u"], best["f"] = np.array(u), val
-        return val
+        return val / scale
 
     opt.set_max_objective(f)
     opt.set_lower_bounds(np.where(np.isfinite(lo), lo, -np.inf))
