@@ -24,6 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 OUT = ROOT / "reports" / "benchmarks" / "stability.json"
+STAGES = ("values", "likelihood", "first_row", "constraints")
 
 
 def _totals(results):
@@ -46,6 +47,10 @@ def main():
     ap.add_argument("--con-models", type=int, default=3)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--models", nargs="*", default=None, help="labels (default: all)")
+    ap.add_argument("--stages", nargs="*", default=list(STAGES), choices=list(STAGES),
+                    help="which sweeps to run (default: all)")
+    ap.add_argument("--merge", action="store_true", help="keep the results of the existing JSON "
+                    "for the (model, quantity) pairs not rerun")
     args = ap.parse_args()
     import pbrdf_fit as pf
     from pbrdf_fit._io_util import write_text_atomic
@@ -54,6 +59,9 @@ def main():
     pf.enable_x64()
     models = st.sweep_models(args.models)
     results = {lab: {} for lab, _ in models}
+    if args.merge and OUT.is_file():
+        for lab, per in json.loads(OUT.read_text())["results"].items():
+            results.setdefault(lab, {}).update(per)
     t_start = time.perf_counter()
 
     def write(stage):
@@ -70,20 +78,20 @@ def main():
               f"{r['seconds']:.1f} s", flush=True)
 
     # cheap quantities first, so a partial run already covers every model
-    for lab, m in models:
+    for lab, m in models if "values" in args.stages else ():
         log(lab, "mueller", st.sweep_mueller(m, args.n, seed=args.seed))
         log(lab, "grad", st.sweep_grad(m, args.n, seed=args.seed))
         write("values+grad")
-    for lab, m in models:
+    for lab, m in models if "likelihood" in args.stages else ():
         r = st.sweep_likelihood(m, args.n_lik, seed=args.seed, n_constraints=0)
         log(lab, "likelihood", r["likelihood"])
         write("likelihood")
-    for lab, m in models:
+    for lab, m in models if "first_row" in args.stages else ():
         r = st.sweep_first_row(m, args.n_row, seed=args.seed)
         log(lab, "first_row", r["first_row"])
         log(lab, "emissivity", r["emissivity"])
         write("first_row")
-    for lab, m in models[: args.con_models]:
+    for lab, m in models[: args.con_models] if "constraints" in args.stages else ():
         r = st.sweep_likelihood(m, args.n_con, seed=args.seed, n_constraints=args.n_con)
         log(lab, "constraints", r["constraints"])
         write("constraints")
