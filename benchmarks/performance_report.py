@@ -100,7 +100,14 @@ def fit_baseline(d):
               "with the persistent compile cache filled); **missed** on the very first run on a "
               "machine, where JAX compilation (several seconds) exceeds the whole baseline on a "
               "problem this small.",
-              "", f"Beside them (PTFE, constrained full-Mueller fit, `fit.json`): {json.dumps(cm)[:400]}"]
+              ""]
+    if cm.get("available"):
+        smp = cm.get("sampling") or {}
+        lines.append(f"Beside them, the toolkit's constrained fit of the same data (F00 + 15 Mueller "
+                     f"elements, physical bound; `fit.json`): compile {_f(sum(cm['compile_s'].values()))} s, "
+                     f"MAP {_f(cm['map_s'])} s, posterior {_f(cm['sample_s'])} s for {smp.get('steps')} "
+                     f"steps × {smp.get('walkers')} walkers (converged: {_f(smp.get('converged'))}), "
+                     f"total {_f(cm['total_s'])} s.")
     return lines
 
 
