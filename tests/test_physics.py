@@ -51,6 +51,27 @@ def test_sum_rs_rp_over_sin2_closed_form():
     assert np.isfinite(complex(fresnel.sum_rs_rp_over_sin2(N, jnp.asarray(1.0))))
 
 
+@pytest.mark.parametrize("N", INDICES + [0.5 + 0j, 10 + 100j, 1.0 + 1e-12j])
+def test_real_pair_fresnel_matches_complex_reference(N):
+    """The model's real-arithmetic Fresnel kernel against the complex-dtype formulas, including
+    total internal reflection (n < 1), k = 100, N ≈ 1, normal and grazing incidence."""
+    c = jnp.asarray(np.concatenate([np.cos(ANGLES), [1e-12, 0.0, 1.0 - 1e-15]]))
+    rs, rp = fresnel.reflection_coefficients(jnp.asarray(N), c)
+    C = fresnel.sum_rs_rp_over_sin2(jnp.asarray(N), c)
+    got = fresnel.facet_reflection_pairs(jnp.asarray(N.real), jnp.asarray(N.imag), c)
+    for (re, im), ref in zip(got, (rs, rp, C)):
+        ref = np.asarray(ref)
+        scale = np.maximum(np.abs(ref), 1.0)
+        np.testing.assert_allclose(np.asarray(re), ref.real, rtol=0, atol=1e-13 * scale.max())
+        np.testing.assert_allclose(np.asarray(im), ref.imag, rtol=0, atol=1e-13 * scale.max())
+
+
+def test_csqrt_upper_is_the_principal_root(rng):
+    z = rng.normal(size=200) * 10.0 ** rng.uniform(-8, 4, 200) + 1j * 10.0 ** rng.uniform(-30, 4, 200)
+    re, im = fresnel.csqrt_upper(jnp.asarray(z.real), jnp.asarray(z.imag))
+    np.testing.assert_allclose(np.asarray(re) + 1j * np.asarray(im), np.sqrt(z), rtol=1e-14)
+
+
 @pytest.mark.parametrize("N", INDICES[:3])
 def test_fresnel_mueller_realizable_and_nondepolarizing(N):
     M = np.asarray(fresnel.reflection_mueller(jnp.asarray(N), jnp.cos(ANGLES)))

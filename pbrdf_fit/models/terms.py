@@ -29,7 +29,7 @@ from ..params import ParamSpec
 from ..physics import fresnel
 from ..physics.facets import distribution as get_distribution
 from ..physics.geometry import Geometry, safe_cos
-from ..physics.mueller import jones_to_mueller_components
+from ..physics.mueller import jones_pairs_to_mueller_components
 from ..physics.shadowing import shadowing as get_shadowing
 from ..registry import Registry
 
@@ -122,20 +122,18 @@ class Specular(Term):
         return f
 
     def components(self, g: Geometry, p: dict) -> dict:
-        N = fresnel.complex_index(p["n"], p["k"])
         scale = self.scalar_factor(g, p)
-        cb = g.cos_beta
-        rs, rp = fresnel.reflection_coefficients(N, cb)
+        rs, rp, C = fresnel.facet_reflection_pairs(p["n"], p["k"], g.cos_beta)
         if not self.polarized:
-            return {(0, 0): scale * 0.5 * (jnp.abs(rs) ** 2 + jnp.abs(rp) ** 2)}
-        C = fresnel.sum_rs_rp_over_sin2(N, cb)
-        a, b, c, d = _facet_jones(g, rs, C)
-        m = jones_to_mueller_components(a, b, c, d)
+            r2 = rs[0] * rs[0] + rs[1] * rs[1] + rp[0] * rp[0] + rp[1] * rp[1]
+            return {(0, 0): scale * 0.5 * r2}
+        m = jones_pairs_to_mueller_components(*_facet_jones(g, rs, C))
         return {key: scale * val for key, val in m.items()}
 
 
 def _facet_jones(g: Geometry, rs, C):
-    """Jones matrix [[ss, sp], [ps, pp]] (rows: scattered s, p; columns: incident s, p)."""
+    """Jones matrix [[ss, sp], [ps, pp]] (rows: scattered s, p; columns: incident s, p), each
+    element a (re, im) pair; ``rs`` and ``C`` are pairs too."""
     hn = 2.0 * g.cos_beta  # |H|
     nx, ny, nz = g.hx / hn, g.hy / hn, g.hz / hn
     ci, si, cr, sr, cp, sp = g.ci, g.si, g.cr, g.sr, g.cp, g.sp
@@ -155,7 +153,9 @@ def _facet_jones(g: Geometry, rs, C):
     pr_pi = -cr * cp * ci + sr * si
 
     def elem(a_b, n_a, k_a, n_b):
-        return rs * (a_b - 2.0 * n_a * n_b) + C * ((-cos2b * n_a - cb * k_a) * n_b)
+        x = a_b - 2.0 * n_a * n_b
+        y = (-cos2b * n_a - cb * k_a) * n_b
+        return rs[0] * x + C[0] * y, rs[1] * x + C[1] * y
 
     return (
         elem(sr_si, n_sr, k_sr, n_si),

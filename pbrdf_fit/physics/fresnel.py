@@ -12,6 +12,12 @@ S2 = 2 Re(Es Ep*), S3 = 2 Im(Es* Ep).
 A tiny imaginary part (``SQRT_GUARD`` = 1e-30 i) is added under the square root so that the
 derivative stays finite at the critical angle of a lossless medium with n < 1 (relative effect
 1e-30, far below round-off).
+
+The model's hot path uses :func:`facet_reflection_pairs`, the same rs, rp and (rs + rp)/sin²θ in
+real arithmetic on (re, im) pairs. XLA's complex square root and division lower to a dozen
+separate loops over the batch, each writing its array to memory; written with real operations
+the whole Fresnel-and-Mueller chain fuses into a few loops (issue #9). The complex functions
+above stay as the readable reference, and the tests check the pair form against them.
 """
 
 from __future__ import annotations
@@ -27,6 +33,8 @@ __all__ = [
     "reflection_mueller",
     "transmission_mueller",
     "sum_rs_rp_over_sin2",
+    "facet_reflection_pairs",
+    "csqrt_upper",
 ]
 
 SQRT_GUARD = 1e-30j
@@ -108,3 +116,43 @@ def transmission_mueller(N, cos_theta):
     return fac[..., None, None] * _block_mueller(
         jnp.abs(ts) ** 2, jnp.abs(tp) ** 2, tp * jnp.conj(ts)
     )
+
+
+def csqrt_upper(x, y):
+    """Principal square root of x + iy for y > 0, as a (re, im) pair in real arithmetic.
+
+    t = √((|z| + |x|)/2); the root is (t, y/2t) for x ≥ 0 and (y/2t, t) for x < 0 (the usual
+    cancellation-free form). |z| = √(x² + y²) does not overflow for |z| < 1e150 (|N|² < 1e150,
+    i.e. any physical index). y > 0 keeps t > 0, so values and derivatives are finite.
+    """
+    r = jnp.sqrt(x * x + y * y)
+    t = jnp.sqrt(0.5 * (r + jnp.abs(x)))
+    u = y / (2.0 * t)
+    pos = x >= 0.0
+    return jnp.where(pos, t, u), jnp.where(pos, u, t)
+
+
+def _cdiv(ar, ai, br, bi):
+    """(ar + i ai)/(br + i bi) as a pair; |b|² > 0 here (see :func:`facet_reflection_pairs`)."""
+    inv = 1.0 / (br * br + bi * bi)
+    return (ar * br + ai * bi) * inv, (ai * br - ar * bi) * inv
+
+
+def facet_reflection_pairs(n, k, cos_theta):
+    """``(rs, rp, C)`` as (re, im) pairs, C = (rs + rp)/sin²θ; real arithmetic only.
+
+    Same formulas as :func:`reflection_coefficients` and :func:`sum_rs_rp_over_sin2` with
+    N = n + ik (k ≥ 0) and the same ``SQRT_GUARD``. The denominators A = c0 + N c1 and
+    B = N² c0 + N c1 have Re ≥ 0 and vanish only for N = 1 at grazing incidence, as in the
+    complex form.
+    """
+    c0 = cos_theta
+    n2r, n2i = n * n - k * k, 2.0 * n * k
+    qr, qi = csqrt_upper(n2r - (1.0 - c0 * c0), n2i + SQRT_GUARD.imag)  # N c1
+    ar, ai = c0 + qr, qi  # A = c0 + N c1
+    br, bi = n2r * c0 + qr, n2i * c0 + qi  # B = N² c0 + N c1
+    rs = _cdiv(c0 - qr, -qi, ar, ai)
+    rp = _cdiv(n2r * c0 - qr, n2i * c0 - qi, br, bi)
+    pr, pi = ar * br - ai * bi, ar * bi + ai * br  # A B
+    C = _cdiv(-2.0 * (n2r - 1.0), -2.0 * n2i, pr, pi)
+    return rs, rp, C

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 __all__ = [
@@ -68,11 +69,29 @@ class Geometry(NamedTuple):
     tan2_th: object  # tan² θh
 
 
+def _trig(theta_i, theta_r, phi):
+    return (jnp.cos(theta_i), jnp.sin(theta_i), jnp.cos(theta_r), jnp.sin(theta_r),
+            jnp.cos(phi), jnp.sin(phi))
+
+
+def _trig_once(theta_i, theta_r, phi):
+    """The six cosines and sines, computed once per geometry.
+
+    XLA:CPU fuses elementwise producers into every consumer, duplicating them: the Mueller
+    elements are built in about eight fused loops, and each would evaluate all six sines and
+    cosines again (measured: 2.1× the cost of the whole facet-term evaluation, issue #9). A
+    ``lax.cond`` is a boundary that XLA neither fuses across nor simplifies away when its
+    predicate is data; both branches are the same function, so the predicate (any θi < 0 among
+    the first element) does not affect the result. Under ``vmap`` with batched angles the cond
+    becomes a select of two identical values, which XLA folds back to the plain computation.
+    """
+    pred = jnp.any(jnp.ravel(theta_i)[:1] < 0.0)
+    return jax.lax.cond(pred, _trig, _trig, theta_i, theta_r, phi)
+
+
 def geometry(theta_i, theta_r, phi) -> Geometry:
     """Compute :class:`Geometry` for angles in radians (broadcasting)."""
-    ci, si = jnp.cos(theta_i), jnp.sin(theta_i)
-    cr, sr = jnp.cos(theta_r), jnp.sin(theta_r)
-    cp, sp = jnp.cos(phi), jnp.sin(phi)
+    ci, si, cr, sr, cp, sp = _trig_once(theta_i, theta_r, phi)
     hx = sr * cp - si
     hy = sr * sp
     hz = cr + ci

@@ -14,6 +14,7 @@ import numpy as np
 __all__ = [
     "stokes_rotation",
     "jones_to_mueller_components",
+    "jones_pairs_to_mueller_components",
     "stack_mueller",
     "coherency_matrix",
     "coherency_eigenvalues",
@@ -37,27 +38,42 @@ def stokes_rotation(eta):
 
 def jones_to_mueller_components(a, b, c, d):
     """The 16 Mueller elements (dict keyed by (row, col)) of the Jones matrix [[a, b], [c, d]]."""
-    aa, bb, cc, dd = (jnp.abs(z) ** 2 for z in (a, b, c, d))
-    ab, cd = a * jnp.conj(b), c * jnp.conj(d)
-    ac, bd = a * jnp.conj(c), b * jnp.conj(d)
-    ad, bc = a * jnp.conj(d), b * jnp.conj(c)
+    return jones_pairs_to_mueller_components(*((z.real, z.imag) for z in map(jnp.asarray, (a, b, c, d))))
+
+
+def _abs2(z):
+    return z[0] * z[0] + z[1] * z[1]
+
+
+def _mul_conj(z, w):
+    """z w* as a (re, im) pair."""
+    return z[0] * w[0] + z[1] * w[1], z[1] * w[0] - z[0] * w[1]
+
+
+def jones_pairs_to_mueller_components(a, b, c, d):
+    """:func:`jones_to_mueller_components` for elements given as (re, im) pairs (real arithmetic,
+    which XLA fuses; complex dtypes split the computation into many loops)."""
+    aa, bb, cc, dd = (_abs2(z) for z in (a, b, c, d))
+    ab, cd = _mul_conj(a, b), _mul_conj(c, d)
+    ac, bd = _mul_conj(a, c), _mul_conj(b, d)
+    ad, bc = _mul_conj(a, d), _mul_conj(b, c)
     return {
         (0, 0): 0.5 * (aa + bb + cc + dd),
         (0, 1): 0.5 * (aa - bb + cc - dd),
-        (0, 2): (ab + cd).real,
-        (0, 3): (ab + cd).imag,
+        (0, 2): ab[0] + cd[0],
+        (0, 3): ab[1] + cd[1],
         (1, 0): 0.5 * (aa + bb - cc - dd),
         (1, 1): 0.5 * (aa - bb - cc + dd),
-        (1, 2): (ab - cd).real,
-        (1, 3): (ab - cd).imag,
-        (2, 0): (ac + bd).real,
-        (2, 1): (ac - bd).real,
-        (2, 2): (ad + bc).real,
-        (2, 3): (ad - bc).imag,
-        (3, 0): -(ac + bd).imag,
-        (3, 1): -(ac - bd).imag,
-        (3, 2): -(ad + bc).imag,
-        (3, 3): (ad - bc).real,
+        (1, 2): ab[0] - cd[0],
+        (1, 3): ab[1] - cd[1],
+        (2, 0): ac[0] + bd[0],
+        (2, 1): ac[0] - bd[0],
+        (2, 2): ad[0] + bc[0],
+        (2, 3): ad[1] - bc[1],
+        (3, 0): -(ac[1] + bd[1]),
+        (3, 1): -(ac[1] - bd[1]),
+        (3, 2): -(ad[1] + bc[1]),
+        (3, 3): ad[0] - bc[0],
     }
 
 
