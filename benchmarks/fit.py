@@ -132,8 +132,11 @@ def main():
     from pbrdf_fit._json import jsonable as _jsonable
 
     pf.enable_x64()
+    out_path = Path(args.out)
+    # cases not run this time are kept from the existing file (each records its own settings)
+    old = json.loads(out_path.read_text()).get("cases", {}) if out_path.exists() else {}
     report = {"benchmark": "fit", "python": platform.python_version(), "machine": platform.machine(),
-              "steps_max": args.steps, "cases": {}}
+              "steps_max": args.steps, "cases": old}
     if not args.skip_ptfe:
         report["cases"]["ptfe_532"] = ptfe(args.steps, args.map_only)
         write_text_atomic(Path(args.out), json.dumps(_jsonable(report), indent=1) + "\n")

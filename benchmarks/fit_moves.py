@@ -1,6 +1,7 @@
 """Which emcee moves reach a converged posterior sooner: stretch against differential evolution.
 
     .venv/bin/python benchmarks/fit_moves.py [--steps 3000] [--every 250] [--cases ptfe_532 white_paint_5l]
+                                             [--moves stretch de_snooker]
 
 For each case (the constrained PTFE fit at 0.532 µm and the 5-λ synthetic glossy paint of
 ``benchmarks/fit.py``, same data, priors and constraints) the MAP is found once (cached in a
@@ -10,7 +11,8 @@ the same length. Every ``--every`` steps the chain so far is judged the way a us
 the first half is discarded, R-hat (rank-normalized, split) and bulk/tail ESS come from arviz over
 the walkers. The first checkpoint where every parameter has R-hat < 1.01 and bulk ESS ≥ 400 is the
 step (and, by the measured seconds per step, the time) to a converged posterior. Writes
-``reports/benchmarks/fit_moves.json``. Both move sets run in the same process one after the other,
+``reports/benchmarks/fit_moves.json``; entries of cases or moves not run this time are kept from the
+existing file (each entry records its own step count). Both move sets run in the same process one after the other,
 so their seconds per step are comparable; the machine is noisy (2 cores), so quote the ratio.
 """
 
@@ -82,13 +84,11 @@ def judge(chain, every):
     return rows
 
 
-def race(case, steps, every, folder):
+def race(case, steps, every, folder, move_sets, out):
     from pbrdf_fit.fit import fit
-    from pbrdf_fit.fit.sample import MOVES
 
     spec = CASES[case]()
-    out = {}
-    for moves in MOVES:
+    for moves in move_sets:
         chain_file = folder / f"{case}_{moves}.h5"
         t = time.perf_counter()
         res = fit(**spec, sampler=dict(max_steps=steps, moves=moves, tau_factor=1e9),
@@ -112,7 +112,7 @@ def race(case, steps, every, folder):
         print(case, moves, json.dumps({k: out[moves][k] for k in
                                        ("seconds_per_step", "converged_at_step", "acceptance_mean")}),
               "last", rows[-1] if rows else None, flush=True)
-    a, b = (out[m].get("converged_at_step") for m in ("stretch", "de_snooker"))
+    a, b = (out.get(m, {}).get("converged_at_step") for m in ("stretch", "de_snooker"))
     out["faster"] = (None if not (a or b) else "de_snooker" if (b and (not a or b < a)) else "stretch")
     return out
 
@@ -123,18 +123,24 @@ def main():
     ap.add_argument("--every", type=int, default=250)
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     ap.add_argument("--out", default=str(OUT))
+    from pbrdf_fit.fit.sample import MOVES
+
+    ap.add_argument("--moves", nargs="+", default=list(MOVES), choices=list(MOVES))
     args = ap.parse_args()
     import pbrdf_fit as pf
     from pbrdf_fit._io_util import write_text_atomic
     from pbrdf_fit._json import jsonable
 
     pf.enable_x64()
+    out_path = Path(args.out)
+    old = json.loads(out_path.read_text()) if out_path.exists() else {}
     report = {"benchmark": "fit_moves", "python": platform.python_version(),
-              "machine": platform.machine(), "target": TARGET, "steps": args.steps,
-              "every": args.every, "cases": {}}
+              "machine": platform.machine(), "target": TARGET, "every": args.every,
+              "cases": old.get("cases", {})}
     with tempfile.TemporaryDirectory() as tmp:
         for case in args.cases:
-            report["cases"][case] = race(case, args.steps, args.every, Path(tmp))
+            entry = report["cases"].setdefault(case, {})
+            race(case, args.steps, args.every, Path(tmp), args.moves, entry)
             write_text_atomic(Path(args.out), json.dumps(jsonable(report), indent=1) + "\n")
     print(f"wrote {args.out}")
 

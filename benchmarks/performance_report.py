@@ -96,10 +96,18 @@ def fit_baseline(d):
                      "cold, compile included (s)", "speed-up warm", "speed-up cache hit",
                      "speed-up cold"], rows)
     cm = d.get("constrained_map_and_posterior") or {}
-    lines += ["", "Target — faster than the baseline: **met** once compiled (warm, or a new process "
-              "with the persistent compile cache filled); **missed** on the very first run on a "
-              "machine, where JAX compilation (several seconds) exceeds the whole baseline on a "
-              "problem this small.",
+    def verdict(key, what):
+        ok = [n for n, r in cmp.items() if r[key] >= 1.0]
+        no = [f"{n} ({_f(r[key])}×)" for n, r in cmp.items() if r[key] < 1.0]
+        return (f"{what}: {_mark(bool(ok))}" + (f" by {', '.join(ok)}" if ok else "")
+                + (f"; slower: {', '.join(no)}" if no else ""))
+
+    lines += ["", "Target — reach the baseline's objective faster than the baseline. "
+              + "; ".join([verdict("speedup_vs_baseline_wall_warm", "compiled (warm)"),
+                           verdict("speedup_vs_baseline_wall_fresh_process_cache_hit",
+                                   "new process, compile cache filled"),
+                           verdict("speedup_vs_baseline_wall_cold",
+                                   "very first run on a machine (JAX compilation included)")]) + ".",
               ""]
     if cm.get("available"):
         smp = cm.get("sampling") or {}

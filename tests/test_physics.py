@@ -124,3 +124,34 @@ def test_gaussian_is_beckmann_with_alpha_sqrt2_sigma():
     np.testing.assert_allclose(np.asarray(DISTRIBUTIONS["gaussian"].D(t2, c, s)),
                                np.asarray(DISTRIBUTIONS["beckmann"].D(t2, c, math.sqrt(2) * s)),
                                rtol=1e-13)
+
+
+def test_trig_once_equals_plain_trig_under_jit_vmap_and_grad(rng, monkeypatch):
+    """The cond boundary that stops XLA recomputing sines and cosines changes no value or
+    derivative, whether the angles are batched by vmap or not, and for empty batches."""
+    import jax
+
+    import pbrdf_fit as pf
+    from pbrdf_fit.physics import geometry as geo
+
+    m = pf.model("beckmann_smith")
+    p = {"n": jnp.asarray(1.5), "k": jnp.asarray(0.1), "alpha": jnp.asarray(0.3)}
+    ang = [jnp.asarray(rng.uniform(0, 1.5, (7, 5))) for _ in range(3)]
+
+    def run():
+        f = jax.jit(m.evaluate)
+        v = jax.vmap(lambda a, b, c: m.evaluate(p, a, b, c))(*ang)
+        g = jax.grad(lambda q: jnp.sum(m.evaluate(q, *ang)))(p)
+        e = f(p, jnp.zeros(0), jnp.zeros(0), jnp.zeros(0))
+        return np.asarray(f(p, *ang)), np.asarray(v), {k: float(x) for k, x in g.items()}, e.shape
+
+    once = run()
+    monkeypatch.setattr(geo, "_trig_once", geo._trig)
+    plain = run()
+    # the fused loops differ, so operation order (and FMA contraction) may differ: round-off only
+    atol = 1e-14 * np.abs(plain[0]).max()
+    np.testing.assert_allclose(once[0], plain[0], rtol=1e-13, atol=atol)
+    np.testing.assert_allclose(once[1], plain[1], rtol=1e-13, atol=atol)
+    for k in p:
+        assert once[2][k] == pytest.approx(plain[2][k], rel=1e-12)
+    assert once[3] == plain[3] == (0, 4, 4)
