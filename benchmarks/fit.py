@@ -54,16 +54,43 @@ def _bound_max(result):
     return t2[0] if t2 else None
 
 
+def ptfe_problem(bulk=("lambertian",), bound=True):
+    """Keyword arguments of ``pbrdf_fit.fit.fit`` for the PTFE case (also used by fit_moves.py)."""
+    import pbrdf_fit as pf
+
+    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
+                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 2.0})
+    if "lambertian" in bulk:
+        priors["rho_L"] = {"prior": "uniform", "lower": 0.0, "upper": 1.5}
+    else:
+        priors["rho_B"] = {"prior": "uniform", "lower": 0.0, "upper": 0.999}
+    return dict(tables=pf.load_goniometer(NIST / "PTFE.data.csv"), preset="priest_germer_shadowed",
+                parameters=priors, model_options={"bulk": tuple(bulk)}, wavelengths=[0.532],
+                likelihood=dict(dhr="none", bound=bound))
+
+
+def paint_problem():
+    """Keyword arguments of ``pbrdf_fit.fit.fit`` for the 5-λ glossy paint (also fit_moves.py)."""
+    import pbrdf_fit as pf
+
+    folder = ROOT / "data" / "white_paint"
+    tables = [pf.load_goniometer(folder / f) for f in ("goniometer_mueller.csv", "goniometer_scalar.csv")]
+    sd = pf.load_dhr_spectrum(folder / "dhr.txt", format="two-column", theta_i_deg=8,
+                              specular_included=True)
+    priors = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.5},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.5},
+                  sigma={"prior": "log_uniform", "lower": 0.01, "upper": 1.0, "shared": True},
+                  rho_B={"prior": "uniform", "lower": 0.0, "upper": 0.99})
+    return dict(tables=tables, preset="priest_germer_shadowed", parameters=priors,
+                model_options=dict(bulk=("polarized_bulk",)), dhr=sd)
+
+
 def ptfe(steps, map_only=False):
     import pbrdf_fit as pf
     from pbrdf_fit.fit import fit, prepare
 
-    train = pf.load_goniometer(NIST / "PTFE.data.csv")
     test = pf.load_goniometer(NIST / "PTFE.data.random.csv")
-    lam = {"prior": "uniform", "lower": 0.0, "upper": 1.5}
-    common = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
-                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
-                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 2.0})
     variants = [  # label, bulk, bound, sample
         ("lambertian_unconstrained", ("lambertian",), False, False),
         ("lambertian_constrained", ("lambertian",), True, True),
@@ -71,16 +98,14 @@ def ptfe(steps, map_only=False):
     ]
     out = {}
     for label, bulk, bound, sample in variants:
-        priors = dict(common, **({"rho_L": lam} if "lambertian" in bulk else
-                                 {"rho_B": {"prior": "uniform", "lower": 0.0, "upper": 0.999}}))
-        opts = {"bulk": bulk}
+        spec = ptfe_problem(bulk, bound)
         t = time.perf_counter()
-        res = fit(train, "priest_germer_shadowed", priors, model_options=opts, wavelengths=[0.532],
-                  likelihood=dict(dhr="none", bound=bound),
-                  sampler=dict(max_steps=steps) if sample and not map_only else False,
+        res = fit(**spec, sampler=dict(max_steps=steps) if sample and not map_only else False,
                   n_check_draws=10 if sample and not map_only else 0, progress=False)
         total = time.perf_counter() - t
-        kw = dict(model_options=opts, wavelengths=[0.532], likelihood=dict(dhr="none", bound=False))
+        train, priors = spec["tables"], spec["parameters"]
+        kw = dict(model_options=spec["model_options"], wavelengths=[0.532],
+                  likelihood=dict(dhr="none", bound=False))
         obj = prepare(train, "priest_germer_shadowed", priors, **kw)
         held = prepare(test, "priest_germer_shadowed", priors, **kw)
         u = np.asarray(res.map["u"])
@@ -98,21 +123,11 @@ def ptfe(steps, map_only=False):
 
 
 def white_paint(steps):
-    import pbrdf_fit as pf
     from pbrdf_fit.fit import fit
 
-    folder = ROOT / "data" / "white_paint"
-    tables = [pf.load_goniometer(folder / f) for f in ("goniometer_mueller.csv", "goniometer_scalar.csv")]
-    sd = pf.load_dhr_spectrum(folder / "dhr.txt", format="two-column", theta_i_deg=8,
-                              specular_included=True)
-    priors = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.5},
-                  k={"prior": "uniform", "lower": 0.0, "upper": 0.5},
-                  sigma={"prior": "log_uniform", "lower": 0.01, "upper": 1.0, "shared": True},
-                  rho_B={"prior": "uniform", "lower": 0.0, "upper": 0.99})
     t = time.perf_counter()
-    res = fit(tables, "priest_germer_shadowed", priors, model_options=dict(bulk=("polarized_bulk",)),
-              dhr=sd, sampler=dict(max_steps=steps), n_check_draws=5, progress=False)
-    truth = json.loads((folder / "truth.json").read_text())
+    res = fit(**paint_problem(), sampler=dict(max_steps=steps), n_check_draws=5, progress=False)
+    truth = json.loads((ROOT / "data" / "white_paint" / "truth.json").read_text())
     return {"map_params": res.map_params, "truth_anchors": truth["anchors_um"], "timings": res.timings,
             "total_s": time.perf_counter() - t, "convergence": res.convergence,
             "sampling": res.sampling, "ppc": res.ppc, "suitability_map": res.suitability["map"]["passed"],

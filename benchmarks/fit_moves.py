@@ -32,36 +32,19 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 OUT = ROOT / "reports" / "benchmarks" / "fit_moves.json"
-NIST = ROOT.parent / "shared" / "data" / "nist_ptfe_mueller_brdf"
 TARGET = {"r_hat_below": 1.01, "ess_bulk_at_least": 400}
 
 
 def _ptfe():
-    import pbrdf_fit as pf
+    from fit import ptfe_problem
 
-    train = pf.load_goniometer(NIST / "PTFE.data.csv")
-    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
-                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
-                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 2.0},
-                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.5})
-    return dict(tables=train, preset="priest_germer_shadowed", parameters=priors,
-                model_options={"bulk": ("lambertian",)}, wavelengths=[0.532],
-                likelihood=dict(dhr="none", bound=True))
+    return ptfe_problem(("lambertian",), bound=True)
 
 
 def _paint():
-    import pbrdf_fit as pf
+    from fit import paint_problem
 
-    folder = ROOT / "data" / "white_paint"
-    tables = [pf.load_goniometer(folder / f) for f in ("goniometer_mueller.csv", "goniometer_scalar.csv")]
-    sd = pf.load_dhr_spectrum(folder / "dhr.txt", format="two-column", theta_i_deg=8,
-                              specular_included=True)
-    priors = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.5},
-                  k={"prior": "uniform", "lower": 0.0, "upper": 0.5},
-                  sigma={"prior": "log_uniform", "lower": 0.01, "upper": 1.0, "shared": True},
-                  rho_B={"prior": "uniform", "lower": 0.0, "upper": 0.99})
-    return dict(tables=tables, preset="priest_germer_shadowed", parameters=priors,
-                model_options=dict(bulk=("polarized_bulk",)), dhr=sd)
+    return paint_problem()
 
 
 CASES = {"ptfe_532": _ptfe, "white_paint_5l": _paint}
