@@ -303,3 +303,31 @@ def test_map_single_start_moves_on_a_large_real_objective(shared_data):
     assert mp.logpost > 0.9 * v0 + 0.1 * abs(v0) and mp.logpost - v0 > 1e5, (v0, mp.logpost)
     many = find_map(obj, start=start)                     # the multistart default finds the same
     assert abs(many.logpost - mp.logpost) < 1e-6 * abs(mp.logpost)
+
+
+def test_sampler_boundary_is_corrected_by_its_error_at_the_map(shared_data):
+    """PTFE near its constrained MAP (σ at 2, DHR at the bound): the sampler's order-8 bound is off
+    by more than the margin (uncorrected, 10 of 10 posterior draws failed the accurate T2/T3 in
+    benchmarks/fit.py); after calibrate_margin it agrees with the order-16 bound, which agrees with
+    the adaptive integral to ~2e-5."""
+    table = pf.load_goniometer(shared_data / "nist_ptfe_mueller_brdf" / "PTFE.data.csv")
+    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
+                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 2.0},
+                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.5})
+    obj = prepare(table, "priest_germer_shadowed", priors, model_options={"bulk": ("lambertian",)},
+                  wavelengths=[0.532], likelihood={"dhr": "none", "bound": True, "use_elements": False})
+    o = obj.options
+    u = obj.space.to_u(np.asarray([1.1, 1.4e-4, 2.0, 0.91]))
+    n_bound = len(o.theta_grid_deg)
+    accurate = np.asarray(obj._constraints(u, obj._arrays, o.order))[:n_bound]
+    cheap = np.asarray(obj._constraints(u, obj._arrays, o.sampler_order))[:n_bound]
+    assert np.max(np.abs(cheap - accurate)) > o.margin          # uncorrected: not conservative
+    calib = obj.calibrate_margin(u)
+    assert calib["max_abs_error"] < 1e-4 < o.margin < calib["sampler_max_abs_error"]
+    assert obj.sampler_offset.shape == (n_bound,)
+    corrected = np.asarray(obj._constraints(u, obj._arrays, o.sampler_order, obj.sampler_offset))
+    np.testing.assert_allclose(corrected[:n_bound], accurate, rtol=0, atol=1e-4)
+    # the sampler density uses the corrected boundary: feasible exactly where the corrected g ≤ 0
+    val, _ = obj.batch_logprob(np.asarray(u)[None, :])
+    assert np.isfinite(val[0]) == bool(np.all(corrected <= 0.0))

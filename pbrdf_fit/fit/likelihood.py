@@ -12,7 +12,10 @@ Constraints (g(u) ≤ 0)
     The polarized-input bound r0 + |r⃗| ≤ 1 on a θ grid at every fit wavelength — hence DHR ≤ 1 and
     emissivity DoLP ≤ 1 — evaluated with a cheap fixed-order quadrature (``rule``, ``order``) plus a
     safety ``margin`` that covers that quadrature's error (measured against the adaptive integral at
-    the start point, :meth:`Objective.calibrate_margin`). Results are verified accurately afterwards.
+    the MAP, :meth:`Objective.calibrate_margin`). The sampler's prior boundary uses a cheaper order
+    still (``sampler_order``), whose error (up to ~7e-3) exceeds the margin; it is corrected by its
+    own error at the MAP (a control variate: the error varies little across a posterior), so the
+    boundary is as conservative as the optimizer's. Results are verified accurately afterwards.
 
 Every function is a pure JAX function of the coordinates ``u`` and a pytree of data arrays, jitted
 once per model, parameter layout and data shape: new data of the same shape never recompile
@@ -57,7 +60,8 @@ class LikelihoodOptions:
     theta_grid_deg: tuple = (0.0, 40.0, 60.0, 75.0, 84.0, 88.0, 89.9)  # to T2's last angle
     rule: str = "half_vector"  # accurate to the horizon; product Gauss-Legendre is not (measured)
     order: int = 16            # bound error ~1e-4 on glossy paint / metal (max of 4 cases)
-    sampler_order: int = 8     # cheaper prior boundary for emcee: error up to ~7e-3 (measured)
+    sampler_order: int = 8     # cheaper prior boundary for emcee: error up to ~7e-3 (measured),
+                               # corrected by its error at the MAP (calibrate_margin)
     margin: float = 1e-3
     tempering: float = 1.0     # likelihood exponent β (0: the prior alone, e.g. to test a sampler)
     dhr_rule: str = "gauss_legendre"  # the sphere's near-normal incidence: GL is exact enough
@@ -122,6 +126,9 @@ class Objective:
         self._elements = self.data.element_index() if o.use_elements else []
         self._arrays = _arrays(self.data)
         self._grid = jnp.deg2rad(jnp.asarray(o.theta_grid_deg, dtype=jnp.float64))
+        n_bound = len(self.data.wavelengths) * len(o.theta_grid_deg) if o.bound else 0
+        # sampler bound correction (cheap-order error at the MAP), set by calibrate_margin
+        self.sampler_offset = np.zeros(n_bound)
         self._build()
 
     # ------------------------------------------------------------------ pure functions
@@ -173,7 +180,7 @@ class Objective:
         total = sum(jnp.sum(v) for v in self._pointwise(u, a).values())
         return total if self.options.tempering == 1.0 else self.options.tempering * total
 
-    def _constraints(self, u, a, order=None):
+    def _constraints(self, u, a, order=None, bound_offset=0.0):
         o = self.options
         p = self.space.params(u)
         g = []
@@ -181,7 +188,7 @@ class Objective:
             pb = {k: v[:, None] for k, v in p.items()}
             r = first_row_fixed(self.model, pb, self._grid[None, :], o.rule, order or o.order)
             pol = jnp.sqrt(r[..., 1] ** 2 + r[..., 2] ** 2 + r[..., 3] ** 2 + 1e-30)
-            g.append((r[..., 0] + pol - 1.0 + o.margin).ravel())
+            g.append((r[..., 0] + pol - 1.0 + o.margin).ravel() - bound_offset)
         if o.dhr == "constraint":
             r0 = self._dhr_model(p, a)
             tol = o.dhr_k_sigma * a["dhr_sigma"]
@@ -193,14 +200,15 @@ class Objective:
         """Natural-space log posterior (no Jacobian): the MAP objective."""
         return self.space.log_prior(u, jacobian=False) + self._loglik(u, a)
 
-    def _sampler_logprob(self, u, a):
-        """Sampler density in coordinates (Jacobian included); -inf outside the constraints."""
+    def _sampler_logprob(self, u, a, bound_offset):
+        """Sampler density in coordinates (Jacobian included); -inf outside the constraints
+        (the bound at ``sampler_order``, less ``bound_offset``, its error at the MAP)."""
         lp = self.space.log_prior(u, jacobian=True)
         ok = jnp.isfinite(lp)
         usafe = jnp.where(ok, u, jnp.asarray(self._u_safe))
         val = lp + self._loglik(usafe, a)
         if self.n_constraints:
-            g = self._constraints(usafe, a, self.options.sampler_order)
+            g = self._constraints(usafe, a, self.options.sampler_order, bound_offset)
             val = jnp.where(jnp.all(g <= 0.0), val, -jnp.inf)
         val = jnp.where(ok, val, -jnp.inf)
         return jnp.where(jnp.isnan(val), -jnp.inf, val), jnp.isnan(val)
@@ -217,7 +225,7 @@ class Objective:
         self.n_constraints = nc
         self.j_constraints = jax.jit(self._constraints)
         self.j_constraints_jac = jax.jit(jax.jacfwd(self._constraints))
-        self.j_batch = jax.jit(jax.vmap(self._sampler_logprob, in_axes=(0, None)))
+        self.j_batch = jax.jit(jax.vmap(self._sampler_logprob, in_axes=(0, None, None)))
         self.j_predict_batch = jax.jit(jax.vmap(self._predict, in_axes=(0, None)))
         self.j_pointwise_batch = jax.jit(jax.vmap(self._pointwise, in_axes=(0, None)))
 
@@ -248,7 +256,8 @@ class Objective:
                 np.asarray(self.j_constraints_jac(u, self._arrays)))
 
     def batch_logprob(self, U):
-        val, nan = self.j_batch(jnp.asarray(U, dtype=jnp.float64), self._arrays)
+        val, nan = self.j_batch(jnp.asarray(U, dtype=jnp.float64), self._arrays,
+                                jnp.asarray(self.sampler_offset))
         return np.asarray(val), np.asarray(nan)
 
     def predict_batch(self, U, chunk=64):
@@ -282,19 +291,26 @@ class Objective:
         return self.compile_seconds
 
     def calibrate_margin(self, u, rtol=1e-7) -> dict:
-        """Error of the inner fixed-order bound against the adaptive integral at ``u``.
+        """Errors of the inner fixed-order bounds against the adaptive integral at ``u`` (the MAP).
 
-        Returns ``{"max_abs_error", "margin", "rule", "order"}`` for the result record; an error
-        above the margin means the inner constraint was not conservative there (the accurate T2/T3
-        on the result are the verdict either way).
+        Returns ``{"max_abs_error", "margin", "rule", "order", "sampler_order",
+        "sampler_max_abs_error"}`` for the result record; an error above the margin means the
+        optimizer's constraint was not conservative there (the accurate T2/T3 on the result are the
+        verdict either way). Sets :attr:`sampler_offset`, the ``sampler_order`` bound's error at
+        ``u`` per (wavelength, θ), which the sampler's boundary then subtracts.
         """
         o = self.options
         p = self.space.params_numpy(u)
         pb = {k: v[:, None] for k, v in p.items()}
         grid = np.asarray(self._grid)[None, :]
-        inner = np.asarray(first_row_fixed(self.model, pb, jnp.asarray(grid), o.rule, o.order))
         ref, _ = hemispherical_reflectance(self.model, pb, grid, 0.55, rtol=rtol)
-        ref = np.asarray(ref)
         bound = lambda r: r[..., 0] + np.sqrt(np.sum(r[..., 1:] ** 2, -1))  # noqa: E731
-        err = float(np.max(np.abs(bound(inner) - bound(ref))))
-        return {"max_abs_error": err, "margin": o.margin, "rule": o.rule, "order": o.order}
+        b_ref = bound(np.asarray(ref))
+        err = {}
+        for order in (o.order, o.sampler_order):
+            inner = np.asarray(first_row_fixed(self.model, pb, jnp.asarray(grid), o.rule, order))
+            err[order] = bound(inner) - b_ref
+        self.sampler_offset = err[o.sampler_order].ravel()
+        return {"max_abs_error": float(np.max(np.abs(err[o.order]))), "margin": o.margin,
+                "rule": o.rule, "order": o.order, "sampler_order": o.sampler_order,
+                "sampler_max_abs_error": float(np.max(np.abs(err[o.sampler_order])))}
