@@ -79,7 +79,7 @@ def _trig_once(theta_i, theta_r, phi):
 
     XLA:CPU fuses elementwise producers into every consumer, duplicating them: the Mueller
     elements are built in about eight fused loops, and each would evaluate all six sines and
-    cosines again (measured: 2.1× the cost of the whole facet-term evaluation, issue #9). A
+    cosines again (removing that made the facet presets 1.8–2.1× faster, issue #9). A
     ``lax.cond`` is a boundary that XLA neither fuses across nor simplifies away when its
     predicate is data; both branches are the same function, so the predicate (any θi < 0 among
     the first element) does not affect the result. Under ``vmap`` with batched angles the cond
