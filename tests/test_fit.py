@@ -285,17 +285,22 @@ def test_vectorized_nanquantile_matches_numpy():
         np.testing.assert_allclose(got[q], ref[q], rtol=0, atol=1e-15, equal_nan=True)
 
 
+def _ptfe_f00_objective(shared_data, sigma_prior, bound):
+    """NIST PTFE at 0.532 µm, F00 only, the prior boxes of benchmarks/fit.py."""
+    table = pf.load_goniometer(shared_data / "nist_ptfe_mueller_brdf" / "PTFE.data.csv")
+    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
+                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
+                  sigma={"prior": sigma_prior, "lower": 0.02, "upper": 2.0},
+                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.5})
+    return prepare(table, "priest_germer_shadowed", priors, model_options={"bulk": ("lambertian",)},
+                   wavelengths=[0.532], likelihood={"dhr": "none", "bound": bound, "use_elements": False})
+
+
 def test_map_single_start_moves_on_a_large_real_objective(shared_data):
     """1,824 PTFE points: log posterior ~1e5 and gradients ~1e5 at the declared start. Unscaled,
     SLSQP's identity-Hessian first step left the box and it stopped after one evaluation at the
     start, claiming "ftol reached" (found by benchmarks/fit_baseline.py)."""
-    table = pf.load_goniometer(shared_data / "nist_ptfe_mueller_brdf" / "PTFE.data.csv")
-    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
-                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
-                  sigma={"prior": "uniform", "lower": 0.02, "upper": 2.0},
-                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.5})
-    obj = prepare(table, "priest_germer_shadowed", priors, model_options={"bulk": ("lambertian",)},
-                  wavelengths=[0.532], likelihood={"dhr": "none", "bound": False, "use_elements": False})
+    obj = _ptfe_f00_objective(shared_data, sigma_prior="uniform", bound=False)
     start = [1.55, 0.05, 0.2, 0.75]
     v0, _ = obj.logpost(obj.space.to_u(np.asarray(start)))
     mp = find_map(obj, start=start, n_starts=1, n_screen=0)
@@ -310,13 +315,7 @@ def test_sampler_boundary_is_corrected_by_its_error_at_the_map(shared_data):
     by more than the margin (uncorrected, 10 of 10 posterior draws failed the accurate T2/T3 in
     benchmarks/fit.py); after calibrate_margin it agrees with the order-16 bound, which agrees with
     the adaptive integral to ~2e-5."""
-    table = pf.load_goniometer(shared_data / "nist_ptfe_mueller_brdf" / "PTFE.data.csv")
-    priors = dict(n={"prior": "uniform", "lower": 1.1, "upper": 2.0},
-                  k={"prior": "uniform", "lower": 0.0, "upper": 0.1},
-                  sigma={"prior": "log_uniform", "lower": 0.02, "upper": 2.0},
-                  rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.5})
-    obj = prepare(table, "priest_germer_shadowed", priors, model_options={"bulk": ("lambertian",)},
-                  wavelengths=[0.532], likelihood={"dhr": "none", "bound": True, "use_elements": False})
+    obj = _ptfe_f00_objective(shared_data, sigma_prior="log_uniform", bound=True)
     o = obj.options
     u = obj.space.to_u(np.asarray([1.1, 1.4e-4, 2.0, 0.91]))
     n_bound = len(o.theta_grid_deg)
