@@ -137,9 +137,8 @@ def fit_posterior(fit, moves):
                   "second half of the chain):", ""]
         rows = []
         for case, r in moves["cases"].items():
-            for mv in ("stretch", "de_snooker"):
-                if mv in r:
-                    m = r[mv]
+            for mv, m in r.items():
+                if isinstance(m, dict):
                     last = m["checkpoints"][-1] if m["checkpoints"] else {}
                     rows.append([case, mv, m["steps"], m["seconds_per_step"], m["converged_at_step"],
                                  m["time_to_converged_s"], last.get("r_hat_max"), last.get("ess_bulk_min")])

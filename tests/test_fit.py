@@ -227,6 +227,54 @@ def test_infeasible_dhr_constraint_is_reported_before_the_optimizer():
     assert time.perf_counter() - t < 120
 
 
+def _two_wavelength_objective(options, dhr=(0.55, 0.7)):
+    """The synthetic paint at two wavelengths (roughness shared), with a lab DHR at each."""
+    rng = np.random.default_rng(11)
+    model = pf.model(PAINT[0], **PAINT[1])
+    import pandas as pd
+
+    table = pd.concat([synthetic_table(model, PAINT_TRUTH, wl, rng) for wl in (0.5, 0.6328)])
+    data = fit_data(table)
+    data = type(data)(**{**data.__dict__, "dhr": np.asarray(dhr), "dhr_sigma": np.array([0.02, 0.02]),
+                         "dhr_theta_i": float(np.deg2rad(8.0))})
+    space = ParameterSpace(model, data.wavelengths, PAINT_PRIORS)
+    return Objective(model, space, data, LikelihoodOptions(**options))
+
+
+def test_coloured_constraint_jacobian_equals_the_dense_one():
+    """One forward pass per parameter (not per coordinate) recovers the whole Jacobian: the
+    coordinates of one parameter at different wavelengths never share a constraint row."""
+    import jax
+
+    obj = _two_wavelength_objective(dict(bound=True, dhr="constraint", order=8, sampler_order=4))
+    assert obj.space.ndim == 7 and obj._seeds.shape[0] == 4          # n, k, ρ_L per λ; σ shared
+    u = obj.space.to_u([1.5, 1.6, 0.01, 0.05, 0.2, 0.5, 0.7])
+    dense = np.asarray(jax.jacfwd(obj._constraints)(u, obj._arrays))
+    g, jac = obj.constraints(u)
+    assert jac.shape == dense.shape == (obj.n_constraints, 7) and np.all(np.isfinite(jac))
+    np.testing.assert_allclose(jac, dense, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(g, obj.constraint_values(u), rtol=1e-12, atol=1e-14)  # round-off
+    assert np.count_nonzero(dense * (1 - obj._jac_mask)) == 0
+
+
+def test_map_skips_inactive_constraints_and_enforces_active_ones():
+    """Constraints far from active: the unconstrained L-BFGS optimum is returned as is (the same
+    optimum SLSQP with the constraints finds). A lab DHR the data disagree with makes the DHR
+    constraint active: the result sits on it, feasible."""
+    # (the Lambertian paint breaks r0 + |r⃗| ≤ 1 at grazing: the bound would be active)
+    obj = _two_wavelength_objective(dict(bound=False, dhr="constraint"), dhr=(0.62, 0.62))
+    quick = find_map(obj, n_starts=1)
+    slow = find_map(obj, n_starts=1, unconstrained_first=False)
+    assert quick.algorithm == "LD_LBFGS (constraints inactive)" and quick.feasible
+    assert slow.algorithm.startswith("LD_SLSQP") and slow.feasible
+    assert quick.logpost >= slow.logpost - 1e-6 * abs(slow.logpost)
+    np.testing.assert_allclose(quick.natural(obj.space), slow.natural(obj.space), rtol=1e-3)
+    pinned = _two_wavelength_objective(dict(bound=False, dhr="constraint"), dhr=(0.45, 0.45))
+    mp = find_map(pinned, n_starts=1)
+    assert mp.algorithm.startswith("LD_LBFGS->LD_SLSQP") and mp.feasible
+    assert mp.max_violation > -1e-6                                  # on the constraint
+
+
 class _GaussianObjective:
     """A correlated 2-D Gaussian posterior in the sampler's interface (closed-form moments)."""
 
@@ -234,12 +282,14 @@ class _GaussianObjective:
         self.cov = np.asarray(cov)
         self.prec = np.linalg.inv(self.cov)
 
+        d = len(self.cov)
+
         class _Space:
-            ndim = 2
+            ndim = d
 
             @staticmethod
             def bounds_u():
-                return np.full(2, -np.inf), np.full(2, np.inf)
+                return np.full(d, -np.inf), np.full(d, np.inf)
 
         self.space = _Space()
 
@@ -248,7 +298,7 @@ class _GaussianObjective:
         return -0.5 * np.einsum("ni,ij,nj->n", U, self.prec, U), np.zeros(len(U), bool)
 
 
-@pytest.mark.parametrize("moves", ["stretch", "de_snooker"])
+@pytest.mark.parametrize("moves", ["stretch", "de_snooker", "independence_t"])
 def test_sampler_moves_recover_a_correlated_gaussian(moves):
     cov = [[1.0, 0.95 * 0.1], [0.95 * 0.1, 0.01]]   # correlation 0.95, scales 1 and 0.1
     res = sample_posterior(_GaussianObjective(cov), np.zeros(2), nwalkers=16, max_steps=4000,
@@ -262,6 +312,42 @@ def test_sampler_moves_recover_a_correlated_gaussian(moves):
     with pytest.raises(FitError, match="unknown emcee move 'nuts'"):
         sample_posterior(_GaussianObjective(cov), np.zeros(2), nwalkers=16, max_steps=10,
                          progress=False, moves="nuts")
+
+
+def test_independence_t_decorrelates_and_resumes_to_the_same_chain(tmp_path):
+    """After its pilot the independence-t mixture has a far shorter τ than the stretch move on a
+    correlated 6-D Gaussian; a run stopped after the pilot and resumed from its file is the
+    uninterrupted chain exactly (the proposal is rebuilt from the saved pilot, the random state
+    from the file)."""
+    r = np.random.default_rng(0)
+    a = r.normal(size=(6, 6))
+    cov = a @ a.T + 0.1 * np.eye(6)
+    obj = _GaussianObjective(cov)
+    kw = dict(nwalkers=16, check_every=100, tau_factor=1e9, progress=False, seed=2, init_scale=0.1)
+    taus = {}
+    for moves in ("stretch", "independence_t"):
+        res = sample_posterior(obj, np.zeros(6), max_steps=1600, moves=moves, adapt_steps=400, **kw)
+        assert res.adapt_steps == (400 if moves == "independence_t" else 0)
+        taus[moves] = np.max(res.tau)
+        if moves == "independence_t":
+            burn, _ = res.burn_thin()
+            assert burn >= 400                                    # the pilot is always discarded
+            X = res.chain[burn:].reshape(-1, 6)
+            np.testing.assert_allclose(np.cov(X.T), cov, atol=0.15 * np.max(np.diag(cov)))
+    assert taus["independence_t"] < taus["stretch"] / 4, taus
+    whole = sample_posterior(obj, np.zeros(6), max_steps=700, moves="independence_t",
+                             adapt_steps=400, **kw)
+    path = tmp_path / "chain.h5"
+    part = sample_posterior(obj, np.zeros(6), max_steps=550, moves="independence_t",
+                            adapt_steps=400, backend_path=path, **kw)
+    assert part.steps == 550
+    resumed = sample_posterior(obj, np.zeros(6), max_steps=700, moves="independence_t",
+                               adapt_steps=400, backend_path=path, **kw)
+    assert resumed.resumed_from == 550
+    np.testing.assert_array_equal(resumed.chain, whole.chain)
+    with pytest.raises(FitError, match="adapt_steps"):
+        sample_posterior(obj, np.zeros(6), max_steps=100, moves="independence_t", adapt_steps=100,
+                         **kw)
 
 
 def test_vectorized_nanquantile_matches_numpy():

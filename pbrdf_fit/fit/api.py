@@ -19,7 +19,7 @@ from ..checks.suitability import run_suitability
 from ..errors import FitError
 from ..models import model as build_model
 from .data import fit_data
-from .diagnostics import convergence, posterior_predictive_check, to_inference_data
+from .diagnostics import convergence, posterior_draws, posterior_predictive_check, to_inference_data
 from .likelihood import LikelihoodOptions, Objective
 from .._io_util import write_text_atomic
 from .optimize import MapResult, find_map, start_coordinates
@@ -144,8 +144,9 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
     result.sampling = {"steps": smp.steps, "walkers": int(smp.chain.shape[1]), "converged": smp.converged,
                        "tau": smp.tau.tolist(), "acceptance_mean": float(np.mean(smp.acceptance)),
                        "resumed_from": smp.resumed_from, "nan_count": smp.nan_count,
-                       "burn_thin": list(smp.burn_thin()), "backend_path": smp.backend_path}
-    result.convergence = convergence(idata)
+                       "burn_thin": list(smp.burn_thin()), "backend_path": smp.backend_path,
+                       "moves": smp.moves, "adapt_steps": smp.adapt_steps}
+    result.convergence = convergence(posterior_draws(obj, smp))
     result.ppc = posterior_predictive_check(idata)
     if n_check_draws:
         t = time.perf_counter()

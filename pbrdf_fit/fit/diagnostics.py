@@ -14,7 +14,7 @@ import warnings
 import arviz as az
 import numpy as np
 
-__all__ = ["to_inference_data", "convergence", "posterior_predictive_check"]
+__all__ = ["to_inference_data", "posterior_draws", "convergence", "posterior_predictive_check"]
 
 
 def _posterior_dict(space, X):
@@ -79,8 +79,24 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
             dims={**dims, **obs_dims})
 
 
+def posterior_draws(objective, sample) -> az.InferenceData:
+    """Every kept draw of a :class:`~pbrdf_fit.fit.sample.SampleResult` (after burn-in and
+    thinning, not capped like :func:`to_inference_data`'s), as a posterior-only InferenceData:
+    what :func:`convergence` should judge."""
+    space = objective.space
+    burn, thin = sample.burn_thin()
+    U = np.swapaxes(sample.chain[burn::thin], 0, 1)            # (chains, draws, ndim)
+    X = np.asarray(space.natural(U.reshape(-1, U.shape[-1]))).reshape(U.shape)
+    posterior, dims = _posterior_dict(space, X)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        return az.from_dict(posterior=posterior, coords={"wavelength": objective.data.wavelengths},
+                            dims=dims)
+
+
 def convergence(idata) -> dict:
-    """R-hat, bulk/tail ESS and MCSE of the mean per posterior variable (and wavelength)."""
+    """R-hat, bulk/tail ESS and MCSE of the mean per posterior variable (and wavelength); judge
+    all kept draws (:func:`posterior_draws`), not a capped subset."""
     out = {}
     rhat, ess_b, ess_t, mcse = (az.rhat(idata), az.ess(idata, method="bulk"),
                                 az.ess(idata, method="tail"), az.mcse(idata))

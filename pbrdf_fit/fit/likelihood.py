@@ -196,6 +196,43 @@ class Objective:
             g.append(a["dhr"] - r0 - tol)
         return jnp.concatenate(g) if g else jnp.zeros(0)
 
+    def _constraint_rows(self):
+        """Wavelength index of each row of :meth:`_constraints` (same order)."""
+        nl, o = len(self.data.wavelengths), self.options
+        rows = []
+        if o.bound:
+            rows.append(np.repeat(np.arange(nl), len(o.theta_grid_deg)))
+        if o.dhr == "constraint":
+            rows += [np.arange(nl), np.arange(nl)]
+        return np.concatenate(rows) if rows else np.zeros(0, dtype=int)
+
+    def _jacobian_colouring(self):
+        """Column colouring of the constraint Jacobian (Curtis–Powell–Reid).
+
+        A row at wavelength λ depends only on the coordinates of λ and on shared coordinates, so
+        the coordinates of one parameter at different wavelengths never meet in a row: one tangent
+        per parameter recovers all of them (4 forward passes instead of 16 for the 5-λ paint).
+        Returns the seed matrix (colours, ndim), each coordinate's colour, and the (rows, ndim)
+        mask of structurally non-zero entries.
+        """
+        keys, colour = {}, []
+        for i, e in enumerate(self.space.entries):
+            key = e.param if e.wl_index is not None else ("shared", i)
+            colour.append(keys.setdefault(key, len(keys)))
+        colour = np.asarray(colour)
+        seeds = np.zeros((len(keys), self.space.ndim))
+        seeds[colour, np.arange(self.space.ndim)] = 1.0
+        wl = np.array([-1 if e.wl_index is None else e.wl_index for e in self.space.entries])
+        rows = self._constraint_rows()
+        mask = (wl[None, :] < 0) | (wl[None, :] == rows[:, None])
+        return seeds, colour, mask.astype(np.float64)
+
+    def _constraints_and_jacobian(self, u, a):
+        """g(u) and its Jacobian (rows, ndim) from one forward pass per colour."""
+        g, lin = jax.linearize(lambda v: self._constraints(v, a), u)
+        tangents = jax.vmap(lin)(jnp.asarray(self._seeds))          # (colours, rows)
+        return g, tangents[self._colour].T * jnp.asarray(self._jac_mask)
+
     def _logpost(self, u, a):
         """Natural-space log posterior (no Jacobian): the MAP objective."""
         return self.space.log_prior(u, jacobian=False) + self._loglik(u, a)
@@ -224,7 +261,9 @@ class Objective:
                                         self._arrays).shape))
         self.n_constraints = nc
         self.j_constraints = jax.jit(self._constraints)
-        self.j_constraints_jac = jax.jit(jax.jacfwd(self._constraints))
+        self._seeds, self._colour, self._jac_mask = self._jacobian_colouring()
+        assert self._jac_mask.shape[0] == nc, "constraint rows out of step with _constraints"
+        self.j_constraints_jac = jax.jit(self._constraints_and_jacobian)
         self.j_batch = jax.jit(jax.vmap(self._sampler_logprob, in_axes=(0, None, None)))
         self.j_predict_batch = jax.jit(jax.vmap(self._predict, in_axes=(0, None)))
         self.j_pointwise_batch = jax.jit(jax.vmap(self._pointwise, in_axes=(0, None)))
@@ -249,11 +288,17 @@ class Objective:
         return float(self.j_loglik(jnp.asarray(u, dtype=jnp.float64), self._arrays))
 
     def constraints(self, u):
+        """Constraint values g(u) (≤ 0 is feasible) and their Jacobian (rows, ndim)."""
         if not self.n_constraints:
             return np.zeros(0), np.zeros((0, self.space.ndim))
-        u = jnp.asarray(u, dtype=jnp.float64)
-        return (np.asarray(self.j_constraints(u, self._arrays)),
-                np.asarray(self.j_constraints_jac(u, self._arrays)))
+        g, jac = self.j_constraints_jac(jnp.asarray(u, dtype=jnp.float64), self._arrays)
+        return np.asarray(g), np.asarray(jac)
+
+    def constraint_values(self, u) -> np.ndarray:
+        """g(u) alone (no Jacobian): for feasibility checks."""
+        if not self.n_constraints:
+            return np.zeros(0)
+        return np.asarray(self.j_constraints(jnp.asarray(u, dtype=jnp.float64), self._arrays))
 
     def batch_logprob(self, U):
         val, nan = self.j_batch(jnp.asarray(U, dtype=jnp.float64), self._arrays,
@@ -282,8 +327,11 @@ class Objective:
                 self.j_pointwise(jnp.asarray(u, dtype=jnp.float64), self._arrays).items()}
 
     def warm_up(self, u) -> dict:
-        """Compile every function once at ``u``; returns and records the compile+first-call times."""
-        for name, fn in (("logpost", lambda: self.logpost(u)), ("constraints", lambda: self.constraints(u)),
+        """Compile the functions every fit needs once at ``u``; returns and records the
+        compile+first-call times. The constraint Jacobian is compiled on first use: a MAP whose
+        constraints are inactive never needs it."""
+        for name, fn in (("logpost", lambda: self.logpost(u)),
+                         ("constraints", lambda: self.constraint_values(u)),
                          ("sampler", lambda: self.batch_logprob(np.asarray(u)[None, :]))):
             t = time.perf_counter()
             fn()

@@ -3,8 +3,11 @@
 Stage 1 (global): ``n_screen`` draws from the prior are scored with the sampler density (which is
 ``-inf`` where a constraint is violated); the best ``n_starts`` feasible ones, plus the declared start,
 go to stage 2. If no draw is feasible the constraints are reported as (probably) infeasible before any
-long computation. Stage 2 (local): nlopt ``LD_SLSQP`` (inequality constraints with JAX gradients;
-``LD_MMA`` as a fallback when SLSQP fails) maximizes the natural-space log posterior in the prior's
+long computation. Stage 2 (local): each start is first refined without the constraints
+(``LD_LBFGS`` on the log posterior alone: ~10 ms an evaluation on the 5-λ paint, against ~0.3 s for
+the constraint Jacobian); when that optimum is feasible it is the answer. Otherwise nlopt
+``LD_SLSQP`` (inequality constraints with JAX gradients; ``LD_MMA`` as a fallback when SLSQP fails)
+continues from it and maximizes the natural-space log posterior in the prior's
 coordinates. The returned point is the best *feasible* local result; :attr:`MapResult.feasible` says
 whether it satisfies every constraint to ``constraint_tol`` — nlopt can stop on an infeasible point,
 and the result never hides that.
@@ -30,6 +33,11 @@ RESULT_CODES = {
     nlopt.OUT_OF_MEMORY: "out of memory", nlopt.ROUNDOFF_LIMITED: "roundoff limited",
     nlopt.FORCED_STOP: "forced stop",
 }
+
+
+# nlopt ≥ 2.8 raises its own ``nlopt.runtime_error`` (not a RuntimeError) for a generic failure
+_NLOPT_FAILURES = (RuntimeError, ValueError) + tuple(
+    c for c in (getattr(nlopt, n, None) for n in ("exception", "runtime_error")) if isinstance(c, type))
 
 
 @dataclass
@@ -68,7 +76,8 @@ class MapResult:
         return cls(**d)
 
 
-def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constraint_tol):
+def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constraint_tol,
+           constrained=True):
     n = objective.space.ndim
     opt = nlopt.opt(getattr(nlopt, algorithm), n)
     count = {"f": 0}
@@ -99,7 +108,7 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
     opt.set_max_objective(f)
     opt.set_lower_bounds(np.where(np.isfinite(lo), lo, -np.inf))
     opt.set_upper_bounds(np.where(np.isfinite(hi), hi, np.inf))
-    if objective.n_constraints:
+    if constrained and objective.n_constraints:
         def c(result, u, grad):
             val, jac = objective.constraints(u)
             result[:] = val
@@ -114,14 +123,14 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
         code = opt.last_optimize_result()
     except nlopt.RoundoffLimited:  # nlopt drops x here: keep the best point it evaluated
         u, code = best["u"], nlopt.ROUNDOFF_LIMITED
-    except (RuntimeError, ValueError) as e:  # nlopt.Failure and invalid-argument cases
-        return np.asarray(u0), nlopt.FAILURE, count["f"], str(e)
+    except _NLOPT_FAILURES as e:  # nlopt.Failure and invalid-argument cases
+        return np.asarray(u0), nlopt.FAILURE, count["f"], str(e) or type(e).__name__
     return np.asarray(u), code, count["f"], ""
 
 
 def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SLSQP",
              xtol_rel=1e-9, ftol_rel=1e-12, maxeval=3000, constraint_tol=1e-9, seed=0,
-             progress=False) -> MapResult:
+             unconstrained_first=True, progress=False) -> MapResult:
     """Find the MAP of ``objective`` (a :class:`~pbrdf_fit.fit.likelihood.Objective`).
 
     Parameters
@@ -133,6 +142,11 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
     n_starts, n_screen : int
         Local refinements from the declared start plus the best ``n_starts - 1`` of ``n_screen``
         prior draws.
+    unconstrained_first : bool
+        Refine each start without the constraints first (``LD_LBFGS``, log posterior only); if
+        that optimum satisfies every constraint it is the constrained optimum too (all
+        multipliers zero) and the constraint Jacobian is never evaluated. Otherwise
+        ``algorithm`` continues from it with the constraints.
     """
     t0 = time.perf_counter()
     space = objective.space
@@ -158,7 +172,7 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
         order = np.argsort(-val)
         feasible = order[np.isfinite(val[order])]
         if feasible.size == 0 and objective.n_constraints:
-            g0, _ = objective.constraints(u_start)
+            g0 = objective.constraint_values(u_start)
             raise FitError(f"none of {n_screen} prior draws (nor the start, max constraint value "
                            f"{np.max(g0):.3g}) satisfies the constraints: they look infeasible "
                            "under these priors (e.g. a DHR constraint no parameter value can meet)")
@@ -166,21 +180,16 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
     runs = []
     from tqdm import tqdm
 
+    tol = dict(xtol_rel=xtol_rel, ftol_rel=ftol_rel, maxeval=maxeval, constraint_tol=constraint_tol)
     for u0 in tqdm(starts, desc="MAP starts", leave=False, disable=not progress):
-        u, code, nev, msg = _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval,
-                                   constraint_tol)
-        alg = algorithm
-        if code == nlopt.FAILURE and algorithm != "LD_MMA":
-            u, code, nev2, msg = _local(objective, u0, lo, hi, "LD_MMA", xtol_rel, ftol_rel,
-                                        maxeval, constraint_tol)
-            nev, alg = nev + nev2, f"{algorithm}->LD_MMA"
+        u, code, nev, msg, alg = _refine(objective, u0, lo, hi, algorithm, unconstrained_first, tol)
         val, _ = objective.logpost(u)
-        g, _ = objective.constraints(u)
+        g = objective.constraint_values(u)
         viol = float(np.max(g, initial=-np.inf))
         runs.append(dict(u=u, logpost=val, violation=viol, code=code, n=nev, alg=alg, msg=msg))
     ok = [r for r in runs if r["violation"] <= constraint_tol and np.isfinite(r["logpost"])]
     pick = max(ok or runs, key=(lambda r: r["logpost"]) if ok else (lambda r: -r["violation"]))
-    g, _ = objective.constraints(pick["u"])
+    g = objective.constraint_values(pick["u"])
     return MapResult(
         u=np.asarray(pick["u"]), labels=list(space.labels), logpost=float(pick["logpost"]),
         loglik=objective.loglik(pick["u"]), constraints=g,
@@ -190,6 +199,22 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
         seconds=time.perf_counter() - t0,
         starts=[{"logpost": float(r["logpost"]), "max_violation": r["violation"],
                  "termination": RESULT_CODES.get(r["code"], str(r["code"]))} for r in runs])
+
+
+def _refine(objective, u0, lo, hi, algorithm, unconstrained_first, tol):
+    """One start's local refinement → (u, nlopt code, evaluations, message, algorithm used)."""
+    nev0, label = 0, algorithm
+    if unconstrained_first and objective.n_constraints:
+        u, code, nev0, msg = _local(objective, u0, lo, hi, "LD_LBFGS", constrained=False, **tol)
+        if code > 0 and np.max(objective.constraint_values(u)) <= tol["constraint_tol"]:
+            return u, code, nev0, msg, "LD_LBFGS (constraints inactive)"
+        if code > 0 and np.isfinite(objective.logpost(u)[0]):
+            u0, label = u, f"LD_LBFGS->{algorithm}"
+    u, code, nev, msg = _local(objective, u0, lo, hi, algorithm, **tol)
+    if code == nlopt.FAILURE and algorithm != "LD_MMA":
+        u, code, nev2, msg = _local(objective, u0, lo, hi, "LD_MMA", **tol)
+        nev, label = nev + nev2, f"{label}->LD_MMA"
+    return u, code, nev0 + nev, msg, label
 
 
 def start_coordinates(space, start=None) -> np.ndarray:

@@ -5,9 +5,13 @@ the prior in the fit's coordinates (with the log-Jacobian) times the likelihood,
 physical constraints fail (a prior boundary, evaluated at the cheaper ``sampler_order``). NaN values
 are mapped to ``-inf`` and counted (:attr:`SampleResult.nan_count`).
 
+Moves are named in :data:`~pbrdf_fit.fit.moves.MOVES`; an adaptive set (``independence_t``) learns its
+proposal during an ``adapt_steps`` pilot, which is burn-in: it is excluded from τ and always discarded.
+
 Stopping rule: every ``check_every`` steps the integrated autocorrelation time τ of each coordinate is
-estimated (``emcee.autocorr``); sampling stops when the chain is longer than ``tau_factor``·max τ and
-every τ changed by less than ``tau_rtol`` since the last check, or at ``max_steps``.
+estimated (``emcee.autocorr``, after the pilot); sampling stops when the chain after the pilot is
+longer than ``tau_factor``·max τ and every τ changed by less than ``tau_rtol`` since the last check,
+or at ``max_steps``.
 
 With ``backend_path`` every step is written to HDF5 as it is taken; calling again with the same file
 resumes from the last saved step (nothing saved is lost, the chain continues from its last state).
@@ -27,16 +31,9 @@ import emcee
 import numpy as np
 
 from ..errors import FitError, ModelError
-from ..registry import Registry
+from .moves import MOVES
 
 __all__ = ["SampleResult", "sample_posterior", "initial_ball", "ChainFile", "MOVES"]
-
-#: emcee proposal moves by name: the affine-invariant stretch move (emcee's default) or a mixture of
-#: differential-evolution moves, which emcee's documentation recommends for correlated or
-#: multi-modal posteriors.
-MOVES = Registry("emcee move")
-MOVES.register("stretch", lambda: emcee.moves.StretchMove())
-MOVES.register("de_snooker", lambda: [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)])
 
 #: How long a save waits for another process (a report, a progress monitor) to release the chain file.
 LOCK_WAIT_S = 60.0
@@ -83,12 +80,20 @@ class SampleResult:
     seconds: float
     nan_count: int
     backend_path: str | None
+    moves: str = "stretch"
+    adapt_steps: int = 0       # pilot of an adaptive move set (burn-in)
 
     def burn_thin(self):
-        """Burn-in 2·max τ and thinning τ/2 (from the last τ estimate; robust defaults if none)."""
+        """Burn-in: the pilot plus 2·max τ (at most half the chain after the pilot); thinning τ/2
+        (from the last τ estimate; robust defaults if none)."""
         tau = self.tau[np.isfinite(self.tau)]
-        t = float(np.max(tau)) if tau.size else self.steps / 50.0
-        burn = min(int(2 * t), self.steps // 2)
+        after = self.steps - self.adapt_steps
+        if after <= 1:                  # stopped during the pilot: judge it like a plain chain
+            after, pilot = self.steps, 0
+        else:
+            pilot = self.adapt_steps
+        t = float(np.max(tau)) if tau.size else after / 50.0
+        burn = pilot + min(int(2 * t), after // 2)
         thin = max(1, int(0.5 * t))
         return burn, thin
 
@@ -141,9 +146,9 @@ def initial_ball(objective, u_center, nwalkers, rng, scale=1e-3, max_tries=200):
 
 def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_every=100,
                      tau_factor=50.0, tau_rtol=0.02, backend_path=None, resume=True, seed=0,
-                     progress=True, init_scale=1e-3, moves="stretch") -> SampleResult:
+                     progress=True, init_scale=1e-3, moves="stretch", adapt_steps=500) -> SampleResult:
     """Sample the posterior of ``objective`` with emcee (see the module docstring); ``moves`` is a
-    name in :data:`MOVES`."""
+    name in :data:`~pbrdf_fit.fit.moves.MOVES`, ``adapt_steps`` the pilot of an adaptive one."""
     ndim = objective.space.ndim
     nwalkers = int(nwalkers or max(32, 2 * ndim + 2))
     if nwalkers < 2 * ndim:
@@ -156,7 +161,15 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
         nan_count[0] += int(np.count_nonzero(nan))
         return val
 
-    backend, start_state, done = None, None, 0
+    try:
+        schedule = MOVES[moves]
+    except ModelError as e:
+        raise FitError(f"sampler.moves: {e}") from e
+    adapt = int(adapt_steps) if schedule.adaptive else 0
+    if schedule.adaptive and not 0 < adapt < max_steps:
+        raise FitError(f"sampler.adapt_steps = {adapt_steps!r}: moves {moves!r} needs a pilot of "
+                       f"at least 1 step and fewer than max_steps = {max_steps}")
+    backend, start_state, done = emcee.backends.Backend(), None, 0
     if backend_path is not None:
         path = Path(backend_path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -166,36 +179,45 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
                 raise FitError(f"{path}: saved chain has (walkers, ndim) = {backend.shape}, this fit "
                                f"needs {(nwalkers, ndim)}; use a new file or resume=False")
             done = backend.iteration
-            start_state = backend.get_last_sample()
         else:
             backend.reset(nwalkers, ndim)
-    if start_state is None:
+    else:
+        backend.reset(nwalkers, ndim)
+    if done == 0:
         start_state = initial_ball(objective, np.asarray(u_map, float), nwalkers, rng, init_scale)
-    try:
-        move = MOVES[moves]()
-    except ModelError as e:
-        raise FitError(f"sampler.moves: {e}") from e
-    sampler = emcee.EnsembleSampler(nwalkers, ndim, log_prob, vectorize=True, backend=backend,
-                                    moves=move)
-    if isinstance(start_state, np.ndarray):  # a resumed State carries its own random state
-        sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()
     t0 = time.perf_counter()
-    remaining = max(0, max_steps - done)
+    converged, tau = False, np.full(ndim, np.nan)
+    # phases end at each adaptation round and at max_steps; every phase's moves are rebuilt from
+    # the saved chain before it, so a resumed chain gets the same ones
+    edges = list(schedule.rounds(adapt)) + [max_steps]
     with _deferred_interrupt() as interrupt:
-        converged, tau = _run_chain(sampler, start_state, remaining, progress, check_every,
-                                    tau_factor, tau_rtol, ndim, interrupt)
-    chain = sampler.get_chain()
-    if chain.shape[0] >= 2 * check_every and not np.all(np.isfinite(tau)):
-        tau = sampler.get_autocorr_time(tol=0)
-    return SampleResult(chain=chain, log_prob=sampler.get_log_prob(),
-                        acceptance=np.asarray(sampler.acceptance_fraction), tau=np.asarray(tau),
-                        converged=converged, steps=int(chain.shape[0]), resumed_from=done,
-                        seconds=time.perf_counter() - t0, nan_count=nan_count[0],
-                        backend_path=None if backend_path is None else str(backend_path))
+        for k, until in enumerate(edges):
+            if backend.iteration >= until:
+                continue
+            move = schedule.moves(None if k == 0 else backend.get_chain()[:edges[k - 1]])
+            sampler = emcee.EnsembleSampler(nwalkers, ndim, log_prob, vectorize=True,
+                                            backend=backend, moves=move)
+            if start_state is not None:  # a fresh chain; a resumed one carries its random state
+                sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()
+            state = start_state if start_state is not None else backend.get_last_sample()
+            converged, tau = _run_chain(sampler, state, until - backend.iteration, progress,
+                                        check_every, tau_factor, tau_rtol, ndim, interrupt,
+                                        adapt, stop_early=until == max_steps)
+            start_state = None
+    chain = backend.get_chain()
+    if chain.shape[0] - adapt >= 2 * check_every and not np.all(np.isfinite(tau)):
+        tau = backend.get_autocorr_time(discard=adapt, tol=0)
+    return SampleResult(chain=chain, log_prob=backend.get_log_prob(),
+                        acceptance=np.asarray(backend.accepted / max(backend.iteration, 1)),
+                        tau=np.asarray(tau), converged=converged, steps=int(chain.shape[0]),
+                        resumed_from=done, seconds=time.perf_counter() - t0,
+                        nan_count=nan_count[0],
+                        backend_path=None if backend_path is None else str(backend_path),
+                        moves=moves, adapt_steps=adapt)
 
 
 def _run_chain(sampler, start_state, remaining, progress, check_every, tau_factor, tau_rtol, ndim,
-               interrupt):
+               interrupt, discard=0, stop_early=True):
     tau_old = np.full(ndim, np.inf)
     tau = np.full(ndim, np.nan)
     for _ in sampler.sample(start_state, iterations=remaining, progress=progress,
@@ -203,10 +225,10 @@ def _run_chain(sampler, start_state, remaining, progress, check_every, tau_facto
         if interrupt["stop"]:          # this step is saved; stop here
             raise KeyboardInterrupt
         it = sampler.iteration
-        if it % check_every:
+        if not stop_early or it % check_every or it - discard < check_every:
             continue
-        tau = sampler.get_autocorr_time(tol=0)
-        if np.all(np.isfinite(tau)) and np.all(tau * tau_factor < it) \
+        tau = sampler.get_autocorr_time(discard=discard, tol=0)
+        if np.all(np.isfinite(tau)) and np.all(tau * tau_factor < it - discard) \
                 and np.all(np.abs(tau_old - tau) < tau_rtol * tau):
             return True, tau
         tau_old = tau
