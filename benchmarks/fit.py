@@ -1,7 +1,8 @@
 """Fit benchmarks: time to the MAP and to a converged posterior; PTFE real-data fit, constrained
 against unconstrained, with in-sample and held-out residuals.
 
-    .venv/bin/python benchmarks/fit.py [--steps 3000] [--skip-ptfe] [--skip-paint]
+    .venv/bin/python benchmarks/fit.py [--steps 3000] [--skip-ptfe] [--skip-paint] [--map-only]
+                                       [--moves independence_t --adapt-steps 800]
 
 Writes reports/benchmarks/fit.json. Cases:
 
@@ -122,14 +123,16 @@ def ptfe(steps, map_only=False):
     return out
 
 
-def white_paint(steps):
+def white_paint(steps, moves="stretch", adapt_steps=500):
     from pbrdf_fit.fit import fit
 
     t = time.perf_counter()
-    res = fit(**paint_problem(), sampler=dict(max_steps=steps), n_check_draws=5, progress=False)
+    res = fit(**paint_problem(), sampler=dict(max_steps=steps, moves=moves, adapt_steps=adapt_steps),
+              n_check_draws=5, progress=False)
     truth = json.loads((ROOT / "data" / "white_paint" / "truth.json").read_text())
     return {"map_params": res.map_params, "truth_anchors": truth["anchors_um"], "timings": res.timings,
             "total_s": time.perf_counter() - t, "convergence": res.convergence,
+            "map": {k: res.map[k] for k in ("algorithm", "termination", "n_evaluations", "starts")},
             "sampling": res.sampling, "ppc": res.ppc, "suitability_map": res.suitability["map"]["passed"],
             "draw_checks": res.suitability.get("draws")}
 
@@ -140,6 +143,8 @@ def main():
     ap.add_argument("--skip-ptfe", action="store_true")
     ap.add_argument("--skip-paint", action="store_true")
     ap.add_argument("--map-only", action="store_true", help="PTFE: MAP fits only (no posterior)")
+    ap.add_argument("--moves", default="stretch", help="paint: sampler move set (pbrdf_fit.fit.MOVES)")
+    ap.add_argument("--adapt-steps", type=int, default=500, help="paint: pilot of an adaptive move set")
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
     import pbrdf_fit as pf
@@ -156,7 +161,7 @@ def main():
         report["cases"]["ptfe_532"] = ptfe(args.steps, args.map_only)
         write_text_atomic(Path(args.out), json.dumps(_jsonable(report), indent=1) + "\n")
     if not args.skip_paint:
-        report["cases"]["white_paint_5l"] = white_paint(args.steps)
+        report["cases"]["white_paint_5l"] = white_paint(args.steps, args.moves, args.adapt_steps)
     write_text_atomic(Path(args.out), json.dumps(_jsonable(report), indent=1) + "\n")
     print(f"wrote {args.out}")
 

@@ -350,6 +350,45 @@ def test_independence_t_decorrelates_and_resumes_to_the_same_chain(tmp_path):
                          **kw)
 
 
+class _BoundedObjective:
+    """x0 ~ Exponential(mean 0.01) on the box [0, 1] (piled against its lower bound) and an
+    independent standard normal x1: closed-form moments."""
+
+    class space:
+        ndim = 2
+
+        @staticmethod
+        def bounds_u():
+            return np.array([0.0, -np.inf]), np.array([1.0, np.inf])
+
+    def batch_logprob(self, U):
+        U = np.atleast_2d(U)
+        inside = (U[:, 0] >= 0) & (U[:, 0] <= 1)
+        val = np.where(inside, -U[:, 0] / 0.01 - 0.5 * U[:, 1] ** 2, -np.inf)
+        return val, np.zeros(len(U), bool)
+
+
+def test_independence_t_log_map_samples_a_bound_piled_posterior():
+    """The log map to the bound (with its Jacobian in the MH ratio) leaves the target exact: an
+    exponential against x0 = 0 keeps its mean 0.01 and sd 0.01 (a wrong Jacobian biases them),
+    and the fitted proposal maps x0 to log distance."""
+    from pbrdf_fit.fit.moves import IndependenceT
+
+    res = sample_posterior(_BoundedObjective(), np.array([0.01, 0.0]), nwalkers=16, max_steps=3000,
+                           check_every=100, tau_factor=1e9, progress=False, seed=5, init_scale=0.005,
+                           moves="independence_t", adapt_steps=400)
+    burn, thin = res.burn_thin()
+    X = res.chain[burn::thin].reshape(-1, 2)
+    n = len(X)
+    assert abs(X[:, 0].mean() - 0.01) < 4 * 0.01 / np.sqrt(n) + 5e-4, (X[:, 0].mean(), n)
+    np.testing.assert_allclose(X[:, 0].std(), 0.01, rtol=0.1)
+    np.testing.assert_allclose([X[:, 1].mean(), X[:, 1].std()], [0.0, 1.0], atol=0.1)
+    q = IndependenceT.from_samples(X, _BoundedObjective.space.bounds_u())
+    assert list(q.lower) == [0] and not q.upper
+    y = q(np.zeros((4000, 2)) + 0.01, np.random.RandomState(0))[0]
+    assert np.all(y[:, 0] > 0)                                     # never outside the box
+
+
 def test_vectorized_nanquantile_matches_numpy():
     """The posterior predictive check's one-sort quantile equals np.nanquantile (linear method),
     NaN columns included (numpy warns and gives NaN there; so must we, silently)."""

@@ -194,7 +194,8 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
         for k, until in enumerate(edges):
             if backend.iteration >= until:
                 continue
-            move = schedule.moves(None if k == 0 else backend.get_chain()[:edges[k - 1]])
+            move = schedule.moves(None if k == 0 else backend.get_chain()[:edges[k - 1]],
+                                  objective.space.bounds_u())
             sampler = emcee.EnsembleSampler(nwalkers, ndim, log_prob, vectorize=True,
                                             backend=backend, moves=move)
             if start_state is not None:  # a fresh chain; a resumed one carries its random state
