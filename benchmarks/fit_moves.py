@@ -91,7 +91,7 @@ def race(case, steps, every, folder, move_sets, out, adapt_steps=500):
         first = next((r for r in rows if r["converged"]), None)
         out[moves] = {
             "walkers": int(chain.shape[1]), "ndim": int(chain.shape[2]), "steps": int(chain.shape[0]),
-            "adapt_steps": pilot,
+            "adapt_steps": pilot, "every": every,
             "acceptance_mean": res.sampling["acceptance_mean"], "tau_last": res.sampling.get("tau"),
             "seconds_per_step": sps, "sample_s": res.timings["sample_s"], "map_s": res.timings["map_s"],
             "total_s": total, "checkpoints": rows,

@@ -133,16 +133,18 @@ def fit_posterior(fit, moves):
                              f"max R-hat {_f(rh)}, min bulk ESS {_f(ess)}")
     if moves:
         lines += ["", f"Moves race (target R-hat < {moves['target']['r_hat_below']}, bulk ESS ≥ "
-                  f"{moves['target']['ess_bulk_at_least']}, judged every {moves['every']} steps on the "
-                  "second half of the chain):", ""]
+                  f"{moves['target']['ess_bulk_at_least']}, judged every `every` steps on the second half "
+                  "of the chain, and never on an adaptive set's pilot):", ""]
         rows = []
         for case, r in moves["cases"].items():
             for mv, m in r.items():
                 if isinstance(m, dict):
                     last = m["checkpoints"][-1] if m["checkpoints"] else {}
-                    rows.append([case, mv, m["steps"], m["seconds_per_step"], m["converged_at_step"],
+                    rows.append([case, mv, m["steps"], m.get("every", moves["every"]),
+                                 m.get("adapt_steps", 0), m["seconds_per_step"], m["converged_at_step"],
                                  m["time_to_converged_s"], last.get("r_hat_max"), last.get("ess_bulk_min")])
-        lines += _table(["case", "moves", "steps run", "s/step", "converged at step", "time to converged (s)",
+        lines += _table(["case", "moves", "steps run", "every", "pilot", "s/step", "converged at step",
+                         "time to converged (s, MAP included)",
                          "final max R-hat", "final min ESS"], rows)
     return lines
 

@@ -18,6 +18,11 @@
     fixed, so the chain after the pilot is an ordinary Markov chain with the posterior as its
     stationary distribution. The pilot is burn-in and is always discarded. On resume every
     proposal is rebuilt from the saved chain, so it is the same one.
+
+    Measured (``benchmarks/fit_moves.py``): on the constrained PTFE fit (4 coordinates piled in a
+    prior corner) τ ≈ 30 against 57–111 for stretch, and R-hat < 1.01 with ESS ≥ 400 after 7,100
+    steps (stretch: R-hat 1.061 after 5,000); on the 5-λ paint (16 coordinates, skewed k marginals
+    at k = 0) no gain over stretch.
 """
 
 from __future__ import annotations
