@@ -384,7 +384,7 @@ def test_independence_t_log_map_samples_a_bound_piled_posterior():
     np.testing.assert_allclose(X[:, 0].std(), 0.01, rtol=0.1)
     np.testing.assert_allclose([X[:, 1].mean(), X[:, 1].std()], [0.0, 1.0], atol=0.1)
     q = IndependenceT.from_samples(X, _BoundedObjective.space.bounds_u())
-    assert list(q.lower) == [0] and not q.upper
+    assert q.edges == {0: (0.0, 1.0)}
     y = q(np.zeros((4000, 2)) + 0.01, np.random.RandomState(0))[0]
     assert np.all(y[:, 0] > 0)                                     # never outside the box
 

@@ -39,8 +39,8 @@ __all__ = ["MOVES", "FixedMoves", "PilotIndependenceT", "IndependenceT"]
 class IndependenceT:
     """Proposal function of :class:`emcee.moves.MHMove`: x' drawn independently of the current x
     from a multivariate Student-t (ν = ``df``, covariance ``scale²·cov``) in coordinates y where
-    each coordinate listed in ``lower``/``upper`` is ``log(x − lo)`` / ``−log(hi − x)``; returns x'
-    and ln q(x) − ln q(x') (with the Jacobian of that map).
+    each coordinate in ``edges`` is ``log(x − lo)`` (lower bound) or ``−log(hi − x)`` (upper);
+    returns x' and ln q(x) − ln q(x') (with the Jacobian of that map).
 
     The log map serves the coordinates whose samples pile against a prior bound (an extinction
     coefficient at 0): their marginals are skewed, a t in x puts much of its mass outside the box,
@@ -49,7 +49,7 @@ class IndependenceT:
     and every proposal lands inside the box (55% did without the map).
     """
 
-    def __init__(self, mean, cov, df=10.0, scale=1.2, lower=None, upper=None):
+    def __init__(self, mean, cov, df=10.0, scale=1.2, edges=None):
         self.mean = np.asarray(mean, dtype=np.float64)
         cov = np.asarray(cov, dtype=np.float64)
         d = self.mean.size
@@ -59,31 +59,11 @@ class IndependenceT:
         self.chol = np.linalg.cholesky(scale**2 * (cov + floor * np.eye(d)))
         self.df = float(df)
         self.d = d
-        self.lower = {} if lower is None else dict(lower)    # index -> bound
-        self.upper = {} if upper is None else dict(upper)
-
-    def to_y(self, x):
-        """(y, log|dy/dx|) of points x (n, d)."""
-        y = np.array(x, dtype=np.float64, ndmin=2)
-        logjac = np.zeros(len(y))
-        for i, lo in self.lower.items():
-            gap = np.maximum(y[:, i] - lo, 1e-300)
-            y[:, i], logjac = np.log(gap), logjac - np.log(gap)
-        for i, hi in self.upper.items():
-            gap = np.maximum(hi - y[:, i], 1e-300)
-            y[:, i], logjac = -np.log(gap), logjac - np.log(gap)
-        return y, logjac
-
-    def to_x(self, y):
-        x = np.array(y, dtype=np.float64, ndmin=2)
-        for i, lo in self.lower.items():
-            x[:, i] = lo + np.exp(x[:, i])
-        for i, hi in self.upper.items():
-            x[:, i] = hi - np.exp(-x[:, i])
-        return x
+        #: index -> (bound, +1 for a lower / −1 for an upper bound): y = s·log(s·(x − bound))
+        self.edges = {} if edges is None else dict(edges)
 
     def log_q(self, x):
-        y, logjac = self.to_y(x)
+        y, logjac = _to_y(x, self.edges)
         z = solve_triangular(self.chol, (y - self.mean).T, lower=True)
         return -0.5 * (self.df + self.d) * np.log1p(np.sum(z * z, axis=0) / self.df) + logjac
 
@@ -91,32 +71,45 @@ class IndependenceT:
         n = coords.shape[0]
         z = random.randn(n, self.d)
         w = random.chisquare(self.df, size=n)
-        new = self.to_x(self.mean + (z @ self.chol.T) * np.sqrt(self.df / w)[:, None])
+        new = _to_x(self.mean + (z @ self.chol.T) * np.sqrt(self.df / w)[:, None], self.edges)
         return new, self.log_q(coords) - self.log_q(new)
 
     @classmethod
     def from_samples(cls, samples, bounds=None, near=3.0, **kw):
         """Fitted to samples (…, ndim); coordinates whose sample mean is within ``near`` standard
         deviations of a finite bound of ``bounds = (lo, hi)`` are proposed in log distance to it."""
-        flat = np.asarray(samples, dtype=np.float64).reshape(-1, np.shape(samples)[-1])
-        lower, upper = {}, {}
-        if bounds is not None:
-            mu, sd = flat.mean(0), flat.std(0)
-            for i, (lo, hi) in enumerate(zip(*bounds)):
-                d_lo = (mu[i] - lo) / sd[i] if np.isfinite(lo) and sd[i] > 0 else np.inf
-                d_hi = (hi - mu[i]) / sd[i] if np.isfinite(hi) and sd[i] > 0 else np.inf
-                if min(d_lo, d_hi) < near:
-                    (lower if d_lo <= d_hi else upper)[i] = lo if d_lo <= d_hi else hi
+        flat = np.array(samples, dtype=np.float64).reshape(-1, np.shape(samples)[-1])
+        mu, sd = flat.mean(0), flat.std(0)
+        edges = {}
+        for i, (lo, hi) in enumerate(zip(*bounds) if bounds is not None else ()):
+            d_lo = (mu[i] - lo) / sd[i] if np.isfinite(lo) and sd[i] > 0 else np.inf
+            d_hi = (hi - mu[i]) / sd[i] if np.isfinite(hi) and sd[i] > 0 else np.inf
+            if min(d_lo, d_hi) < near:
+                edges[i] = (lo, 1.0) if d_lo <= d_hi else (hi, -1.0)
         # a walker exactly on the bound (the initial ball is clipped to the box) would be a
         # log(0) outlier: the fit keeps samples at least 1e-6 σ from the bound
-        flat = flat.copy()
-        for i, lo in lower.items():
-            flat[:, i] = np.maximum(flat[:, i], lo + 1e-6 * flat[:, i].std())
-        for i, hi in upper.items():
-            flat[:, i] = np.minimum(flat[:, i], hi - 1e-6 * flat[:, i].std())
-        probe = cls(np.zeros(flat.shape[1]), np.eye(flat.shape[1]), lower=lower, upper=upper)
-        y, _ = probe.to_y(flat)
-        return cls(y.mean(0), np.atleast_2d(np.cov(y, rowvar=False)), lower=lower, upper=upper, **kw)
+        for i, (b, sgn) in edges.items():
+            flat[:, i] = b + sgn * np.maximum(sgn * (flat[:, i] - b), 1e-6 * sd[i])
+        y, _ = _to_y(flat, edges)
+        return cls(y.mean(0), np.atleast_2d(np.cov(y, rowvar=False)), edges=edges, **kw)
+
+
+def _to_y(x, edges):
+    """(y, log|dy/dx|) of points x (n, d) under the log maps ``edges`` (see IndependenceT)."""
+    y = np.array(x, dtype=np.float64, ndmin=2)
+    logjac = np.zeros(len(y))
+    for i, (b, sgn) in edges.items():
+        gap = np.maximum(sgn * (y[:, i] - b), 1e-300)
+        y[:, i] = sgn * np.log(gap)
+        logjac -= np.log(gap)
+    return y, logjac
+
+
+def _to_x(y, edges):
+    x = np.array(y, dtype=np.float64, ndmin=2)
+    for i, (b, sgn) in edges.items():
+        x[:, i] = b + sgn * np.exp(sgn * x[:, i])
+    return x
 
 
 class FixedMoves:
