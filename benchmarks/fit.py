@@ -2,7 +2,7 @@
 against unconstrained, with in-sample and held-out residuals.
 
     .venv/bin/python benchmarks/fit.py [--steps 3000] [--skip-ptfe] [--skip-paint] [--map-only]
-                                       [--moves independence_t --adapt-steps 800]
+                                       [--moves hmc --adapt-steps 400 --r-hat-below 1.01]
 
 Writes reports/benchmarks/fit.json. Cases:
 
@@ -123,11 +123,12 @@ def ptfe(steps, map_only=False):
     return out
 
 
-def white_paint(steps, moves="stretch", adapt_steps=500):
+def white_paint(steps, moves="stretch", adapt_steps=500, r_hat_below=None):
     from pbrdf_fit.fit import fit
 
     t = time.perf_counter()
-    res = fit(**paint_problem(), sampler=dict(max_steps=steps, moves=moves, adapt_steps=adapt_steps),
+    res = fit(**paint_problem(), sampler=dict(max_steps=steps, moves=moves, adapt_steps=adapt_steps,
+                                              r_hat_below=r_hat_below),
               n_check_draws=5, progress=False)
     truth = json.loads((ROOT / "data" / "white_paint" / "truth.json").read_text())
     return {"map_params": res.map_params, "truth_anchors": truth["anchors_um"], "timings": res.timings,
@@ -145,6 +146,8 @@ def main():
     ap.add_argument("--map-only", action="store_true", help="PTFE: MAP fits only (no posterior)")
     ap.add_argument("--moves", default="stretch", help="paint: sampler move set (pbrdf_fit.fit.MOVES)")
     ap.add_argument("--adapt-steps", type=int, default=500, help="paint: pilot of an adaptive move set")
+    ap.add_argument("--r-hat-below", type=float, default=None,
+                    help="paint: the stopping rule also waits for every R-hat below this")
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args()
     import pbrdf_fit as pf
@@ -161,7 +164,8 @@ def main():
         report["cases"]["ptfe_532"] = ptfe(args.steps, args.map_only)
         write_text_atomic(Path(args.out), json.dumps(_jsonable(report), indent=1) + "\n")
     if not args.skip_paint:
-        report["cases"]["white_paint_5l"] = white_paint(args.steps, args.moves, args.adapt_steps)
+        report["cases"]["white_paint_5l"] = white_paint(args.steps, args.moves, args.adapt_steps,
+                                                        args.r_hat_below)
     write_text_atomic(Path(args.out), json.dumps(_jsonable(report), indent=1) + "\n")
     print(f"wrote {args.out}")
 

@@ -297,8 +297,11 @@ class _GaussianObjective:
         U = np.atleast_2d(U)
         return -0.5 * np.einsum("ni,ij,nj->n", U, self.prec, U), np.zeros(len(U), bool)
 
+    def batch_smooth_logprob(self, U):
+        return self.batch_logprob(U)[0], -np.atleast_2d(U) @ self.prec
 
-@pytest.mark.parametrize("moves", ["stretch", "de_snooker", "independence_t"])
+
+@pytest.mark.parametrize("moves", ["stretch", "de_snooker", "independence_t", "hmc"])
 def test_sampler_moves_recover_a_correlated_gaussian(moves):
     cov = [[1.0, 0.95 * 0.1], [0.95 * 0.1, 0.01]]   # correlation 0.95, scales 1 and 0.1
     res = sample_posterior(_GaussianObjective(cov), np.zeros(2), nwalkers=16, max_steps=4000,
@@ -325,29 +328,44 @@ def test_independence_t_decorrelates_and_resumes_to_the_same_chain(tmp_path):
     obj = _GaussianObjective(cov)
     kw = dict(nwalkers=16, check_every=100, tau_factor=1e9, progress=False, seed=2, init_scale=0.1)
     taus = {}
-    for moves in ("stretch", "independence_t"):
+    for moves in ("stretch", "independence_t", "hmc"):
         res = sample_posterior(obj, np.zeros(6), max_steps=1600, moves=moves, adapt_steps=400, **kw)
-        assert res.adapt_steps == (400 if moves == "independence_t" else 0)
+        assert res.adapt_steps == (0 if moves == "stretch" else 400)
         taus[moves] = np.max(res.tau)
-        if moves == "independence_t":
+        if moves != "stretch":
             burn, _ = res.burn_thin()
             assert burn >= 400                                    # the pilot is always discarded
             X = res.chain[burn:].reshape(-1, 6)
             np.testing.assert_allclose(np.cov(X.T), cov, atol=0.15 * np.max(np.diag(cov)))
     assert taus["independence_t"] < taus["stretch"] / 4, taus
-    whole = sample_posterior(obj, np.zeros(6), max_steps=700, moves="independence_t",
-                             adapt_steps=400, **kw)
-    path = tmp_path / "chain.h5"
-    part = sample_posterior(obj, np.zeros(6), max_steps=550, moves="independence_t",
-                            adapt_steps=400, backend_path=path, **kw)
-    assert part.steps == 550
-    resumed = sample_posterior(obj, np.zeros(6), max_steps=700, moves="independence_t",
-                               adapt_steps=400, backend_path=path, **kw)
-    assert resumed.resumed_from == 550
-    np.testing.assert_array_equal(resumed.chain, whole.chain)
+    assert taus["hmc"] < taus["stretch"] / 4, taus
+    for moves in ("independence_t", "hmc"):
+        whole = sample_posterior(obj, np.zeros(6), max_steps=700, moves=moves, adapt_steps=400, **kw)
+        path = tmp_path / f"chain_{moves}.h5"
+        part = sample_posterior(obj, np.zeros(6), max_steps=550, moves=moves, adapt_steps=400,
+                                backend_path=path, **kw)
+        assert part.steps == 550
+        resumed = sample_posterior(obj, np.zeros(6), max_steps=700, moves=moves, adapt_steps=400,
+                                   backend_path=path, **kw)
+        assert resumed.resumed_from == 550
+        np.testing.assert_array_equal(resumed.chain, whole.chain)
     with pytest.raises(FitError, match="adapt_steps"):
         sample_posterior(obj, np.zeros(6), max_steps=100, moves="independence_t", adapt_steps=100,
                          **kw)
+
+
+def test_stopping_rule_can_also_require_r_hat():
+    """With ``r_hat_below`` the autocorrelation rule alone no longer stops the chain: an
+    unreachable R-hat (below 1) runs it to max_steps unconverged, a loose one stops where the
+    τ rule does."""
+    obj = _GaussianObjective(np.eye(2))
+    kw = dict(nwalkers=16, max_steps=3000, check_every=100, progress=False, seed=1, init_scale=0.5)
+    plain = sample_posterior(obj, np.zeros(2), **kw)
+    assert plain.converged and plain.steps < 3000
+    loose = sample_posterior(obj, np.zeros(2), r_hat_below=1.5, **kw)
+    assert loose.converged and loose.steps == plain.steps
+    strict = sample_posterior(obj, np.zeros(2), r_hat_below=0.5, **kw)
+    assert not strict.converged and strict.steps == 3000
 
 
 class _BoundedObjective:
@@ -366,6 +384,80 @@ class _BoundedObjective:
         inside = (U[:, 0] >= 0) & (U[:, 0] <= 1)
         val = np.where(inside, -U[:, 0] / 0.01 - 0.5 * U[:, 1] ** 2, -np.inf)
         return val, np.zeros(len(U), bool)
+
+    def batch_smooth_logprob(self, U):
+        U = np.atleast_2d(U)
+        return (_BoundedObjective.batch_logprob(self, U)[0],
+                np.stack([np.full(len(U), -100.0), -U[:, 1]], -1))
+
+
+class _ConstrainedObjective(_BoundedObjective):
+    """:class:`_BoundedObjective` with the constraint x1 ≤ 0.3 as an indicator of the sampler
+    density only (no gradient, as the physical bound): x1 is a truncated standard normal."""
+
+    def batch_logprob(self, U):
+        val, nan = super().batch_logprob(U)
+        return np.where(np.atleast_2d(U)[:, 1] <= 0.3, val, -np.inf), nan
+
+
+def test_hmc_reflecting_leapfrog_is_reversible_and_volume_preserving():
+    """The leapfrog map with reflections off the box (whitened by a correlated factor, so the faces
+    are oblique) is an involution up to the momentum flip and has |det J| = 1 — what makes the
+    HMC acceptance test exact — including trajectories that bounce several times."""
+    from pbrdf_fit.fit.hmc import Whitened, _leapfrog
+
+    chol = np.array([[1.0, 0.0], [0.8, 0.6]])
+    obj = _BoundedObjective()
+    target = Whitened(obj.batch_smooth_logprob, np.array([0.02, 0.0]), chol * [[0.02], [1.0]],
+                      obj.space.bounds_u())
+    rng = np.random.default_rng(1)
+    X = target.x_of_u(np.column_stack([rng.uniform(0, 0.05, 50), rng.normal(size=50)]))
+    P = rng.normal(size=(50, 2)) * 3
+
+    def flow(z):
+        lp, g, _, _ = target(z[:, :2])
+        x1, p1, *_ = _leapfrog(target, z[:, :2], z[:, 2:], g, 0.3, 7)
+        return np.hstack([x1, p1])
+
+    Z = np.hstack([X, P])
+    Z1 = flow(Z)
+    back = flow(np.hstack([Z1[:, :2], -Z1[:, 2:]]))
+    np.testing.assert_allclose(back[:, :2], X, atol=1e-9)
+    np.testing.assert_allclose(-back[:, 2:], P, atol=1e-9)
+    assert np.all(target.u_of_x(Z1[:, :2])[:, 0] >= 0)
+    # the same trajectories without the box end outside it: the reflections were exercised
+    free = Whitened(obj.batch_smooth_logprob, target.mu, target.chol, ([-np.inf] * 2, [np.inf] * 2))
+    x_free = _leapfrog(free, X, P, free(X)[1], 0.3, 7)[0]
+    assert np.mean(free.u_of_x(x_free)[:, 0] < 0) > 0.5
+    h = 1e-6
+    for z in Z[:10]:
+        J = np.empty((4, 4))
+        for j in range(4):
+            e = np.zeros(4)
+            e[j] = h
+            J[:, j] = (flow((z + e)[None])[0] - flow((z - e)[None])[0]) / (2 * h)
+        assert abs(abs(np.linalg.det(J)) - 1.0) < 1e-5
+
+
+def test_hmc_samples_a_bound_piled_and_constrained_posterior():
+    """HMC with reflection at the box and the constraint only in the acceptance test leaves the
+    target exact: x0 ~ Exponential(0.01) against its bound keeps mean and sd 0.01 (clipping instead
+    of reflecting piles mass on the bound), and x1 is the standard normal truncated at 0.3
+    (ignoring the constraint would give mean 0, sd 1)."""
+    from scipy import stats
+
+    res = sample_posterior(_ConstrainedObjective(), np.array([0.01, 0.0]), nwalkers=16,
+                           max_steps=2000, check_every=100, tau_factor=1e9, progress=False, seed=5,
+                           init_scale=0.005, moves="hmc", adapt_steps=400)
+    burn, thin = res.burn_thin()
+    X = res.chain[burn::thin].reshape(-1, 2)
+    n = len(X)
+    truth = stats.truncnorm(-np.inf, 0.3)
+    assert abs(X[:, 0].mean() - 0.01) < 4 * 0.01 / np.sqrt(n) + 5e-4, (X[:, 0].mean(), n)
+    np.testing.assert_allclose(X[:, 0].std(), 0.01, rtol=0.1)
+    assert abs(X[:, 1].mean() - truth.mean()) < 4 * truth.std() / np.sqrt(n) + 0.02, X[:, 1].mean()
+    np.testing.assert_allclose(X[:, 1].std(), truth.std(), rtol=0.1)
+    assert X[:, 1].max() <= 0.3
 
 
 def test_independence_t_log_map_samples_a_bound_piled_posterior():

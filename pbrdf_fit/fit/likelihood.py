@@ -254,6 +254,7 @@ class Objective:
         self._u_safe = np.asarray(self.space.to_u([0.5 * (e.lower + e.upper) if np.isfinite(e.upper - e.lower)
                                                    else max(e.lower, 0.0) + 1.0
                                                    for e in self.space.entries]))
+        self._log_coordinate = np.array([e.coordinate == "log" for e in self.space.entries], float)
         self.j_loglik = jax.jit(self._loglik)
         self.j_logpost = jax.jit(jax.value_and_grad(self._logpost))
         self.j_pointwise = jax.jit(self._pointwise)
@@ -283,6 +284,18 @@ class Objective:
     def logpost(self, u):
         v, g = self.j_logpost(jnp.asarray(u, dtype=jnp.float64), self._arrays)
         return float(v), np.asarray(g)
+
+    def batch_smooth_logprob(self, U):
+        """The sampler density without its constraint indicator, and its gradient, at each row
+        of ``U`` (n, ndim): what :class:`~pbrdf_fit.fit.hmc.HMCMove` integrates. It is the MAP
+        objective plus the log-coordinates' Jacobian Σ u (constant gradient 1), so it reuses the
+        compiled :attr:`j_logpost`; a loop of single points is faster on CPU than a vmapped
+        gradient (measured on the 5-λ paint, 34 points: 0.17 s against 0.28 s)."""
+        U = np.asarray(U, dtype=np.float64)
+        val, grad = np.empty(len(U)), np.empty(U.shape)
+        for i, u in enumerate(U):
+            val[i], grad[i] = self.logpost(u)
+        return val + U @ self._log_coordinate, grad + self._log_coordinate
 
     def loglik(self, u) -> float:
         return float(self.j_loglik(jnp.asarray(u, dtype=jnp.float64), self._arrays))

@@ -23,17 +23,28 @@
     prior corner) τ ≈ 30 against 57–111 for stretch, and R-hat < 1.01 with ESS ≥ 400 after 7,100
     steps (stretch: R-hat 1.061 after 5,000); on the 5-λ paint (16 coordinates, skewed k marginals
     at k = 0) no gain over stretch.
+``hmc``
+    Hamiltonian Monte Carlo on every walker (:mod:`pbrdf_fit.fit.hmc`): JAX gradients of the smooth
+    density, a dense mass matrix from the chain so far, reflection off the prior box, the
+    constraints in the acceptance test. Same pilot rounds as ``independence_t`` (stretch to
+    adapt/4, then HMC rebuilt at adapt/2 and adapt: mass matrix from the second half of the chain
+    so far, step size tuned deterministically on its last state). Each step costs about
+    ``length/ε`` gradient evaluations per walker (a stretch step costs one density evaluation),
+    and buys nearly independent draws where the posterior is close to elliptical.
 """
 
 from __future__ import annotations
+
+import math
 
 import emcee
 import numpy as np
 from scipy.linalg import solve_triangular
 
 from ..registry import Registry
+from .hmc import HMCMove, Whitened, tune_step, whitening
 
-__all__ = ["MOVES", "FixedMoves", "PilotIndependenceT", "IndependenceT"]
+__all__ = ["MOVES", "FixedMoves", "PilotIndependenceT", "IndependenceT", "PilotHMC"]
 
 
 class IndependenceT:
@@ -124,18 +135,16 @@ class FixedMoves:
     def rounds(adapt_steps):
         return []
 
-    def moves(self, pilot=None, bounds=None):
+    def moves(self, pilot=None, objective=None):
         return self._make()
 
 
-class PilotIndependenceT:
-    """Stretch first; then ``weight`` independence-t (fitted to the second half of the chain so
-    far) and ``1 − weight`` stretch, refitted at each round (see the module docstring)."""
+class _PilotRounds:
+    """A move set learnt in a pilot of ``adapt_steps`` steps: stretch up to adapt/4, then the
+    set's own moves, rebuilt from the chain so far at adapt/4, adapt/2 and adapt (the pilot's
+    end, after which they are fixed)."""
 
     adaptive = True
-
-    def __init__(self, weight=0.7, df=10.0, scale=1.2):
-        self.weight, self.df, self.scale = weight, df, scale
 
     @staticmethod
     def rounds(adapt_steps):
@@ -143,15 +152,47 @@ class PilotIndependenceT:
         a = int(adapt_steps)
         return sorted({max(1, a // 4), max(1, a // 2), a})
 
-    def moves(self, pilot=None, bounds=None):
-        """Moves for the chain after ``pilot`` (steps, walkers, ndim), or for its start; ``bounds``
-        is the coordinates' box (lo, hi)."""
+
+class PilotIndependenceT(_PilotRounds):
+    """Stretch first; then ``weight`` independence-t (fitted to the second half of the chain so
+    far) and ``1 − weight`` stretch, refitted at each round (see the module docstring)."""
+
+    def __init__(self, weight=0.7, df=10.0, scale=1.2):
+        self.weight, self.df, self.scale = weight, df, scale
+
+    def moves(self, pilot=None, objective=None):
+        """Moves for the chain after ``pilot`` (steps, walkers, ndim), or for its start, of the
+        sampler of ``objective`` (its box is ``objective.space.bounds_u()``)."""
         if pilot is None:
             return emcee.moves.StretchMove()
         half = pilot[pilot.shape[0] // 2:]
-        proposal = IndependenceT.from_samples(half, bounds, df=self.df, scale=self.scale)
+        proposal = IndependenceT.from_samples(half, objective.space.bounds_u(), df=self.df,
+                                              scale=self.scale)
         return [(emcee.moves.MHMove(proposal), self.weight),
                 (emcee.moves.StretchMove(), 1.0 - self.weight)]
+
+
+class PilotHMC(_PilotRounds):
+    """Stretch first; then HMC (:mod:`pbrdf_fit.fit.hmc`) whitened by the covariance of the second
+    half of the chain so far, its step tuned on the chain's last state, rebuilt at each round.
+
+    A trajectory is ``length`` whitened units long on average (π/2 is a quarter period of a unit
+    Gaussian), at most ``max_leapfrog`` steps. The default 4 was measured on the 5-λ paint: the
+    (n, k, ρ) of the wavelengths whose k sits at 0 form a curved ridge, and a whitening from a
+    200-step HMC chain with ``length = 4`` (11 leapfrog steps) gave τ ≤ 3.5 steps on every
+    coordinate, where ``length = 1.8`` from a shorter pilot left τ ≈ 20–26 on those nine.
+    """
+
+    def __init__(self, accept=0.75, length=4.0, max_leapfrog=40):
+        self.accept, self.length, self.max_leapfrog = accept, length, max_leapfrog
+
+    def moves(self, pilot=None, objective=None):
+        if pilot is None:
+            return emcee.moves.StretchMove()
+        mu, chol = whitening(pilot[pilot.shape[0] // 2:])
+        target = Whitened(objective.batch_smooth_logprob, mu, chol, objective.space.bounds_u())
+        step = tune_step(target, pilot[-1], accept=self.accept)
+        return HMCMove(target, step, min(self.max_leapfrog, math.ceil(self.length / step)))
 
 
 #: Move sets by name (``sampler: {moves: ...}``); see the module docstring.
@@ -160,3 +201,4 @@ MOVES.register("stretch", FixedMoves(lambda: emcee.moves.StretchMove()))
 MOVES.register("de_snooker", FixedMoves(
     lambda: [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]))
 MOVES.register("independence_t", PilotIndependenceT())
+MOVES.register("hmc", PilotHMC())

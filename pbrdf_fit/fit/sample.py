@@ -5,13 +5,14 @@ the prior in the fit's coordinates (with the log-Jacobian) times the likelihood,
 physical constraints fail (a prior boundary, evaluated at the cheaper ``sampler_order``). NaN values
 are mapped to ``-inf`` and counted (:attr:`SampleResult.nan_count`).
 
-Moves are named in :data:`~pbrdf_fit.fit.moves.MOVES`; an adaptive set (``independence_t``) learns its
-proposal during an ``adapt_steps`` pilot, which is burn-in: it is excluded from τ and always discarded.
+Moves are named in :data:`~pbrdf_fit.fit.moves.MOVES`; an adaptive set (``independence_t``,
+``hmc``) learns its proposal during an ``adapt_steps`` pilot, which is burn-in: it is excluded from
+τ and always discarded.
 
 Stopping rule: every ``check_every`` steps the integrated autocorrelation time τ of each coordinate is
 estimated (``emcee.autocorr``, after the pilot); sampling stops when the chain after the pilot is
-longer than ``tau_factor``·max τ and every τ changed by less than ``tau_rtol`` since the last check,
-or at ``max_steps``.
+longer than ``tau_factor``·max τ and every τ changed by less than ``tau_rtol`` since the last check
+(and, with ``r_hat_below``, every R-hat over the walkers is below it), or at ``max_steps``.
 
 With ``backend_path`` every step is written to HDF5 as it is taken; calling again with the same file
 resumes from the last saved step (nothing saved is lost, the chain continues from its last state).
@@ -145,10 +146,13 @@ def initial_ball(objective, u_center, nwalkers, rng, scale=1e-3, max_tries=200):
 
 
 def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_every=100,
-                     tau_factor=50.0, tau_rtol=0.02, backend_path=None, resume=True, seed=0,
-                     progress=True, init_scale=1e-3, moves="stretch", adapt_steps=500) -> SampleResult:
+                     tau_factor=50.0, tau_rtol=0.02, r_hat_below=None, backend_path=None,
+                     resume=True, seed=0, progress=True, init_scale=1e-3, moves="stretch",
+                     adapt_steps=500) -> SampleResult:
     """Sample the posterior of ``objective`` with emcee (see the module docstring); ``moves`` is a
-    name in :data:`~pbrdf_fit.fit.moves.MOVES`, ``adapt_steps`` the pilot of an adaptive one."""
+    name in :data:`~pbrdf_fit.fit.moves.MOVES`, ``adapt_steps`` the pilot of an adaptive one;
+    ``r_hat_below`` (e.g. 1.01) adds a rank-normalized split R-hat over the walkers, on the second
+    half of the chain after the pilot, below it for every coordinate to the stopping rule."""
     ndim = objective.space.ndim
     nwalkers = int(nwalkers or max(32, 2 * ndim + 2))
     if nwalkers < 2 * ndim:
@@ -195,7 +199,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
             if backend.iteration >= until:
                 continue
             move = schedule.moves(None if k == 0 else backend.get_chain()[:edges[k - 1]],
-                                  objective.space.bounds_u())
+                                  objective)
             sampler = emcee.EnsembleSampler(nwalkers, ndim, log_prob, vectorize=True,
                                             backend=backend, moves=move)
             if start_state is not None:  # a fresh chain; a resumed one carries its random state
@@ -203,7 +207,8 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
             state = start_state if start_state is not None else backend.get_last_sample()
             converged, tau = _run_chain(sampler, state, until - backend.iteration, progress,
                                         check_every, tau_factor, tau_rtol, ndim, interrupt,
-                                        adapt, stop_early=until == max_steps)
+                                        adapt, stop_early=until == max_steps,
+                                        r_hat_below=r_hat_below)
             start_state = None
     chain = backend.get_chain()
     if chain.shape[0] - adapt >= 2 * check_every and not np.all(np.isfinite(tau)):
@@ -218,7 +223,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
 
 
 def _run_chain(sampler, start_state, remaining, progress, check_every, tau_factor, tau_rtol, ndim,
-               interrupt, discard=0, stop_early=True):
+               interrupt, discard=0, stop_early=True, r_hat_below=None):
     tau_old = np.full(ndim, np.inf)
     tau = np.full(ndim, np.nan)
     for _ in sampler.sample(start_state, iterations=remaining, progress=progress,
@@ -230,10 +235,21 @@ def _run_chain(sampler, start_state, remaining, progress, check_every, tau_facto
             continue
         tau = sampler.get_autocorr_time(discard=discard, tol=0)
         if np.all(np.isfinite(tau)) and np.all(tau * tau_factor < it - discard) \
-                and np.all(np.abs(tau_old - tau) < tau_rtol * tau):
+                and np.all(np.abs(tau_old - tau) < tau_rtol * tau) \
+                and (r_hat_below is None or _max_r_hat(sampler, discard) < r_hat_below):
             return True, tau
         tau_old = tau
     return False, tau
+
+
+def _max_r_hat(sampler, discard):
+    """Largest rank-normalized split R-hat (arviz) over the walkers of the second half of the
+    chain after ``discard`` steps."""
+    import arviz as az
+
+    chain = sampler.get_chain()
+    kept = chain[discard + (chain.shape[0] - discard) // 2:]
+    return float(np.max(az.rhat(az.convert_to_dataset(np.transpose(kept, (1, 0, 2))))["x"].values))
 
 
 def _iterations(backend) -> int:
