@@ -19,7 +19,8 @@ from ..checks.suitability import run_suitability
 from ..errors import FitError
 from ..models import model as build_model
 from .data import fit_data
-from .diagnostics import convergence, posterior_draws, posterior_predictive_check, to_inference_data
+from .diagnostics import (_kept, convergence, posterior_draws, posterior_predictive_check,
+                          to_inference_data)
 from .likelihood import LikelihoodOptions, Objective
 from .._io_util import write_text_atomic
 from .optimize import MapResult, find_map, start_coordinates
@@ -193,8 +194,7 @@ def _checkpointed_map(obj, path, seed, opt_kw, progress=False):
 def _draw_checks(obj, smp, n, seed, progress=False):
     from tqdm import tqdm
 
-    burn, thin = smp.burn_thin()
-    flat = smp.chain[burn::thin].reshape(-1, obj.space.ndim)
+    flat = _kept(smp)[0].reshape(-1, obj.space.ndim)
     rng = np.random.default_rng(seed + 1)
     pick = flat[rng.choice(len(flat), size=min(n, len(flat)), replace=False)]
     passed, per_test = [], {}

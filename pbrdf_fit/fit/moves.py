@@ -31,6 +31,13 @@
     so far, step size tuned deterministically on its last state). Each step costs about
     ``length/ε`` gradient evaluations per walker (a stretch step costs one density evaluation),
     and buys nearly independent draws where the posterior is close to elliptical.
+
+    Measured on the 5-λ paint (``benchmarks/fit_moves.py``, 34 walkers, pilot 400): 1.96 s per
+    step against 0.46 for stretch, τ = 1.3–3.6 steps on every coordinate (stretch and
+    independence_t: 74–146); judged on the second half, R-hat 1.040 / 1.024 / 1.016 / 1.012 at
+    500 / 600 / 700 / 800 steps with bulk ESS 1,066–3,857 (independence_t after 2,500 steps:
+    R-hat 1.385, ESS 74). The R-hat that remains is the pilot's transient (the ensemble reaches
+    the posterior's width only at ~300 steps), not slow mixing.
 """
 
 from __future__ import annotations
