@@ -30,17 +30,23 @@ import emcee
 import numpy as np
 from scipy.linalg import solve_triangular
 
-__all__ = ["HMCMove", "Whitened", "tune_step", "whitening"]
+__all__ = ["HMCMove", "Whitened", "floored_cholesky", "tune_step", "whitening"]
 
 
-def whitening(samples, floor=1e-10):
-    """(μ, L) of pilot samples (…, d): their mean and the Cholesky factor of their covariance (a
-    floor of ``floor`` times the largest variance keeps it positive definite)."""
+def floored_cholesky(cov, scale=1.0):
+    """Cholesky factor of ``scale²·(cov + f·I)``: a sample covariance from a collapsed pilot
+    (walkers on a bound) is singular, and a floor f of 1e-10 of its largest variance (1e-300
+    absolute) keeps the factor finite."""
+    cov = np.atleast_2d(np.asarray(cov, dtype=np.float64))
+    f = max(1e-10 * float(np.max(np.diag(cov), initial=0.0)), 1e-300)
+    return np.linalg.cholesky(scale**2 * (cov + f * np.eye(len(cov))))
+
+
+def whitening(samples):
+    """(μ, L) of pilot samples (…, d): their mean and the (floored) Cholesky factor of their
+    covariance."""
     flat = np.asarray(samples, np.float64).reshape(-1, np.shape(samples)[-1])
-    mu = flat.mean(0)
-    cov = np.atleast_2d(np.cov(flat, rowvar=False))
-    f = max(floor * float(np.max(np.diag(cov), initial=0.0)), 1e-300)
-    return mu, np.linalg.cholesky(cov + f * np.eye(mu.size))
+    return flat.mean(0), floored_cholesky(np.cov(flat, rowvar=False))
 
 
 class Whitened:
@@ -93,9 +99,8 @@ class Whitened:
         bouncing after ``max_bounces`` (rejected)."""
         X, P = X.copy(), P.copy()
         left = np.full(len(X), float(eps))
-        for _ in range(max_bounces):
-            if not len(self.face_b):
-                break
+        hit = np.zeros(len(X), bool)
+        for _ in range(max_bounces if len(self.face_b) else 0):
             s = X @ self.face_a.T - self.face_b            # ≥ 0 inside, (n, faces)
             v = P @ self.face_a.T
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -111,9 +116,8 @@ class Whitened:
             nrm = self.face_unit[j]
             # after the flip P points inward through face j, so it is not met again at t = 0
             P = np.where(hit[:, None], P - 2.0 * np.sum(P * nrm, 1, keepdims=True) * nrm, P)
-        else:
-            return X + left[:, None] * P, P, left <= 0
-        return X + left[:, None] * P, P, np.ones(len(X), bool)
+        # a walker that hit a face on the last allowed bounce still has time left: not settled
+        return X + left[:, None] * P, P, ~hit
 
 
 def _leapfrog(target, X, P, g, eps, n_steps):

@@ -49,7 +49,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from ..registry import Registry
-from .hmc import HMCMove, Whitened, tune_step, whitening
+from .hmc import HMCMove, Whitened, floored_cholesky, tune_step, whitening
 
 __all__ = ["MOVES", "FixedMoves", "PilotIndependenceT", "IndependenceT", "PilotHMC"]
 
@@ -69,14 +69,9 @@ class IndependenceT:
 
     def __init__(self, mean, cov, df=10.0, scale=1.2, edges=None):
         self.mean = np.asarray(mean, dtype=np.float64)
-        cov = np.asarray(cov, dtype=np.float64)
-        d = self.mean.size
-        # a collapsed pilot (walkers on a bound) leaves cov singular: a floor of 1e-10 of its
-        # largest variance (1e-300 absolute) keeps the Cholesky factor finite
-        floor = max(1e-10 * float(np.max(np.diag(cov), initial=0.0)), 1e-300)
-        self.chol = np.linalg.cholesky(scale**2 * (cov + floor * np.eye(d)))
+        self.chol = floored_cholesky(cov, scale)
         self.df = float(df)
-        self.d = d
+        self.d = self.mean.size
         #: index -> (bound, +1 for a lower / −1 for an upper bound): y = s·log(s·(x − bound))
         self.edges = {} if edges is None else dict(edges)
 
