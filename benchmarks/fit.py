@@ -51,7 +51,7 @@ def _residuals(obj, u):
 
 
 def _bound_max(result):
-    t2 = [t for t in result.suitability["map"]["tests"] if t["name"].startswith("T2")]
+    t2 = [t.to_dict() for t in result.suitability.only("T2").results]
     return t2[0] if t2 else None
 
 
@@ -114,9 +114,9 @@ def ptfe(steps, map_only=False):
                       "termination": res.map["termination"], "timings": res.timings,
                       "total_s": total, "in_sample": _residuals(obj, u),
                       "held_out_random": _residuals(held, u),
-                      "T2_worst": _bound_max(res), "suitability_passed": res.suitability["map"]["passed"],
+                      "T2_worst": _bound_max(res), "suitability_passed": res.suitability.passed,
                       "integrals": res.integrals, "convergence": res.convergence,
-                      "sampling": res.sampling, "draw_checks": res.suitability.get("draws")}
+                      "sampling": res.sampling, "draw_checks": res.draw_checks}
         print(label, json.dumps({k: out[label][k] for k in ("map_params", "suitability_passed", "total_s")}),
               "in", out[label]["in_sample"]["f00_rms_log"], "held", out[label]["held_out_random"]["f00_rms_log"],
               flush=True)
@@ -134,8 +134,8 @@ def white_paint(steps, moves="stretch", adapt_steps=500, r_hat_below=None):
     return {"map_params": res.map_params, "truth_anchors": truth["anchors_um"], "timings": res.timings,
             "total_s": time.perf_counter() - t, "convergence": res.convergence,
             "map": {k: res.map[k] for k in ("algorithm", "termination", "n_evaluations", "starts")},
-            "sampling": res.sampling, "ppc": res.ppc, "suitability_map": res.suitability["map"]["passed"],
-            "draw_checks": res.suitability.get("draws")}
+            "sampling": res.sampling, "ppc": res.ppc, "suitability_map": res.suitability.passed,
+            "draw_checks": res.draw_checks}
 
 
 def main():

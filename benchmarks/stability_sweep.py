@@ -2,8 +2,8 @@
 
     .venv/bin/python benchmarks/stability_sweep.py [--n 100000] [--n-row 10000] [--n-lik 20000]
 
-For every model of :data:`pbrdf_fit.checks.stability.SWEEP_MODELS` (each preset plus the main
-bulk / shadowing combinations) it runs the sweeps of :mod:`pbrdf_fit.checks.stability`:
+For every model of :data:`pbrdf_fit.fit.stability.SWEEP_MODELS` (each preset plus the main
+bulk / shadowing combinations) it runs the sweeps of :mod:`pbrdf_fit.fit.stability`:
 ``mueller`` and ``grad`` at ``--n`` points, ``first_row`` / ``emissivity`` at ``--n-row`` points
 (fixed-order quadrature with its gradient: compile-heavy), ``likelihood`` (log posterior and its
 gradient) at ``--n-lik`` points of the fit's coordinate box and its ``constraints`` (+ Jacobian)
@@ -54,7 +54,7 @@ def main():
     args = ap.parse_args()
     import pbrdf_fit as pf
     from pbrdf_fit._io_util import write_text_atomic
-    from pbrdf_fit.checks import stability as st
+    from pbrdf_fit.fit import stability as st
 
     pf.enable_x64()
     models = st.sweep_models(args.models)

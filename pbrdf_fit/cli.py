@@ -43,13 +43,16 @@ def _cmd_run(args) -> int:
 def _cmd_validate(args) -> int:
     from .config import load_config
 
+    from .run import preflight
+
     cfg = load_config(args.config)
+    preflight(cfg)      # the same checks run makes before any work
     print(f"pbrdf-fit validate: {args.config} is valid (run {cfg['name']!r}, output {cfg['output']})")
     return 0
 
 
 def _cmd_check(args) -> int:
-    from .checks.material_file import check_material_file
+    from .spectral.material_file import check_material_file
 
     sd = None
     if args.dhr:
@@ -113,7 +116,7 @@ def _cmd_export(args) -> int:
 def _cmd_render(args) -> int:
     from pathlib import Path
 
-    from .checks.material_file import load_material
+    from .spectral.material_file import load_material
     from .scene import load_scene_spec, render, write_scene
 
     spec = load_scene_spec(args.scene)

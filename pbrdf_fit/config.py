@@ -184,13 +184,16 @@ def resolve(raw, source="<config>") -> dict:
     """Validate ``raw`` (a mapping) and fill in every default; paths become absolute."""
     base = Path(source).resolve().parent if source != "<config>" else Path.cwd()
     cfg = _check(raw if raw is not None else {}, SCHEMA, "", source, base)
-    if cfg["spectral"]["approach"] not in ("recommend", "I", "II", "III"):
-        raise ConfigError(f"{_where(source, raw.get('spectral', {}), 'approach')}: spectral.approach = "
-                          f"{cfg['spectral']['approach']!r}; allowed: recommend, I, II, III")
-    if cfg["spectral"]["negative_gain"] not in ("clamp", "fail"):
-        raise ConfigError(f"{source}: spectral.negative_gain must be 'clamp' or 'fail'")
-    if cfg["data"]["on_invalid"] not in ("raise", "drop"):
-        raise ConfigError(f"{source}: data.on_invalid must be 'raise' or 'drop'")
+    from .io import ON_INVALID
+    from .spectral.interpolation import APPROACHES, NEGATIVE_GAIN
+
+    for section, key, allowed in (("spectral", "approach", ("recommend", *APPROACHES)),
+                                  ("spectral", "negative_gain", NEGATIVE_GAIN),
+                                  ("data", "on_invalid", ON_INVALID)):
+        if cfg[section][key] not in allowed:
+            where = _where(source, (raw or {}).get(section, {}), key)
+            raise ConfigError(f"{where}: {section}.{key} = {cfg[section][key]!r}; allowed: "
+                              f"{', '.join(allowed)}")
     if cfg["fit"]["sampler"] is True:
         cfg["fit"]["sampler"] = {}
     if cfg["spectral"]["approach"] in ("II", "III", "recommend") and not cfg["data"]["dhr"].get("path"):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from ._io_util import atomic_path, write_text_atomic
 from .models import mueller_brdf
 from .models.presets import model

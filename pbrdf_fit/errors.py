@@ -4,7 +4,8 @@ Every error message follows one recipe: what failed, which name, the bad value, 
 and (where useful) what to do next.
 """
 
-__all__ = ["PbrdfError", "ModelError", "ConfigError", "DataError", "FitError", "DataWarning"]
+__all__ = ["PbrdfError", "ModelError", "ConfigError", "DataError", "FitError", "ExportRefused",
+           "DataWarning"]
 
 
 class PbrdfError(Exception):
@@ -25,6 +26,14 @@ class DataError(PbrdfError, ValueError):
 
 class FitError(PbrdfError, RuntimeError):
     """A fit could not be carried out or did not produce a usable result."""
+
+
+class ExportRefused(PbrdfError):
+    """A material failed its suitability tests, so it was not exported (``force`` overrides).
+
+    Not a :class:`ModelError`: nothing is wrong with the model or the input, the material is
+    simply not fit for a simulator. Callers that report "not exported" catch only this.
+    """
 
 
 class DataWarning(UserWarning):

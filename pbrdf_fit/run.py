@@ -9,6 +9,11 @@ table, timings) and the material files of :func:`pbrdf_fit.export_material`. The
 when the material passes its tests and is exported, 1 when it fails them (nothing exported unless
 ``export.force``), 2 for bad input.
 
+:func:`run` is a sequence of named steps — ``load``, ``fit``, ``spectral``, ``scenes``,
+``export``, ``report`` — each timed once by a :class:`StepTimer`; results pass between them as
+objects (:class:`RunPlan`, :class:`~pbrdf_fit.fit.FitResult`, :class:`SpectralChoice`,
+:class:`~pbrdf_fit.checks.SuitabilityReport`) and become JSON only in ``summary.json``.
+
 An interrupted run (Ctrl-C) leaves no half-written file (every file is written atomically and the
 material's ``.mat`` last); running the same configuration again reuses the MAP and continues the
 sampler from its last saved step.
@@ -16,48 +21,78 @@ sampler from its last saved step.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from ._io_util import write_text_atomic
-from .checks.suitability import SuitabilityReport, TestResult
+from ._json import jsonable
+from .checks.suitability import SuitabilityReport
 from .config import dump_config, load_config, resolve
-from .errors import ModelError
+from .errors import ConfigError, ExportRefused
+from .fit.verdict import verdict as run_verdict
+from .io.run_data import load_run_data
 
-__all__ = ["run"]
-
-
-def _load_data(cfg):
-    from .io import load_dhr_spectrum, load_goniometer
-
-    d = cfg["data"]
-    tables = [load_goniometer(p, format=d["format"], column_map=d["column_map"],
-                              on_invalid=d["on_invalid"]) for p in d["goniometer"]]
-    sd = None
-    if d["dhr"].get("path"):
-        kw = {k: v for k, v in d["dhr"].items() if k != "path" and v is not None}
-        sd = load_dhr_spectrum(d["dhr"]["path"], on_invalid=d["on_invalid"], **kw)
-    return tables, sd
+__all__ = ["run", "preflight", "RunPlan", "SpectralChoice", "StepTimer", "export_from_folder"]
 
 
-def _preflight(cfg):
-    """Model and parameter declarations are checked before anything is written."""
-    from .errors import ConfigError
+class StepTimer:
+    """Wall time of named steps: ``with timer("fit"): ...`` records ``fit_s``."""
+
+    def __init__(self):
+        self.t0 = time.perf_counter()
+        self.seconds: dict[str, float] = {}
+
+    @contextlib.contextmanager
+    def __call__(self, name):
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[f"{name}_s"] = time.perf_counter() - t
+
+    def total(self) -> float:
+        return time.perf_counter() - self.t0
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """What the pre-flight built from a run file, before any work: the model (built once), the
+    parsed parameter declarations and the scene specs."""
+
+    model: object
+    parameters: dict
+    scenes: list
+
+
+@dataclass(frozen=True)
+class SpectralChoice:
+    """The spectral step's outcome: the chosen approach, its material, T2/T3 on that material,
+    its sphere agreement and the recommender's reasoning (None when the run file chose)."""
+
+    approach: str
+    material: object
+    report: SuitabilityReport
+    agreement: dict | None
+    recommendation: dict | None = None
+
+
+def preflight(cfg) -> RunPlan:
+    """Model, parameter and scene declarations, checked before anything is written."""
     from .fit.parameters import parameter_from_dict
     from .models import model as build
 
     m = cfg["model"]
-    model = build(m["preset"], **{k: tuple(v) if isinstance(v, list) else v
-                                  for k, v in m["options"].items()})
+    model = build(m["preset"], **m["options"])
     names = set(model.parameter_names)
     missing, unknown = sorted(names - set(cfg["parameters"])), sorted(set(cfg["parameters"]) - names)
     if missing or unknown:
         raise ConfigError(f"parameters: model {m['preset']!r} has parameters {sorted(names)}; "
                           f"missing {missing}, unknown {unknown}")
-    for k, v in cfg["parameters"].items():
-        parameter_from_dict(k, v)
-    return _scene_specs(cfg)
+    parameters = {k: parameter_from_dict(k, v) for k, v in cfg["parameters"].items()}
+    return RunPlan(model, parameters, _scene_specs(cfg))
 
 
 def _scene_specs(cfg):
@@ -67,8 +102,6 @@ def _scene_specs(cfg):
     names = [s.name for s in specs]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
-        from .errors import ConfigError
-
         raise ConfigError(f"scenes: names must be unique; repeated {dup}")
     return specs
 
@@ -78,8 +111,6 @@ def _check_scene_range(specs, tables, wavelengths):
     must lie in the fit's range (checked before the fit, so a typo costs nothing)."""
     import numpy as np
 
-    from .errors import ConfigError
-
     lines = np.asarray(wavelengths if wavelengths else
                        np.unique(np.concatenate([t["wavelength_um"].to_numpy() for t in tables])), float)
     lo, hi = float(lines.min()), float(lines.max())
@@ -88,6 +119,37 @@ def _check_scene_range(specs, tables, wavelengths):
         if bad:
             raise ConfigError(f"scenes[{i}] ({spec.name}): wavelengths {bad} µm lie outside the fit's "
                               f"reference range [{lo:g}, {hi:g}] µm; the material does not extrapolate")
+
+
+# ---------------------------------------------------------------------------- steps
+def _fit_step(cfg, plan, tables, sd, out, progress):
+    from .fit import fit
+
+    f = cfg["fit"]
+    sampler = False if f["sampler"] is False else dict(f["sampler"])
+    return fit(tables, plan.model, plan.parameters, wavelengths=cfg["data"]["wavelengths"], dhr=sd,
+               dhr_theta_deg=cfg["data"]["dhr"].get("theta_i_deg"), likelihood=f["likelihood"],
+               optimizer=f["optimizer"], sampler=sampler, n_check_draws=f["n_check_draws"],
+               seed=cfg["seed"], progress=progress, map_checkpoint=out / "map.json",
+               backend_path=None if sampler is False else out / "chain.h5")
+
+
+def _spectral_step(cfg, res, sd, echo) -> SpectralChoice:
+    from .spectral import check_material, interpolate, recommend
+
+    sp, model = cfg["spectral"], res.model()
+    if sp["approach"] != "recommend":
+        material = interpolate(model, res.wavelengths, res.map_params, sp["approach"], dhr=sd,
+                               negative_gain=sp["negative_gain"])
+        report, agreement = check_material(material, sd)
+        return SpectralChoice(sp["approach"], material, report, agreement)
+    rec = recommend(model, res.wavelengths, res.map_params, sd, negative_gain=sp["negative_gain"])
+    echo(rec["why"])
+    for line in rec["reasons"]:
+        echo("  " + line)
+    chosen = rec["approaches"][rec["choice"]]
+    return SpectralChoice(rec["choice"], chosen["material"], chosen["report"], chosen["agreement"],
+                          {"choice": rec["choice"], "why": rec["why"], "reasons": rec["reasons"]})
 
 
 def _render_scenes(specs, material, out, echo, progress=False):
@@ -106,7 +168,7 @@ def _render_scenes(specs, material, out, echo, progress=False):
     return scenes
 
 
-def _export(cfg, out, material, report, res, sd, force):
+def _export(cfg, out, material, report, res, sd, force, verdict=None):
     from .io.material_dirsig import export_material
 
     return export_material(out, cfg["name"], material, report, model_spec=res.model_spec,
@@ -114,7 +176,30 @@ def _export(cfg, out, material, report, res, sd, force):
                            posterior=res.convergence,
                            provenance=[*cfg["data"]["goniometer"],
                                        *([cfg["data"]["dhr"]["path"]] if sd is not None else [])],
-                           draws=res.suitability.get("draws"))
+                           draws=res.draw_checks, verdict=verdict)
+
+
+def _export_step(cfg, out, material, report, res, sd, verdict):
+    """(files written or None, why not exported or None)."""
+    if not cfg["export"]["enabled"]:
+        return None, None
+    try:
+        paths = _export(cfg, out, material, report, res, sd, cfg["export"]["force"], verdict)
+    except ExportRefused as e:
+        return None, str(e)
+    return {k: str(v) for k, v in paths.items()}, None
+
+
+def _report_step(cfg, tables, sd, res, material, summary, scenes, out, progress):
+    from tqdm import tqdm
+
+    from .report import FIGURES, ReportInputs, write_report
+
+    inputs = ReportInputs(cfg=cfg, tables=tables, dhr=sd, result=res, material=material,
+                          summary=summary, scenes=scenes)
+    with tqdm(total=len(FIGURES), desc="report figures", leave=False, disable=not progress) as bar:
+        path, info = write_report(inputs, out / "report.html", progress=lambda key: bar.update())
+    return {"path": str(path), "failed_figures": info["failed"], "figure_s": info["seconds"]}
 
 
 def export_from_folder(folder, out=None, force=False) -> dict:
@@ -123,9 +208,9 @@ def export_from_folder(folder, out=None, force=False) -> dict:
     from .report import ReportInputs
 
     inputs = ReportInputs.from_run_folder(folder)
-    tests = SuitabilityReport([TestResult(**t) for t in inputs.summary["suitability"]["tests"]])
+    tests = SuitabilityReport.from_dict(inputs.summary["suitability"])
     return _export(inputs.cfg, Path(out) if out else Path(folder), inputs.material, tests,
-                   inputs.result, inputs.dhr, force)
+                   inputs.result, inputs.dhr, force, run_verdict(tests, inputs.result))
 
 
 def _table(summary) -> str:
@@ -147,100 +232,61 @@ def _table(summary) -> str:
     return "\n".join(lines)
 
 
+def _summary(cfg, res, spectral, report, verdict, scenes, exported, export_error, timings) -> dict:
+    return {
+        "name": cfg["name"], "passed": report.passed, "verdict": verdict["state"],
+        "headline": verdict["headline"], "posterior": verdict["posterior"],
+        "approach": spectral.approach,
+        "recommendation": spectral.recommendation,
+        "suitability": report.to_dict(), "sphere_agreement": spectral.agreement,
+        "wavelengths": list(res.wavelengths),
+        "fit_feasible": res.feasible, "map_termination": res.map["termination"],
+        "scenes": {k: v.get("summary") for k, v in scenes.items()},
+        "sampler_resumed_from": (res.sampling or {}).get("resumed_from"),
+        "draw_checks": res.draw_checks, "map_params": res.map_params, "exported": exported,
+        "export_error": export_error, "timings": timings,
+        "exit_code": 0 if report.passed and (exported or not cfg["export"]["enabled"]) else 1,
+    }
+
+
 def run(config, progress=True, echo=print) -> dict:
     """Run the main job described by ``config`` (a path or a mapping); returns the summary."""
-    from .fit import fit
-    from .spectral import check_material, interpolate, recommend
-
     cfg = load_config(config) if isinstance(config, (str, Path)) else resolve(config)
-    specs = _preflight(cfg)
-    t0 = time.perf_counter()
-    steps = {}
-    tables, sd = _load_data(cfg)          # bad data or scene wavelengths: nothing is written
-    steps["load_s"] = time.perf_counter() - t0
-    _check_scene_range(specs, tables, cfg["data"]["wavelengths"])
+    plan = preflight(cfg)
+    timer = StepTimer()
+    with timer("load"):
+        tables, sd = load_run_data(cfg["data"])   # bad data or scene wavelengths: nothing is written
+    _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
     out = Path(cfg["output"])
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "resolved_config.yaml", dump_config(cfg))
     echo(f"[{cfg['name']}] loaded {sum(len(t) for t in tables)} goniometer rows"
          + (f" and a {len(sd.wavelength_um)}-point DHR spectrum" if sd is not None else ""))
-    m, f = cfg["model"], cfg["fit"]
-    sampler = False if f["sampler"] is False else dict(f["sampler"])
-    res = fit(tables, m["preset"], cfg["parameters"], model_options=m["options"],
-              wavelengths=cfg["data"]["wavelengths"], dhr=sd,
-              dhr_theta_deg=cfg["data"]["dhr"].get("theta_i_deg"), likelihood=f["likelihood"],
-              optimizer=f["optimizer"], sampler=sampler, n_check_draws=f["n_check_draws"],
-              seed=cfg["seed"], progress=progress, map_checkpoint=out / "map.json",
-              backend_path=None if sampler is False else out / "chain.h5")
-    res.save(out / "fit.nc")
-    steps["fit_s"] = time.perf_counter() - t0 - steps["load_s"]
+    with timer("fit"):
+        res = _fit_step(cfg, plan, tables, sd, out, progress)
+        res.save(out / "fit.nc")
     echo(res.summary())
-    model = res.model()
-    ref_wl, ref_p = res.wavelengths, res.map_params
-    t1 = time.perf_counter()
-    sp = cfg["spectral"]
-    if sp["approach"] == "recommend":
-        rec = recommend(model, ref_wl, ref_p, sd, negative_gain=sp["negative_gain"])
-        approach = rec["choice"]
-        material = rec["approaches"][approach]["material"]
-        mat_report = rec["approaches"][approach]["report"]
-        agreement = rec["approaches"][approach]["agreement"]
-        echo(rec["why"])
-        for line in rec["reasons"]:
-            echo("  " + line)
-    else:
-        approach = sp["approach"]
-        material = interpolate(model, ref_wl, ref_p, approach, dhr=sd, negative_gain=sp["negative_gain"])
-        mat_report, agreement = check_material(material, sd)
-        rec = None
-    steps["spectral_s"] = time.perf_counter() - t1
-    t1 = time.perf_counter()
-    scenes = _render_scenes(specs, material, out, echo, progress)
-    if specs:
-        steps["scenes_s"] = time.perf_counter() - t1
-    fit_tests = [TestResult(**t) for t in res.suitability["map"]["tests"] if t["name"].startswith(("T0", "T1"))]
-    report = SuitabilityReport(fit_tests + list(mat_report.results))
-    exported, export_error = None, None
-    if cfg["export"]["enabled"]:
-        try:
-            exported = {k: str(v) for k, v in _export(cfg, out, material, report, res, sd,
-                                                       cfg["export"]["force"]).items()}
-        except ModelError as e:
-            export_error = str(e)
-    summary = {
-        "name": cfg["name"], "passed": report.passed, "approach": approach,
-        "recommendation": None if rec is None else {"choice": rec["choice"], "why": rec["why"],
-                                                    "reasons": rec["reasons"]},
-        "suitability": report.to_dict(), "sphere_agreement": agreement,
-        "wavelengths": list(res.wavelengths),
-        "fit_feasible": res.feasible, "map_termination": res.map["termination"],
-        "scenes": {k: v.get("summary") for k, v in scenes.items()},
-        "sampler_resumed_from": (res.sampling or {}).get("resumed_from"),
-        "draw_checks": res.suitability.get("draws"), "map_params": res.map_params, "exported": exported,
-        "export_error": export_error, "timings": {**steps, **res.timings,
-                                                  "total_s": time.perf_counter() - t0},
-        "exit_code": 0 if report.passed and (exported or not cfg["export"]["enabled"]) else 1,
-    }
+    with timer("spectral"):
+        spectral = _spectral_step(cfg, res, sd, echo)
+    scenes = {}
+    if plan.scenes:
+        with timer("scenes"):
+            scenes = _render_scenes(plan.scenes, spectral.material, out, echo, progress)
+    # T0/T1 judge the fitted model at the references; T2/T3 the interpolated material
+    report = SuitabilityReport(res.suitability.only("T0", "T1").results + spectral.report.results)
+    verdict = run_verdict(report, res)
+    exported, export_error = _export_step(cfg, out, spectral.material, report, res, sd, verdict)
+    summary = _summary(cfg, res, spectral, report, verdict, scenes, exported, export_error,
+                       {**timer.seconds, **res.timings, "total_s": timer.total()})
     if cfg["report"]["enabled"]:
-        from .report import FIGURES, ReportInputs, write_report
-
-        t2 = time.perf_counter()
-        inputs = ReportInputs(cfg=cfg, tables=tables, dhr=sd, result=res, material=material,
-                              summary=summary, scenes=scenes)
-        from tqdm import tqdm
-
-        with tqdm(total=len(FIGURES), desc="report figures", leave=False, disable=not progress) as bar:
-            path, info = write_report(inputs, out / "report.html", progress=lambda key: bar.update())
-        summary["report"] = {"path": str(path), "failed_figures": info["failed"],
-                             "figure_s": info["seconds"]}
-        summary["timings"]["report_s"] = time.perf_counter() - t2
-        summary["timings"]["total_s"] = time.perf_counter() - t0
-        echo(f"[{cfg['name']}] report: {path}")
-    from ._json import jsonable as _jsonable
-
-    write_text_atomic(out / "summary.json", json.dumps(_jsonable(summary), indent=1) + "\n")
+        with timer("report"):
+            summary["report"] = _report_step(cfg, tables, sd, res, spectral.material, summary,
+                                             scenes, out, progress)
+        summary["timings"].update(report_s=timer.seconds["report_s"], total_s=timer.total())
+        echo(f"[{cfg['name']}] report: {summary['report']['path']}")
+    write_text_atomic(out / "summary.json", json.dumps(jsonable(summary), indent=1) + "\n")
     echo(report.summary())
     echo(_table(summary))
-    echo(f"[{cfg['name']}] {'PASS' if report.passed else 'FAIL'}; results in {out}"
+    echo(f"[{cfg['name']}] {verdict['headline']}; results in {out}"
          + ("" if exported else f" (not exported: {export_error})" if export_error else ""))
     return summary

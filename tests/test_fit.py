@@ -106,7 +106,7 @@ def test_fit_result_round_trips_through_netcdf(tmp_path):
     res = fit(table, PAINT[0], PAINT_PRIORS, model_options=PAINT[1], likelihood=FAST,
               sampler=dict(max_steps=300, nwalkers=16), n_check_draws=0, progress=False)
     assert res.feasible and res.idata is not None and "posterior" in res.idata.groups()
-    assert res.suitability["map"]["tests"] and res.ppc["f00"]["n"] == len(table)
+    assert res.suitability.results and res.ppc["f00"]["n"] == len(table)
     path = res.save(tmp_path / "fit.nc")
     back = FitResult.load(path)
     assert back.record() == res.record()
@@ -249,7 +249,7 @@ def test_coloured_constraint_jacobian_equals_the_dense_one():
     obj = _two_wavelength_objective(dict(bound=True, dhr="constraint", order=8, sampler_order=4))
     assert obj.space.ndim == 7 and obj._seeds.shape[0] == 4          # n, k, ρ_L per λ; σ shared
     u = obj.space.to_u([1.5, 1.6, 0.01, 0.05, 0.2, 0.5, 0.7])
-    dense = np.asarray(jax.jacfwd(obj._constraints)(u, obj._arrays))
+    dense = np.asarray(jax.jacfwd(obj.constraints_fn)(u, obj.arrays, obj.bound_slots))
     g, jac = obj.constraints(u)
     assert jac.shape == dense.shape == (obj.n_constraints, 7) and np.all(np.isfinite(jac))
     np.testing.assert_allclose(jac, dense, rtol=1e-12, atol=1e-15)
@@ -536,14 +536,19 @@ def test_sampler_boundary_is_corrected_by_its_error_at_the_map(shared_data):
     o = obj.options
     u = obj.space.to_u(np.asarray([1.1, 1.4e-4, 2.0, 0.91]))
     n_bound = len(o.theta_grid_deg)
-    accurate = np.asarray(obj._constraints(u, obj._arrays, o.order))[:n_bound]
-    cheap = np.asarray(obj._constraints(u, obj._arrays, o.sampler_order))[:n_bound]
+    accurate = np.asarray(obj.constraints_fn(u, obj.arrays, obj.bound_slots, o.order))[:n_bound]
+    cheap = np.asarray(obj.constraints_fn(u, obj.arrays, obj.bound_slots, o.sampler_order))[:n_bound]
     assert np.max(np.abs(cheap - accurate)) > o.margin          # uncorrected: not conservative
     calib = obj.calibrate_margin(u)
-    assert calib["max_abs_error"] < 1e-4 < o.margin < calib["sampler_max_abs_error"]
-    assert obj.sampler_offset.shape == (n_bound,)
-    corrected = np.asarray(obj._constraints(u, obj._arrays, o.sampler_order, obj.sampler_offset))
+    assert calib.record["max_abs_error"] < 1e-4 < o.margin < calib.record["sampler_max_abs_error"]
+    assert calib.sampler_offset.shape == (n_bound,)
+    corrected = np.asarray(obj.constraints_fn(u, obj.arrays, obj.bound_slots, o.sampler_order,
+                                            calib.sampler_offset))
     np.testing.assert_allclose(corrected[:n_bound], accurate, rtol=0, atol=1e-4)
     # the sampler density uses the corrected boundary: feasible exactly where the corrected g ≤ 0
-    val, _ = obj.batch_logprob(np.asarray(u)[None, :])
+    val, _ = obj.sampler_density(calib.sampler_offset).batch_logprob(np.asarray(u)[None, :])
     assert np.isfinite(val[0]) == bool(np.all(corrected <= 0.0))
+    # calibration is a value: the objective itself is unchanged (its plain density has no offset)
+    plain, _ = obj.batch_logprob(np.asarray(u)[None, :])
+    assert np.isfinite(plain[0]) == bool(np.all(np.asarray(obj.constraints_fn(
+        u, obj.arrays, obj.bound_slots, o.sampler_order)) <= 0.0))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pbrdf_fit.checks import suitability as suit
-from pbrdf_fit.errors import DataError, ModelError
+from pbrdf_fit.errors import DataError, ExportRefused, ModelError
 from pbrdf_fit.io import material_dirsig as md
 from pbrdf_fit.spectral import interpolate
 
@@ -67,9 +67,9 @@ def test_write_read_round_trip_rebuilds_the_same_material(tmp_path):
 
 def test_failing_material_is_refused_unless_forced(tmp_path):
     mat, report, spec = build(tmp_path)
-    bad = suit.TestResult("T2 interpolated DHR", False, 1.07, 88.0, 0.6328, 1e-6, "r0 + |r| ≤ 1")
+    bad = suit.CheckResult("T2 interpolated DHR", False, 1.07, 88.0, 0.6328, 1e-6, "r0 + |r| ≤ 1")
     failing = suit.SuitabilityReport([bad, *report.results[1:]])
-    with pytest.raises(ModelError, match=r"fails its suitability tests \(T2 interpolated DHR: worst 1.07"):
+    with pytest.raises(ExportRefused, match=r"fails its suitability tests \(T2 interpolated DHR: worst 1.07"):
         md.export_material(tmp_path, "bad", mat, failing, model_spec=spec)
     assert not list(tmp_path.glob("bad.*"))
     paths = md.export_material(tmp_path, "bad", mat, failing, model_spec=spec, force=True)

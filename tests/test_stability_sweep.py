@@ -1,11 +1,11 @@
 """Fast subset of the hard-case stability sweep of issue #9 (benchmarks/stability_sweep.py runs
-the same code, :mod:`pbrdf_fit.checks.stability`, at 1e5 points): zero non-finite values and
+the same code, :mod:`pbrdf_fit.fit.stability`, at 1e5 points): zero non-finite values and
 gradients at extreme geometry and parameters, fixed seeds."""
 
 import numpy as np
 import pytest
 
-from pbrdf_fit.checks import stability as st
+from pbrdf_fit.fit import stability as st
 
 SEED = 9
 N = 3000

@@ -64,7 +64,7 @@ def _input_files(cfg: dict) -> list[str]:
 
 def material_key(cfg: dict) -> str:
     """SHA-256 over the resolved config (without ``output``), input file bytes and the version."""
-    from .. import __version__
+    from .._version import __version__
 
     body = {k: v for k, v in cfg.items() if k != "output"}
     files = {p: _file_digest(p) for p in _input_files(cfg)}

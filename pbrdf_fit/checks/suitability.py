@@ -1,6 +1,6 @@
 """Suitability tests T0–T3 (DESIGN §7; paper §4.1–4.3).
 
-Each test returns a :class:`TestResult` with its worst case (value, θ, λ), pass/fail, the
+Each test returns a :class:`CheckResult` with its worst case (value, θ, λ), pass/fail, the
 tolerance used and the integration error at the worst case. ``SuitabilityReport`` collects them
 for reports and exports (``to_dict``).
 
@@ -22,15 +22,15 @@ from ..errors import ModelError
 from ..hemisphere.dhr import hemispherical_reflectance
 from ..hemisphere.emissivity import dolp, emissivity_from_first_row, polarized_bound
 
-__all__ = ["TestResult", "SuitabilityReport", "t0_index_plausibility", "t1_reference_dhr",
-           "t2_interpolated_dhr", "t3_emission_polarization", "run_suitability",
-           "DEFAULT_THETA_DEG"]
+__all__ = ["CheckResult", "SuitabilityReport", "t0_index_plausibility", "t1_reference_dhr",
+           "t2_interpolated_dhr", "t3_emission_polarization", "t2_score", "t3_score", "t2_scores",
+           "run_suitability", "worst_bound", "DEFAULT_THETA_DEG"]
 
 DEFAULT_THETA_DEG = np.concatenate([np.arange(0.0, 89.0, 1.0), [89.0, 89.5, 89.9]])
 
 
 @dataclass
-class TestResult:
+class CheckResult:
     """Outcome of one suitability test (worst case first, then the verdict)."""
 
     name: str
@@ -45,6 +45,11 @@ class TestResult:
 
     def to_dict(self) -> dict:
         return _jsonable(asdict(self))
+
+    @property
+    def code(self) -> str:
+        """``"T0"`` … ``"T3"``."""
+        return self.name.split()[0]
 
     def summary(self) -> str:
         where = []
@@ -61,13 +66,13 @@ class TestResult:
 class SuitabilityReport:
     """All tests run on one material; ``passed`` only if every test passed."""
 
-    results: list[TestResult]
+    results: list[CheckResult]
 
     @property
     def passed(self) -> bool:
         return all(r.passed for r in self.results)
 
-    def __getitem__(self, name: str) -> TestResult:
+    def __getitem__(self, name: str) -> CheckResult:
         for r in self.results:
             if r.name.split()[0] == name or r.name == name:
                 return r
@@ -76,13 +81,22 @@ class SuitabilityReport:
     def to_dict(self) -> dict:
         return {"passed": self.passed, "tests": [r.to_dict() for r in self.results]}
 
+    @classmethod
+    def from_dict(cls, d) -> SuitabilityReport:
+        """The inverse of :meth:`to_dict` (``passed`` is recomputed from the tests)."""
+        return cls([CheckResult(**t) for t in d["tests"]])
+
+    def only(self, *codes) -> SuitabilityReport:
+        """The tests whose code (``"T0"`` … ``"T3"``) is among ``codes``, in order."""
+        return SuitabilityReport([r for r in self.results if r.name.split()[0] in codes])
+
     def summary(self) -> str:
         return "\n".join(r.summary() for r in self.results)
 
 
 # -- T0 ------------------------------------------------------------------------------------------
 def t0_index_plausibility(n_fit, k_fit, wavelength, n_lit, k_lit, n_sigma=None, k_sigma=None,
-                          max_z=3.0, rel_range=0.1) -> TestResult:
+                          max_z=3.0, rel_range=0.1) -> CheckResult:
     """Fitted n, k against literature values at the same wavelengths.
 
     With literature uncertainties (``n_sigma``, ``k_sigma``) the score is |fit − lit|/σ and must
@@ -106,7 +120,7 @@ def t0_index_plausibility(n_fit, k_fit, wavelength, n_lit, k_lit, n_sigma=None, 
     vals, lim, kind = scores[worst_label]
     i = int(np.argmax(vals))
     passed = all(np.all(v <= lim_) for v, lim_, _ in scores.values())
-    return TestResult(
+    return CheckResult(
         "T0 index plausibility", bool(passed), float(vals[i]), None, float(wl[i]), float(lim),
         f"{worst_label}: {kind} score ≤ {lim:g}",
         details={"n_fit": n_fit, "k_fit": k_fit, "n_lit": n_lit, "k_lit": k_lit,
@@ -115,7 +129,7 @@ def t0_index_plausibility(n_fit, k_fit, wavelength, n_lit, k_lit, n_sigma=None, 
 
 # -- T1 ------------------------------------------------------------------------------------------
 def t1_reference_dhr(model, params, wavelengths, dhr_lab, dhr_lab_sigma, theta_lab_deg=8.0,
-                     n_sigma=2.0, rtol=1e-6) -> TestResult:
+                     n_sigma=2.0, rtol=1e-6) -> CheckResult:
     """DHR of the fitted (not interpolated) model at each reference λ and θ_lab vs the sphere.
 
     Passes if |DHR_model − DHR_lab| ≤ n_sigma · sqrt(σ_lab² + err_int²) at every λk.
@@ -133,7 +147,7 @@ def t1_reference_dhr(model, params, wavelengths, dhr_lab, dhr_lab_sigma, theta_l
     err = np.broadcast_to(np.asarray(res.error)[..., 0], wl.shape)
     z = np.abs(dhr - lab) / np.sqrt(sig**2 + err**2)
     i = int(np.argmax(z))
-    return TestResult(
+    return CheckResult(
         "T1 reference DHR", bool(np.all(z <= n_sigma)), float(z[i]), float(theta_lab_deg),
         float(wl[i]), float(n_sigma), "|DHR_model − DHR_lab| / σ ≤ tol",
         integration_error=float(err[i]),
@@ -189,8 +203,38 @@ def _refine(theta_deg, i, score_fn):
 
 
 # -- T2 ------------------------------------------------------------------------------------------
+def t2_scores(r):
+    """Per-point T2 score max(r_0 + |r⃗| − 1, −r_0) of first rows r (..., 4); ≤ 0 is physical."""
+    r = np.asarray(r)
+    return np.maximum(polarized_bound(r) - 1.0, -r[..., 0])
+
+
+def t2_score(r, err, theta_deg, wavelengths, tol=1e-6, refined=None, integration=None) -> CheckResult:
+    """The T2 verdict from first rows ``r`` (n_θ, n_λ, 4) on a θ × λ grid and their error ``err``.
+
+    Pure: no integration happens here. ``refined`` is an optional ``(θ_deg, score)`` found by
+    refining the worst grid point (it replaces the grid's worst when it is worse);
+    ``integration`` (``rule``, ``order``, ``converged``) describes how ``r`` was computed.
+    """
+    theta_deg = np.asarray(theta_deg, float)
+    wl = np.atleast_1d(np.asarray(wavelengths, float))
+    r, err = np.asarray(r), np.asarray(err)
+    score = t2_scores(r)
+    it, il = np.unravel_index(int(np.argmax(score)), score.shape)
+    worst_theta, worst_score = float(theta_deg[it]), float(score[it, il])
+    if refined is not None and refined[1] > worst_score:
+        worst_theta, worst_score = float(refined[0]), float(refined[1])
+    negative = worst_score == float(-r[it, il, 0]) and r[it, il, 0] < 0
+    value = -worst_score if negative else worst_score + 1.0
+    return CheckResult(
+        "T2 interpolated DHR", bool(worst_score <= tol), float(value), worst_theta, float(wl[il]),
+        float(tol), "0 ≤ r_0 and r_0 + |r⃗| ≤ 1 + tol", integration_error=float(np.max(err)),
+        details={"max_dhr": float(np.max(r[..., 0])), "min_dhr": float(np.min(r[..., 0])),
+                 "max_polarized_bound": float(np.max(polarized_bound(r))), **(integration or {})})
+
+
 def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-6,
-                        refine=True, grid=None) -> TestResult:
+                        refine=True, grid=None) -> CheckResult:
     """0 ≤ DHR(θ, λ) and the polarized-input bound r_0 + |r⃗| ≤ 1 for all θ in [0°, 90°), all λ.
 
     The score is max(r_0 + |r⃗| − 1, −r_0) (≤ 0 is physical); passes if ≤ ``tol``. The reported
@@ -199,31 +243,59 @@ def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rt
     theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
     wl = np.atleast_1d(np.asarray(wavelengths, float))
     r, err, res = grid or _first_row_grid(model, params, wl, theta_deg, rtol)
-    bound = polarized_bound(r)
-    score = np.maximum(bound - 1.0, -r[..., 0])
-    it, il = np.unravel_index(int(np.argmax(score)), score.shape)
-    worst_theta, worst_score = float(theta_deg[it]), float(score[it, il])
+    refined = None
     if refine:
-        t_ref, s_ref = _refine(theta_deg, it, _local_score(
-            model, params, wl, il, rtol, res.order,
-            lambda rr: np.maximum(polarized_bound(rr)[:, 0] - 1.0, -rr[:, 0, 0])))
-        if s_ref > worst_score:
-            worst_theta, worst_score = t_ref, s_ref
-    negative = worst_score == float(-r[it, il, 0]) and r[it, il, 0] < 0
-    value = worst_score + (0.0 if negative else 1.0)
-    if negative:
-        value = -worst_score
-    return TestResult(
-        "T2 interpolated DHR", bool(worst_score <= tol), float(value), worst_theta, float(wl[il]),
-        float(tol), "0 ≤ r_0 and r_0 + |r⃗| ≤ 1 + tol", integration_error=float(np.max(err)),
-        details={"max_dhr": float(np.max(r[..., 0])), "min_dhr": float(np.min(r[..., 0])),
-                 "max_polarized_bound": float(np.max(bound)), "rule": res.rule,
-                 "order": res.order, "converged": bool(res.converged)})
+        it, il = np.unravel_index(int(np.argmax(t2_scores(r))), r.shape[:2])
+        refined = _refine(theta_deg, it, _local_score(
+            model, params, wl, il, rtol, res.order, lambda rr: t2_scores(rr)[:, 0]))
+    return t2_score(r, err, theta_deg, wl, tol, refined, _integration(res))
+
+
+def _integration(res):
+    return {"rule": res.rule, "order": res.order, "converged": bool(res.converged)}
 
 
 # -- T3 ------------------------------------------------------------------------------------------
+def _dolp_of_rows(r):
+    return dolp(np.asarray(emissivity_from_first_row(r)))
+
+
+def t3_score(r, err, theta_deg, wavelengths, tol=1e-6, refined=None, integration=None) -> CheckResult:
+    """The T3 verdict from first rows ``r`` (n_θ, n_λ, 4) on a θ × λ grid (pure; see
+    :func:`t2_score` for ``refined`` and ``integration``). e0 ≤ 0 anywhere is a failure in
+    itself, reported at the most negative e0; otherwise the worst DoLP."""
+    theta_deg = np.asarray(theta_deg, float)
+    wl = np.atleast_1d(np.asarray(wavelengths, float))
+    e = np.asarray(emissivity_from_first_row(np.asarray(r)))
+    d = dolp(e)
+    max_err = float(np.max(np.asarray(err)))
+    bad_e0 = e[..., 0] <= 0
+    if np.any(bad_e0):
+        # the most negative e0 is the worst case
+        idx = np.unravel_index(int(np.argmin(np.where(bad_e0, e[..., 0], np.inf))), bad_e0.shape)
+        return CheckResult(
+            "T3 emission polarization", False, float(e[idx][0]), float(theta_deg[idx[0]]),
+            float(wl[idx[1]]), float(tol), "e0 > 0 (here e0 ≤ 0: emission undefined)",
+            integration_error=max_err,
+            details={"failure": "e0 <= 0", "n_points_e0_nonpositive": int(bad_e0.sum()),
+                     "max_dolp_where_defined": float(np.max(np.where(bad_e0, 0.0, d)))})
+    it, il = np.unravel_index(int(np.argmax(d)), d.shape)
+    worst_theta, worst = float(theta_deg[it]), float(d[it, il])
+    if refined is not None and refined[1] > worst:
+        worst_theta, worst = float(refined[0]), float(refined[1])
+    if not math.isfinite(worst):
+        return CheckResult("T3 emission polarization", False, -0.0, worst_theta, float(wl[il]),
+                           float(tol), "e0 > 0 (here e0 ≤ 0 found on refinement)",
+                           integration_error=max_err)
+    return CheckResult(
+        "T3 emission polarization", bool(worst <= 1.0 + tol), worst, worst_theta, float(wl[il]),
+        float(tol), "DoLP(e) ≤ 1 + tol with e0 > 0", integration_error=max_err,
+        details={"min_e0": float(np.min(e[..., 0])), **{k: v for k, v in (integration or {}).items()
+                                                         if k != "converged"}})
+
+
 def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-6,
-                             refine=True, grid=None) -> TestResult:
+                             refine=True, grid=None) -> CheckResult:
     """e0 > 0 and DoLP(e) ≤ 1 for all θ, λ. e0 ≤ 0 is a failure in itself (DoLP undefined).
 
     Score per point: DoLP − 1 where e0 > 0, +inf where e0 ≤ 0 (reported as the e0 value).
@@ -231,34 +303,39 @@ def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-
     theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
     wl = np.atleast_1d(np.asarray(wavelengths, float))
     r, err, res = grid or _first_row_grid(model, params, wl, theta_deg, rtol)
-    e = np.asarray(emissivity_from_first_row(r))
-    d = dolp(e)
-    bad_e0 = e[..., 0] <= 0
-    if np.any(bad_e0):
-        # the most negative e0 is the worst case
-        idx = np.unravel_index(int(np.argmin(np.where(bad_e0, e[..., 0], np.inf))), bad_e0.shape)
-        return TestResult(
-            "T3 emission polarization", False, float(e[idx][0]), float(theta_deg[idx[0]]),
-            float(wl[idx[1]]), float(tol), "e0 > 0 (here e0 ≤ 0: emission undefined)",
-            integration_error=float(np.max(err)),
-            details={"failure": "e0 <= 0", "n_points_e0_nonpositive": int(bad_e0.sum()),
-                     "max_dolp_where_defined": float(np.max(np.where(bad_e0, 0.0, d)))})
-    it, il = np.unravel_index(int(np.argmax(d)), d.shape)
-    worst_theta, worst = float(theta_deg[it]), float(d[it, il])
-    if refine:
-        t_ref, s_ref = _refine(theta_deg, it, _local_score(
-            model, params, wl, il, rtol, res.order,
-            lambda rr: dolp(np.asarray(emissivity_from_first_row(rr)))[:, 0]))
-        if s_ref > worst:
-            worst_theta, worst = t_ref, s_ref
-    if not math.isfinite(worst):
-        return TestResult("T3 emission polarization", False, -0.0, worst_theta, float(wl[il]),
-                          float(tol), "e0 > 0 (here e0 ≤ 0 found on refinement)",
-                          integration_error=float(np.max(err)))
-    return TestResult(
-        "T3 emission polarization", bool(worst <= 1.0 + tol), worst, worst_theta, float(wl[il]),
-        float(tol), "DoLP(e) ≤ 1 + tol with e0 > 0", integration_error=float(np.max(err)),
-        details={"min_e0": float(np.min(e[..., 0])), "rule": res.rule, "order": res.order})
+    refined = None
+    e0 = np.asarray(emissivity_from_first_row(r))[..., 0]
+    if refine and not np.any(e0 <= 0):
+        it, il = np.unravel_index(int(np.argmax(_dolp_of_rows(r))), r.shape[:2])
+        refined = _refine(theta_deg, it, _local_score(
+            model, params, wl, il, rtol, res.order, lambda rr: _dolp_of_rows(rr)[:, 0]))
+    return t3_score(r, err, theta_deg, wl, tol, refined, _integration(res))
+
+
+def worst_bound(model, params, wavelengths, theta_deg=None, rtol=1e-6) -> dict:
+    """Where the polarized bound r_0 + |r⃗| is largest, per wavelength, on the continuum.
+
+    The accurate adaptive integral on the θ grid (default :data:`DEFAULT_THETA_DEG`), then the
+    worst grid angle of each wavelength refined on 41 points between its neighbours. Returns
+    ``{"theta_deg", "bound", "error"}``, arrays (n_λ,): the worst angle, the bound there and the
+    largest integration error of that wavelength's grid. What the fit's exchange loop adds to its
+    constraint set (:func:`pbrdf_fit.fit.fit`).
+    """
+    theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
+    wl = np.atleast_1d(np.asarray(wavelengths, float))
+    r, err, res = _first_row_grid(model, params, wl, theta_deg, rtol)
+    bound = polarized_bound(r)                                         # (n_θ, n_λ)
+    out = {"theta_deg": np.empty(wl.size), "bound": np.empty(wl.size),
+           "error": np.max(np.asarray(err), axis=(0, 2))}
+    for il in range(wl.size):
+        it = int(np.argmax(bound[:, il]))
+        t_ref, b_ref = _refine(theta_deg, it, _local_score(
+            model, params, wl, il, rtol, res.order, lambda rr: polarized_bound(rr)[:, 0]))
+        if b_ref > bound[it, il]:
+            out["theta_deg"][il], out["bound"][il] = t_ref, b_ref
+        else:
+            out["theta_deg"][il], out["bound"][il] = theta_deg[it], bound[it, il]
+    return out
 
 
 def run_suitability(model, params, wavelengths, *, theta_lab_deg=8.0, dhr_lab=None,

@@ -15,17 +15,19 @@ from pathlib import Path
 
 import numpy as np
 
+from .._io_util import write_text_atomic
+from .._json import jsonable as _jsonable
 from ..checks.suitability import run_suitability
 from ..errors import FitError
+from ..models import Model
 from ..models import model as build_model
 from .data import fit_data
-from .diagnostics import (_kept, convergence, posterior_draws, posterior_predictive_check,
+from .diagnostics import (convergence, kept_draws, posterior_draws, posterior_predictive_check,
                           to_inference_data)
+from .exchange import exchange_map
 from .likelihood import LikelihoodOptions, Objective
-from .._io_util import write_text_atomic
 from .optimize import MapResult, find_map, start_coordinates
 from .parameters import ParameterSpace
-from .._json import jsonable as _jsonable
 from .result import FitResult
 from .sample import sample_posterior
 
@@ -47,18 +49,28 @@ def _options(cls, value, what):
     return cls(**kw)
 
 
-def prepare(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr=None,
+def _as_model(model, model_options) -> Model:
+    """A :class:`Model` (which must carry its :attr:`~Model.spec`) or a preset name + options."""
+    if isinstance(model, Model):
+        if model_options:
+            raise FitError("model_options are for a preset name; a Model carries its own options")
+        if model.spec is None:
+            raise FitError(f"model {model.name!r} has no spec (it was assembled by hand); build it "
+                           "with pbrdf_fit.model(preset, **options) so the fit can be saved")
+        return model
+    return build_model(model, **dict(model_options or {}))
+
+
+def prepare(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=None,
             dhr_theta_deg=None, likelihood=None, elements=True) -> Objective:
-    """Build (and pre-flight check) the :class:`Objective` of a fit without running it."""
-    opts = dict(model_options or {})
-    model = build_model(preset, **{k: tuple(v) if isinstance(v, list) else v for k, v in opts.items()})
+    """Build (and pre-flight check) the :class:`Objective` of a fit without running it;
+    ``model`` is a :class:`~pbrdf_fit.Model` or a preset name with ``model_options``."""
+    model = _as_model(model, model_options)
     lik = _options(LikelihoodOptions, likelihood, "likelihood")
     data = fit_data(tables, wavelengths, dhr=dhr if lik.dhr != "none" else None,
                     dhr_theta_deg=dhr_theta_deg, elements=elements and lik.use_elements)
     space = ParameterSpace(model, data.wavelengths, parameters)
-    obj = Objective(model, space, data, lik)
-    obj.model_spec = {"preset": preset, "options": opts}
-    return obj
+    return Objective(model, space, data, lik)
 
 
 def suitability_of(objective, params, rtol=1e-6):
@@ -71,7 +83,7 @@ def suitability_of(objective, params, rtol=1e-6):
     return run_suitability(objective.model, params, data.wavelengths, rtol=rtol, **kw)
 
 
-def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr=None,
+def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=None,
         dhr_theta_deg=None, likelihood=None, elements=True, optimizer=None, sampler=None,
         n_check_draws=20, seed=0, progress=True, backend_path=None, map_checkpoint=None) -> FitResult:
     """Fit a pBRDF model to goniometer tables (and a sphere DHR spectrum).
@@ -80,8 +92,9 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
     ----------
     tables : DataFrame or list of DataFrames
         Canonical goniometer tables (:func:`pbrdf_fit.load_goniometer`).
-    preset, model_options
-        The model, as for :func:`pbrdf_fit.model`.
+    model, model_options
+        A :class:`~pbrdf_fit.Model` (from :func:`pbrdf_fit.model`), or a preset name and its
+        options.
     parameters : mapping
         One declaration per model parameter (:mod:`pbrdf_fit.fit.parameters`).
     likelihood : mapping or LikelihoodOptions
@@ -102,42 +115,44 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
     """
     timings = {}
     t = time.perf_counter()
-    obj = prepare(tables, preset, parameters, model_options=model_options, wavelengths=wavelengths,
+    obj = prepare(tables, model, parameters, model_options=model_options, wavelengths=wavelengths,
                   dhr=dhr, dhr_theta_deg=dhr_theta_deg, likelihood=likelihood, elements=elements)
     timings["prepare_s"] = time.perf_counter() - t
     space = obj.space
     opt_kw = dict(optimizer or {})
     u0 = start_coordinates(space, opt_kw.get("start"))
     timings["compile_s"] = obj.warm_up(u0)
-    mp = _checkpointed_map(obj, map_checkpoint, seed, opt_kw, progress)
-    timings["map_s"] = mp.seconds
+    t = time.perf_counter()
+    obj, mp, exchange = _checkpointed_map(obj, map_checkpoint, seed, opt_kw, progress)
+    timings["map_s"] = time.perf_counter() - t          # with the exchange rounds
     map_params = space.params_numpy(mp.u)
     calib = obj.calibrate_margin(mp.u) if obj.options.bound else None
+    density = obj.sampler_density(None if calib is None else calib.sampler_offset)
     integrals = {"inner": {"rule": obj.options.rule, "order": obj.options.order,
                            "sampler_order": obj.options.sampler_order, "margin": obj.options.margin,
                            "theta_grid_deg": list(obj.options.theta_grid_deg),
                            "dhr_rule": obj.options.dhr_rule, "dhr_order": obj.options.dhr_order},
-                 "at_map": calib}
+                 "at_map": None if calib is None else calib.record}
     t = time.perf_counter()
     report = suitability_of(obj, map_params)
     timings["suitability_map_s"] = time.perf_counter() - t
-    suit = {"map": report.to_dict()}
     result = FitResult(
-        model_spec=obj.model_spec, parameters=space.describe(), wavelengths=obj.data.wavelengths.tolist(),
-        map={**mp.to_dict(), "natural": np.asarray(space.natural(mp.u)).tolist()},
+        model_spec=obj.model.spec, parameters=space.describe(), wavelengths=obj.data.wavelengths.tolist(),
+        map={**mp.to_dict(), "natural": np.asarray(space.natural(mp.u)).tolist(),
+             "exchange": exchange},
         map_params={k: v.tolist() for k, v in map_params.items()},
         likelihood=_jsonable(asdict(obj.options)), integrals=integrals,
         data_summary={"rows": obj.data.n_rows, "values": obj.data.n_values,
                       "elements": list(obj.data.elements), "source": obj.data.source,
                       "dhr": None if obj.data.dhr is None else obj.data.dhr.tolist()},
-        suitability=suit, timings=timings)
+        suitability=report, timings=timings)
     if sampler is False:
         return result
     if not mp.feasible:
         raise FitError(f"the MAP violates a constraint by {mp.max_violation:.3g} "
                        f"(termination: {mp.termination}); the posterior is not sampled from an "
                        "infeasible point. Loosen the priors or check the data.")
-    smp = sample_posterior(obj, mp.u, seed=seed, progress=progress, backend_path=backend_path,
+    smp = sample_posterior(density, mp.u, seed=seed, progress=progress, backend_path=backend_path,
                            **dict(sampler or {}))
     timings["sample_s"] = smp.seconds
     idata = to_inference_data(obj, smp, seed=seed)
@@ -151,7 +166,7 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
     result.ppc = posterior_predictive_check(idata)
     if n_check_draws:
         t = time.perf_counter()
-        result.suitability["draws"] = _draw_checks(obj, smp, n_check_draws, seed, progress)
+        result.draw_checks = _draw_checks(obj, smp, n_check_draws, seed, progress)
         timings["suitability_draws_s"] = time.perf_counter() - t
     return result
 
@@ -159,7 +174,7 @@ def fit(tables, preset, parameters, *, model_options=None, wavelengths=None, dhr
 def _problem_key(obj, seed, opt_kw) -> str:
     d = obj.data
     h = hashlib.sha256()
-    h.update(json.dumps(_jsonable({"model": obj.model_spec, "space": obj.space.describe(),
+    h.update(json.dumps(_jsonable({"model": obj.model.spec, "space": obj.space.describe(),
                                    "options": asdict(obj.options), "seed": seed,
                                    "optimizer": opt_kw}), sort_keys=True).encode())
     for name in ("wavelengths", "wl_index", "theta_i", "theta_r", "phi", "f00", "f00_sigma", "m",
@@ -171,30 +186,41 @@ def _problem_key(obj, seed, opt_kw) -> str:
 
 
 def _checkpointed_map(obj, path, seed, opt_kw, progress=False):
+    """(objective with the final constraint angles, MAP, exchange rounds).
+
+    The MAP is found (then, with ``continuum``, refined by the exchange loop of
+    :mod:`~pbrdf_fit.fit.exchange`) or restored from ``path`` when that was written for the same
+    problem; the restored angle set rebuilds the same objective."""
     opt_kw = dict(opt_kw)
     opt_kw.setdefault("progress", progress)
-    if path is None:
-        return find_map(obj, seed=seed, **opt_kw)
-    path = Path(path)
     key = _problem_key(obj, seed, {k: v for k, v in opt_kw.items() if k != "progress"})
-    if path.is_file():
+    if path is not None and Path(path).is_file():
         try:
-            saved = json.loads(path.read_text(encoding="utf-8"))
+            saved = json.loads(Path(path).read_text(encoding="utf-8"))
         except (OSError, ValueError):
             saved = None
         if saved and saved.get("key") == key:
             mp = MapResult.from_dict(saved["map"])
-            mp.termination = f"{mp.termination} (restored from {path.name})"
-            return mp
+            mp.termination = f"{mp.termination} (restored from {Path(path).name})"
+            grid = saved.get("theta_grid_deg")
+            if grid is not None and tuple(grid) != tuple(obj.options.theta_grid_deg):
+                obj = obj.with_theta_grid(grid)
+            return obj, mp, saved.get("exchange", [])
     mp = find_map(obj, seed=seed, **opt_kw)
-    write_text_atomic(path, json.dumps({"key": key, "map": _jsonable(mp.to_dict())}) + "\n")
-    return mp
+    rounds = []
+    if obj.options.bound and obj.options.continuum:
+        obj, mp, rounds = exchange_map(obj, mp, seed=seed, optimizer=opt_kw, progress=progress)
+    if path is not None:
+        write_text_atomic(Path(path), json.dumps(_jsonable(
+            {"key": key, "map": mp.to_dict(), "theta_grid_deg": list(obj.options.theta_grid_deg),
+             "exchange": rounds})) + "\n")
+    return obj, mp, rounds
 
 
 def _draw_checks(obj, smp, n, seed, progress=False):
     from tqdm import tqdm
 
-    flat = _kept(smp)[0].reshape(-1, obj.space.ndim)
+    flat = kept_draws(smp)[0].reshape(-1, obj.space.ndim)
     rng = np.random.default_rng(seed + 1)
     pick = flat[rng.choice(len(flat), size=min(n, len(flat)), replace=False)]
     passed, per_test = [], {}

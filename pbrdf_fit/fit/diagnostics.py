@@ -14,7 +14,8 @@ import warnings
 import arviz as az
 import numpy as np
 
-__all__ = ["to_inference_data", "posterior_draws", "convergence", "posterior_predictive_check"]
+__all__ = ["to_inference_data", "posterior_draws", "convergence", "posterior_predictive_check",
+           "kept_draws"]
 
 
 def _posterior_dict(space, X):
@@ -35,7 +36,7 @@ def _posterior_dict(space, X):
 def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.InferenceData:
     """Build the InferenceData of a :class:`~pbrdf_fit.fit.sample.SampleResult`."""
     space, data = objective.space, objective.data
-    U, lp = _kept(sample)                              # (draws, walkers, ndim), (draws, walkers)
+    U, lp = kept_draws(sample)                              # (draws, walkers, ndim), (draws, walkers)
     step = max(1, int(np.ceil(U.shape[0] * U.shape[1] / max_draws)))
     U, lp = U[::step], lp[::step]
     U = np.swapaxes(U, 0, 1)                           # (chains, draws, ndim)
@@ -77,7 +78,7 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
             dims={**dims, **obs_dims})
 
 
-def _kept(sample):
+def kept_draws(sample):
     """Chain and log density after burn-in and thinning, (draws, walkers, …)."""
     burn, thin = sample.burn_thin()
     return sample.chain[burn::thin], sample.log_prob[burn::thin]
@@ -88,7 +89,7 @@ def posterior_draws(objective, sample) -> az.InferenceData:
     thinning, not capped like :func:`to_inference_data`'s), as a posterior-only InferenceData:
     what :func:`convergence` should judge."""
     space = objective.space
-    U = np.swapaxes(_kept(sample)[0], 0, 1)                    # (chains, draws, ndim)
+    U = np.swapaxes(kept_draws(sample)[0], 0, 1)                    # (chains, draws, ndim)
     X = np.asarray(space.natural(U.reshape(-1, U.shape[-1]))).reshape(U.shape)
     posterior, dims = _posterior_dict(space, X)
     with warnings.catch_warnings():

@@ -15,9 +15,12 @@ Constraints (g(u) ≤ 0)
     the MAP, :meth:`Objective.calibrate_margin`). The sampler's prior boundary uses a cheaper order
     still (``sampler_order``), whose error (up to ~7e-3) exceeds the margin; it is corrected by its
     own error at the MAP (a control variate: the error varies little across a posterior), so the
-    boundary is as conservative as the optimizer's. Results are verified accurately afterwards.
+    boundary is as conservative as the optimizer's: :meth:`Objective.calibrate_margin` returns that
+    error and :meth:`Objective.sampler_density` binds it into the density the sampler uses (the
+    objective itself never changes). Results are verified accurately afterwards.
 
-Every function is a pure JAX function of the coordinates ``u`` and a pytree of data arrays, jitted
+Every function is a pure JAX function of the coordinates ``u`` and a pytree of data arrays
+(:meth:`Objective.logpost_fn`, :meth:`Objective.constraints_fn`, with :attr:`Objective.arrays`), jitted
 once per model, parameter layout and data shape: new data of the same shape never recompile
 (:meth:`Objective.with_data`).
 """
@@ -27,18 +30,22 @@ from __future__ import annotations
 import copy
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.scipy.special import gammaln
 
+from .._numerics import safe_denominator
 from ..errors import FitError
 from ..hemisphere.dhr import first_row_fixed, hemispherical_reflectance
+from ..hemisphere.emissivity import polarized_bound
 from .data import FitData
 
-__all__ = ["LikelihoodOptions", "Objective"]
+__all__ = ["LikelihoodOptions", "Objective", "MarginCalibration", "SamplerDensity", "data_arrays",
+           "bound_slots", "BOUND_SLOT_BUCKET"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
 NOISE = ("gaussian", "student_t")
@@ -57,12 +64,15 @@ class LikelihoodOptions:
     dhr: str = "data"
     dhr_k_sigma: float = 2.0
     bound: bool = True
-    theta_grid_deg: tuple = (0.0, 40.0, 60.0, 75.0, 84.0, 88.0, 89.9)  # to T2's last angle
+    # the bound's starting angles (to T2's last angle); the exchange loop adds where it breaks
+    theta_grid_deg: tuple = (0.0, 40.0, 60.0, 70.0, 75.0, 84.0, 88.0, 89.9)
     rule: str = "half_vector"  # accurate to the horizon; product Gauss-Legendre is not (measured)
     order: int = 16            # bound error ~1e-4 on glossy paint / metal (max of 4 cases)
     sampler_order: int = 8     # cheaper prior boundary for emcee: error up to ~7e-3 (measured),
                                # corrected by its error at the MAP (calibrate_margin)
     margin: float = 1e-3
+    continuum: bool = True     # enforce the bound on the continuum: exchange loop (fit/exchange.py)
+    max_exchange_rounds: int = 6
     tempering: float = 1.0     # likelihood exponent β (0: the prior alone, e.g. to test a sampler)
     dhr_rule: str = "gauss_legendre"  # the sphere's near-normal incidence: GL is exact enough
     dhr_order: int = 32
@@ -82,6 +92,12 @@ class LikelihoodOptions:
             raise FitError(f"tempering = {self.tempering!r} must be in [0, 1]")
         if not (self.margin >= 0):
             raise FitError(f"margin = {self.margin!r} must be >= 0")
+        if not isinstance(self.continuum, bool):
+            raise FitError(f"likelihood option continuum = {self.continuum!r}; allowed: true or false")
+        if isinstance(self.max_exchange_rounds, bool) or not isinstance(self.max_exchange_rounds, int) \
+                or self.max_exchange_rounds < 0:
+            raise FitError(f"likelihood option max_exchange_rounds = {self.max_exchange_rounds!r} "
+                           "must be an integer >= 0")
 
 
 def _logdensity(r, log_sigma, opts):
@@ -93,7 +109,23 @@ def _logdensity(r, log_sigma, opts):
     return c - 0.5 * (nu + 1) * jnp.log1p(r * r / nu) - log_sigma
 
 
-def _arrays(data: FitData):
+#: bound angles are padded to a multiple of this many slots (a padding slot is inactive)
+BOUND_SLOT_BUCKET = 4
+
+
+def bound_slots(theta_grid_deg) -> dict:
+    """The bound's angles as data: ``{"theta": (m,) radians, "active": (m,) 1/0}``, ``m`` the
+    number of angles rounded up to a multiple of :data:`BOUND_SLOT_BUCKET` (padding repeats
+    the last angle and is inactive)."""
+    t = np.asarray(theta_grid_deg, dtype=np.float64)
+    m = -(-t.size // BOUND_SLOT_BUCKET) * BOUND_SLOT_BUCKET
+    theta = np.concatenate([t, np.full(m - t.size, t[-1])])
+    return {"theta": jnp.asarray(np.deg2rad(theta)),
+            "active": jnp.asarray((np.arange(m) < t.size).astype(np.float64))}
+
+
+def data_arrays(data: FitData) -> dict:
+    """The JAX pytree of data arrays that every pure function of an :class:`Objective` takes."""
     a = {k: jnp.asarray(getattr(data, k)) for k in
          ("theta_i", "theta_r", "phi", "wl_index", "f00", "f00_sigma", "m", "m_sigma")}
     a["m_mask"] = jnp.asarray(data.m_mask, dtype=jnp.float64)
@@ -124,11 +156,9 @@ class Objective:
         if not np.all(self.data.f00_sigma > 0):
             raise FitError("every F00 uncertainty must be > 0")
         self._elements = self.data.element_index() if o.use_elements else []
-        self._arrays = _arrays(self.data)
-        self._grid = jnp.deg2rad(jnp.asarray(o.theta_grid_deg, dtype=jnp.float64))
-        n_bound = len(self.data.wavelengths) * len(o.theta_grid_deg) if o.bound else 0
-        # sampler bound correction (cheap-order error at the MAP), set by calibrate_margin
-        self.sampler_offset = np.zeros(n_bound)
+        self.arrays = data_arrays(self.data)
+        self.bound_slots = bound_slots(o.theta_grid_deg)
+        self.n_bound = len(self.data.wavelengths) * self.bound_slots["theta"].size if o.bound else 0
         self._build()
 
     # ------------------------------------------------------------------ pure functions
@@ -149,9 +179,7 @@ class Objective:
         else:
             out = {"f00": _logdensity((f - d) / s, jnp.log(s), o)}
         if self._elements:
-            # floor 1e-150, not 0 (stability sweep, issue #9): d(F_ij/f)/df = -F_ij/f², and f²
-            # underflows to 0 for f < ~1e-154 (narrow lobe far from its peak): inf · 0 = NaN grads
-            fsafe = jnp.where(f > 1e-150, f, 1.0)
+            fsafe = safe_denominator(f)  # F00_FLOOR, not 0: see pbrdf_fit._numerics
             mm = jnp.stack([comps.get(ij, jnp.zeros_like(f)) / fsafe for ij in self._elements], -1)
             r = (mm - a["m"]) / a["m_sigma"]
             out["elements"] = _logdensity(r, jnp.log(a["m_sigma"]), o) * a["m_mask"]
@@ -170,7 +198,7 @@ class Objective:
         prow = {k: v[a["wl_index"]] for k, v in p.items()}
         comps = self.model.components(prow, a["theta_i"], a["theta_r"], a["phi"])
         f = comps[(0, 0)]
-        fsafe = jnp.where(f > 0, f, 1.0)
+        fsafe = safe_denominator(f)
         ij = self.data.element_index()
         m = (jnp.stack([comps.get(e, jnp.zeros_like(f)) / fsafe for e in ij], -1) if ij
              else jnp.zeros(f.shape + (0,)))
@@ -180,15 +208,19 @@ class Objective:
         total = sum(jnp.sum(v) for v in self._pointwise(u, a).values())
         return total if self.options.tempering == 1.0 else self.options.tempering * total
 
-    def _constraints(self, u, a, order=None, bound_offset=0.0):
+    def constraints_fn(self, u, a, b, order=None, bound_offset=0.0):
+        """Pure constraint values g(u) ≤ 0: the bound rows per (λ, θ slot) first (a padding slot,
+        ``b["active"] == 0``, is the constant −1), then the DHR rows. ``b`` is
+        :attr:`bound_slots`."""
         o = self.options
         p = self.space.params(u)
         g = []
         if o.bound:
             pb = {k: v[:, None] for k, v in p.items()}
-            r = first_row_fixed(self.model, pb, self._grid[None, :], o.rule, order or o.order)
-            pol = jnp.sqrt(r[..., 1] ** 2 + r[..., 2] ** 2 + r[..., 3] ** 2 + 1e-30)
-            g.append((r[..., 0] + pol - 1.0 + o.margin).ravel() - bound_offset)
+            r = first_row_fixed(self.model, pb, b["theta"][None, :], o.rule, order or o.order)
+            val = polarized_bound(r, smooth=1e-30) - 1.0 + o.margin
+            val = val - (jnp.reshape(bound_offset, val.shape) if jnp.ndim(bound_offset) else bound_offset)
+            g.append(jnp.where(b["active"][None, :] > 0, val, -1.0).ravel())
         if o.dhr == "constraint":
             r0 = self._dhr_model(p, a)
             tol = o.dhr_k_sigma * a["dhr_sigma"]
@@ -197,11 +229,11 @@ class Objective:
         return jnp.concatenate(g) if g else jnp.zeros(0)
 
     def _constraint_rows(self):
-        """Wavelength index of each row of :meth:`_constraints` (same order)."""
+        """Wavelength index of each row of :meth:`constraints_fn` (same order)."""
         nl, o = len(self.data.wavelengths), self.options
         rows = []
         if o.bound:
-            rows.append(np.repeat(np.arange(nl), len(o.theta_grid_deg)))
+            rows.append(np.repeat(np.arange(nl), self.bound_slots["theta"].size))
         if o.dhr == "constraint":
             rows += [np.arange(nl), np.arange(nl)]
         return np.concatenate(rows) if rows else np.zeros(0, dtype=int)
@@ -227,17 +259,17 @@ class Objective:
         mask = (wl[None, :] < 0) | (wl[None, :] == rows[:, None])
         return seeds, colour, mask.astype(np.float64)
 
-    def _constraints_and_jacobian(self, u, a):
+    def _constraints_and_jacobian(self, u, a, b):
         """g(u) and its Jacobian (rows, ndim) from one forward pass per colour."""
-        g, lin = jax.linearize(lambda v: self._constraints(v, a), u)
+        g, lin = jax.linearize(lambda v: self.constraints_fn(v, a, b), u)
         tangents = jax.vmap(lin)(jnp.asarray(self._seeds))          # (colours, rows)
         return g, tangents[self._colour].T * jnp.asarray(self._jac_mask)
 
-    def _logpost(self, u, a):
-        """Natural-space log posterior (no Jacobian): the MAP objective."""
+    def logpost_fn(self, u, a):
+        """Pure natural-space log posterior (no Jacobian): the MAP objective."""
         return self.space.log_prior(u, jacobian=False) + self._loglik(u, a)
 
-    def _sampler_logprob(self, u, a, bound_offset):
+    def _sampler_logprob(self, u, a, b, bound_offset):
         """Sampler density in coordinates (Jacobian included); -inf outside the constraints
         (the bound at ``sampler_order``, less ``bound_offset``, its error at the MAP)."""
         lp = self.space.log_prior(u, jacobian=True)
@@ -245,7 +277,7 @@ class Objective:
         usafe = jnp.where(ok, u, jnp.asarray(self._u_safe))
         val = lp + self._loglik(usafe, a)
         if self.n_constraints:
-            g = self._constraints(usafe, a, self.options.sampler_order, bound_offset)
+            g = self.constraints_fn(usafe, a, b, self.options.sampler_order, bound_offset)
             val = jnp.where(jnp.all(g <= 0.0), val, -jnp.inf)
         val = jnp.where(ok, val, -jnp.inf)
         return jnp.where(jnp.isnan(val), -jnp.inf, val), jnp.isnan(val)
@@ -256,33 +288,53 @@ class Objective:
                                                    for e in self.space.entries]))
         self._log_coordinate = np.array([e.coordinate == "log" for e in self.space.entries], float)
         self.j_loglik = jax.jit(self._loglik)
-        self.j_logpost = jax.jit(jax.value_and_grad(self._logpost))
+        self.j_logpost = jax.jit(jax.value_and_grad(self.logpost_fn))
         self.j_pointwise = jax.jit(self._pointwise)
-        nc = int(np.prod(jax.eval_shape(self._constraints, jnp.asarray(self._u_safe),
-                                        self._arrays).shape))
-        self.n_constraints = nc
-        self.j_constraints = jax.jit(self._constraints)
-        self._seeds, self._colour, self._jac_mask = self._jacobian_colouring()
-        assert self._jac_mask.shape[0] == nc, "constraint rows out of step with _constraints"
-        self.j_constraints_jac = jax.jit(self._constraints_and_jacobian)
-        self.j_batch = jax.jit(jax.vmap(self._sampler_logprob, in_axes=(0, None, None)))
+        self._build_constraints()
         self.j_predict_batch = jax.jit(jax.vmap(self._predict, in_axes=(0, None)))
         self.j_pointwise_batch = jax.jit(jax.vmap(self._pointwise, in_axes=(0, None)))
 
+    def _build_constraints(self):
+        """The jitted functions whose shapes depend on the number of bound slots."""
+        nc = int(np.prod(jax.eval_shape(self.constraints_fn, jnp.asarray(self._u_safe),
+                                        self.arrays, self.bound_slots).shape))
+        self.n_constraints = nc
+        self.j_constraints = jax.jit(self.constraints_fn)
+        self._seeds, self._colour, self._jac_mask = self._jacobian_colouring()
+        assert self._jac_mask.shape[0] == nc, "constraint rows out of step with constraints_fn"
+        self.j_constraints_jac = jax.jit(self._constraints_and_jacobian)
+        self.j_batch = jax.jit(jax.vmap(self._sampler_logprob, in_axes=(0, None, None, None)))
+
     # ------------------------------------------------------------------ numpy API
+    def with_theta_grid(self, theta_grid_deg) -> Objective:
+        """The same problem with the bound enforced at ``theta_grid_deg`` (sorted, deduplicated).
+
+        The angles are data (:attr:`bound_slots`, padded to a multiple of
+        :data:`BOUND_SLOT_BUCKET`): within one bucket nothing recompiles; only a grid that needs
+        more slots rebuilds the constraint functions (never the log posterior)."""
+        grid = tuple(float(t) for t in sorted(set(np.round(np.asarray(theta_grid_deg, float), 6))))
+        new = copy.copy(self)
+        new.options = replace(self.options, theta_grid_deg=grid)
+        new.bound_slots = bound_slots(grid)
+        new.n_bound = len(self.data.wavelengths) * new.bound_slots["theta"].size if new.options.bound else 0
+        new.compile_seconds = dict(self.compile_seconds)
+        if new.bound_slots["theta"].size != self.bound_slots["theta"].size:
+            new._build_constraints()
+        return new
+
     def with_data(self, data: FitData) -> Objective:
         """The same compiled functions on new data of the same shape (no recompilation)."""
         shapes = lambda a: {k: np.shape(v) for k, v in a.items()}  # noqa: E731
-        arrays = _arrays(data)
-        if shapes(arrays) != shapes(self._arrays) or data.elements != self.data.elements:
+        arrays = data_arrays(data)
+        if shapes(arrays) != shapes(self.arrays) or data.elements != self.data.elements:
             raise FitError("with_data needs data of the same shape and elements; build a new "
                            "Objective for differently shaped data")
         new = copy.copy(self)
-        new.data, new._arrays = data, arrays
+        new.data, new.arrays = data, arrays
         return new
 
     def logpost(self, u):
-        v, g = self.j_logpost(jnp.asarray(u, dtype=jnp.float64), self._arrays)
+        v, g = self.j_logpost(jnp.asarray(u, dtype=jnp.float64), self.arrays)
         return float(v), np.asarray(g)
 
     def batch_smooth_logprob(self, U):
@@ -298,31 +350,44 @@ class Objective:
         return val + U @ self._log_coordinate, grad + self._log_coordinate
 
     def loglik(self, u) -> float:
-        return float(self.j_loglik(jnp.asarray(u, dtype=jnp.float64), self._arrays))
+        return float(self.j_loglik(jnp.asarray(u, dtype=jnp.float64), self.arrays))
 
     def constraints(self, u):
         """Constraint values g(u) (≤ 0 is feasible) and their Jacobian (rows, ndim)."""
         if not self.n_constraints:
             return np.zeros(0), np.zeros((0, self.space.ndim))
-        g, jac = self.j_constraints_jac(jnp.asarray(u, dtype=jnp.float64), self._arrays)
+        g, jac = self.j_constraints_jac(jnp.asarray(u, dtype=jnp.float64), self.arrays,
+                                        self.bound_slots)
         return np.asarray(g), np.asarray(jac)
 
     def constraint_values(self, u) -> np.ndarray:
         """g(u) alone (no Jacobian): for feasibility checks."""
         if not self.n_constraints:
             return np.zeros(0)
-        return np.asarray(self.j_constraints(jnp.asarray(u, dtype=jnp.float64), self._arrays))
+        return np.asarray(self.j_constraints(jnp.asarray(u, dtype=jnp.float64), self.arrays,
+                                             self.bound_slots))
 
-    def batch_logprob(self, U):
-        val, nan = self.j_batch(jnp.asarray(U, dtype=jnp.float64), self._arrays,
-                                jnp.asarray(self.sampler_offset))
+    def batch_logprob(self, U, bound_offset=None):
+        """Sampler density at each row of ``U`` (n, ndim) and whether it was NaN (then -inf).
+
+        ``bound_offset`` (one value per bound row) is subtracted from the ``sampler_order``
+        bound: its error at the MAP from :meth:`calibrate_margin` (zero when not given)."""
+        off = np.zeros(self.n_bound) if bound_offset is None else np.asarray(bound_offset, float)
+        if off.shape != (self.n_bound,):
+            raise FitError(f"bound_offset has shape {off.shape}; the bound has {self.n_bound} rows")
+        val, nan = self.j_batch(jnp.asarray(U, dtype=jnp.float64), self.arrays, self.bound_slots,
+                                jnp.asarray(off))
         return np.asarray(val), np.asarray(nan)
+
+    def sampler_density(self, bound_offset=None) -> SamplerDensity:
+        """The density the sampler uses, with the bound correction ``bound_offset`` bound in."""
+        return SamplerDensity(self, None if bound_offset is None else np.asarray(bound_offset, float))
 
     def predict_batch(self, U, chunk=64):
         """(F00 (k, n), elements (k, n, ne)) for coordinates ``U`` (k, ndim), in chunks."""
         fs, ms = [], []
         for i in range(0, len(U), chunk):
-            f, m = self.j_predict_batch(jnp.asarray(U[i:i + chunk], dtype=jnp.float64), self._arrays)
+            f, m = self.j_predict_batch(jnp.asarray(U[i:i + chunk], dtype=jnp.float64), self.arrays)
             fs.append(np.asarray(f))
             ms.append(np.asarray(m))
         return np.concatenate(fs), np.concatenate(ms)
@@ -330,14 +395,14 @@ class Objective:
     def pointwise_batch(self, U, chunk=64) -> dict:
         out = {}
         for i in range(0, len(U), chunk):
-            part = self.j_pointwise_batch(jnp.asarray(U[i:i + chunk], dtype=jnp.float64), self._arrays)
+            part = self.j_pointwise_batch(jnp.asarray(U[i:i + chunk], dtype=jnp.float64), self.arrays)
             for k, v in part.items():
                 out.setdefault(k, []).append(np.asarray(v))
         return {k: np.concatenate(v) for k, v in out.items()}
 
     def pointwise(self, u) -> dict:
         return {k: np.asarray(v) for k, v in
-                self.j_pointwise(jnp.asarray(u, dtype=jnp.float64), self._arrays).items()}
+                self.j_pointwise(jnp.asarray(u, dtype=jnp.float64), self.arrays).items()}
 
     def warm_up(self, u) -> dict:
         """Compile the functions every fit needs once at ``u``; returns and records the
@@ -351,27 +416,66 @@ class Objective:
             self.compile_seconds[name] = time.perf_counter() - t
         return self.compile_seconds
 
-    def calibrate_margin(self, u, rtol=1e-7) -> dict:
+    def calibrate_margin(self, u, rtol=1e-7) -> MarginCalibration:
         """Errors of the inner fixed-order bounds against the adaptive integral at ``u`` (the MAP).
 
-        Returns ``{"max_abs_error", "margin", "rule", "order", "sampler_order",
-        "sampler_max_abs_error"}`` for the result record; an error above the margin means the
-        optimizer's constraint was not conservative there (the accurate T2/T3 on the result are the
-        verdict either way). Sets :attr:`sampler_offset`, the ``sampler_order`` bound's error at
-        ``u`` per (wavelength, θ), which the sampler's boundary then subtracts.
+        Returns a :class:`MarginCalibration`: ``record`` (``{"max_abs_error", "margin", "rule",
+        "order", "sampler_order", "sampler_max_abs_error"}``, for the result record; an error
+        above the margin means the optimizer's constraint was not conservative there — the
+        accurate T2/T3 on the result are the verdict either way) and ``sampler_offset``, the
+        ``sampler_order`` bound's error at ``u`` per (wavelength, θ), which the sampler's boundary
+        subtracts (:meth:`sampler_density`). The objective itself is not changed.
         """
         o = self.options
         p = self.space.params_numpy(u)
         pb = {k: v[:, None] for k, v in p.items()}
-        grid = np.asarray(self._grid)[None, :]
+        grid = np.asarray(self.bound_slots["theta"])[None, :]
+        active = np.asarray(self.bound_slots["active"])[None, :] > 0
         ref, _ = hemispherical_reflectance(self.model, pb, grid, 0.55, rtol=rtol)
-        bound = lambda r: r[..., 0] + np.sqrt(np.sum(r[..., 1:] ** 2, -1))  # noqa: E731
-        b_ref = bound(np.asarray(ref))
+        b_ref = polarized_bound(np.asarray(ref))
         err = {}
         for order in (o.order, o.sampler_order):
             inner = np.asarray(first_row_fixed(self.model, pb, jnp.asarray(grid), o.rule, order))
-            err[order] = bound(inner) - b_ref
-        self.sampler_offset = err[o.sampler_order].ravel()
-        return {"max_abs_error": float(np.max(np.abs(err[o.order]))), "margin": o.margin,
-                "rule": o.rule, "order": o.order, "sampler_order": o.sampler_order,
-                "sampler_max_abs_error": float(np.max(np.abs(err[o.sampler_order])))}
+            err[order] = np.where(active, polarized_bound(inner) - b_ref, 0.0)
+        record = {"max_abs_error": float(np.max(np.abs(err[o.order]))), "margin": o.margin,
+                  "rule": o.rule, "order": o.order, "sampler_order": o.sampler_order,
+                  "sampler_max_abs_error": float(np.max(np.abs(err[o.sampler_order])))}
+        return MarginCalibration(record, err[o.sampler_order].ravel())
+
+
+class MarginCalibration(NamedTuple):
+    """What :meth:`Objective.calibrate_margin` measured at the MAP.
+
+    record : dict
+        ``max_abs_error`` (the optimizer's order-``order`` bound against the adaptive integral),
+        ``margin``, ``rule``, ``order``, ``sampler_order`` and ``sampler_max_abs_error``.
+    sampler_offset : ndarray (n_λ · n_θ,)
+        The ``sampler_order`` bound's signed error per (wavelength, θ) row, which the sampler's
+        boundary subtracts.
+    """
+
+    record: dict
+    sampler_offset: np.ndarray
+
+
+@dataclass(frozen=True)
+class SamplerDensity:
+    """The sampler's density of one :class:`Objective` with its bound correction bound in.
+
+    Everything the sampler and its moves read: ``space``, :meth:`batch_logprob` and
+    :meth:`batch_smooth_logprob`. A value, not a mutation of the objective: two densities of one
+    objective (say, before and after calibration) can coexist.
+    """
+
+    objective: Objective
+    bound_offset: np.ndarray | None = None
+
+    @property
+    def space(self):
+        return self.objective.space
+
+    def batch_logprob(self, U):
+        return self.objective.batch_logprob(U, self.bound_offset)
+
+    def batch_smooth_logprob(self, U):
+        return self.objective.batch_smooth_logprob(U)

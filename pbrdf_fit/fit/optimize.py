@@ -156,6 +156,8 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
     if u_start.shape != (space.ndim,):
         raise FitError(f"start has {u_start.size} values; the fit has {space.ndim} free "
                        f"coordinates {space.labels}")
+    # a start on a bound (e.g. a previous MAP) may come back from natural space one ulp outside
+    u_start = np.where(np.abs(u_start - lo) < 1e-12, lo, np.where(np.abs(u_start - hi) < 1e-12, hi, u_start))
     outside = [space.labels[i] for i in np.flatnonzero((u_start < lo) | (u_start > hi))]
     if outside:
         raise FitError(f"the start lies outside the prior support for {outside}: start "

@@ -125,7 +125,7 @@ class ParameterSpace:
             if d.fixed is not None:
                 try:
                     spec.check(d.fixed, where="the fit declaration")
-                except Exception as e:
+                except (TypeError, ValueError) as e:  # ModelError is a ValueError
                     raise FitError(str(e)) from e
                 index[p] = ("fixed", len(fixed_values))
                 fixed_values.append(d.fixed)

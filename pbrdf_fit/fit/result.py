@@ -21,7 +21,9 @@ import xarray as xr
 
 from .._io_util import atomic_path
 from .._json import jsonable as _jsonable
+from ..checks.suitability import SuitabilityReport
 from ..errors import FitError
+from ..models import from_spec
 
 __all__ = ["FitResult"]
 
@@ -30,7 +32,50 @@ _KEY = "pbrdf_fit_result"
 
 @dataclass
 class FitResult:
-    """The outcome of :func:`pbrdf_fit.fit.fit` (see the module docstring)."""
+    """The outcome of :func:`pbrdf_fit.fit.fit` (see the module docstring).
+
+    Attributes
+    ----------
+    model_spec : dict
+        ``{"preset": name, "options": {...}}``: the model's :attr:`~pbrdf_fit.Model.spec`;
+        :meth:`model` rebuilds it.
+    parameters : list of dict
+        The fit's coordinates as declared (:meth:`ParameterSpace.describe`): one entry per
+        coordinate with ``param``, ``wavelength_um`` (None when shared), ``prior``,
+        ``coordinate`` and box bounds.
+    wavelengths : list of float
+        The fit (reference) wavelengths, µm, increasing.
+    map : dict
+        The MAP (:meth:`MapResult.to_dict`): coordinates ``u`` and natural values ``natural``,
+        ``logpost``, ``termination``, ``feasible``, ``max_violation``, every start, ``seconds``.
+    map_params : dict
+        Parameter name → list of MAP values, one per fit wavelength.
+    likelihood : dict
+        The :class:`LikelihoodOptions` used.
+    integrals : dict
+        ``inner``: the fixed-order rule, orders, margin and θ grid of the constraints inside the
+        loop; ``at_map``: their measured error against the adaptive integral at the MAP
+        (:attr:`MarginCalibration.record`), or None without the bound.
+    data_summary : dict
+        ``rows``, ``values``, ``elements``, ``source`` files and the lab ``dhr`` per wavelength.
+    sampling : dict or None
+        The sampler record (steps, walkers, converged, tau, acceptance, moves, resume, NaN count,
+        burn-in/thinning, backend path); None for a MAP-only fit.
+    convergence : dict or None
+        Per coordinate label: ``r_hat``, ``ess_bulk``, ``ess_tail``, ``mcse_mean``, ``mean``,
+        ``sd`` (:func:`~pbrdf_fit.fit.diagnostics.convergence`, over every kept draw).
+    ppc : dict or None
+        Posterior-predictive coverage per data group.
+    suitability : SuitabilityReport or None
+        T0–T3 on the MAP parameters (T1 with the lab DHR when the fit has one).
+    draw_checks : dict or None
+        The same tests on posterior draws: ``n``, ``pass_fraction`` and ``per_test`` fractions.
+    timings : dict
+        Seconds per step (``prepare_s``, ``compile_s``, ``map_s``, ``suitability_map_s``,
+        ``sample_s``, ``suitability_draws_s``).
+    idata : arviz.InferenceData or None
+        Posterior, log likelihood, posterior predictive, observed data and sample stats.
+    """
 
     model_spec: dict
     parameters: list
@@ -43,16 +88,15 @@ class FitResult:
     sampling: dict | None = None
     convergence: dict | None = None
     ppc: dict | None = None
-    suitability: dict = field(default_factory=dict)
+    suitability: SuitabilityReport | None = None
+    draw_checks: dict | None = None
     timings: dict = field(default_factory=dict)
     idata: az.InferenceData | None = None
 
     # ------------------------------------------------------------------ convenience
     def model(self):
-        from ..models import model as build
-
-        opts = {k: tuple(v) if isinstance(v, list) else v for k, v in self.model_spec["options"].items()}
-        return build(self.model_spec["preset"], **opts)
+        """The fitted :class:`~pbrdf_fit.Model`, rebuilt from :attr:`model_spec`."""
+        return from_spec(self.model_spec)
 
     def params_at(self, wavelength):
         """MAP parameters at one fit wavelength (µm) as a plain dict of floats."""
@@ -79,17 +123,31 @@ class FitResult:
             ess = min(c["ess_bulk"] for c in self.convergence.values())
             lines.append(f"  posterior: {self.sampling['steps']} steps, max R-hat {worst['r_hat']:.4f}, "
                          f"min ESS {ess:.0f}, converged {self.sampling['converged']}")
-        if self.suitability:
-            m = self.suitability.get("map", {})
-            lines.append(f"  suitability on the MAP: {'PASS' if m.get('passed') else 'FAIL'}")
-            d = self.suitability.get("draws")
+        if self.suitability is not None:
+            lines.append(f"  suitability on the MAP: {'PASS' if self.suitability.passed else 'FAIL'}")
+            d = self.draw_checks
             if d:
                 lines.append(f"  suitability on {d['n']} posterior draws: pass fraction {d['pass_fraction']:.2f}")
         return "\n".join(lines)
 
     # ------------------------------------------------------------------ persistence
     def record(self) -> dict:
-        return _jsonable({f.name: getattr(self, f.name) for f in fields(self) if f.name != "idata"})
+        """Everything but ``idata`` as JSON-ready values (the suitability as
+        ``{"map": report, "draws": pass fractions}``, the on-disk form)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)
+               if f.name not in ("idata", "suitability", "draw_checks")}
+        out["suitability"] = {**({"map": self.suitability.to_dict()} if self.suitability else {}),
+                              **({"draws": self.draw_checks} if self.draw_checks else {})}
+        return _jsonable(out)
+
+    @classmethod
+    def from_record(cls, record, idata=None) -> FitResult:
+        """The inverse of :meth:`record`."""
+        record = dict(record)
+        suit = record.pop("suitability", None) or {}
+        return cls(**record, idata=idata,
+                   suitability=SuitabilityReport.from_dict(suit["map"]) if "map" in suit else None,
+                   draw_checks=suit.get("draws"))
 
     def save(self, path) -> Path:
         """Write an arviz netCDF file (atomically); the record rides in ``constant_data``."""
@@ -117,6 +175,6 @@ class FitResult:
             raise FitError(f"{str(path)!r} is not a pbrdf_fit result file: {e}") from e
         groups = [g for g in idata.groups() if g != "constant_data"]
         kept = az.InferenceData(**{g: getattr(idata, g) for g in groups}) if groups else None
-        return cls(**record, idata=kept)
+        return cls.from_record(record, kept)
 
 

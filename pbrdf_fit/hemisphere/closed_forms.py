@@ -15,7 +15,7 @@ import math
 import jax.numpy as jnp
 
 from ..models.terms import (
-    _BULK_VARIANTS,
+    BULK_VARIANTS,
     external_hemispherical_reflectance,
     transmittance_column,
 )
@@ -42,7 +42,7 @@ def _volume(term, p, theta_i):
 
 def _polarized_bulk(term, p, theta_i):
     n, rho = p["n"], p["rho_B"]
-    K = _BULK_VARIANTS[term.variant](n, rho)
+    K = BULK_VARIANTS[term.variant](n, rho)
     t0, t1 = transmittance_column(n, jnp.maximum(jnp.cos(theta_i), COS_FLOOR))
     c = K * math.pi * (1.0 - external_hemispherical_reflectance(n))
     r0, r1 = c * t0, c * t1

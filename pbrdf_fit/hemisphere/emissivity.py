@@ -7,11 +7,12 @@ the tests check the two agree.) DoLP = sqrt(e1² + e2²)/e0 is defined only for 
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .dhr import Integral, hemispherical_reflectance
-from .quadrature import _gl01, _periodic, _expand
+from .quadrature import gauss_legendre_01, periodic_nodes, expand_params
 
 __all__ = ["Q_SIGNS", "emissivity", "emissivity_from_first_row", "dolp",
            "emissivity_column_form", "polarized_bound"]
@@ -34,10 +35,16 @@ def emissivity(model, params, theta, wavelength=0.55, rtol=1e-6, **kw) -> Integr
     return out
 
 
-def polarized_bound(r):
-    """r_0 + |r⃗| (..., ): the largest reflectance over fully polarized inputs (must be ≤ 1)."""
-    r = np.asarray(r)
-    return r[..., 0] + np.sqrt(np.sum(r[..., 1:] ** 2, axis=-1))
+def polarized_bound(r, smooth=0.0):
+    """r_0 + |r⃗| (..., ): the largest reflectance over fully polarized inputs (must be ≤ 1).
+
+    The one place the bound is written (DESIGN §5): numpy in, numpy out; a JAX array (or tracer)
+    in, JAX out. ``smooth`` > 0 adds it under the square root, which keeps the gradient finite
+    where r⃗ = 0 (the fit's constraints use 1e-30: a change below 1e-15 in the bound).
+    """
+    xp = jnp if isinstance(r, jax.Array) else np
+    r = xp.asarray(r)
+    return r[..., 0] + xp.sqrt(xp.sum(r[..., 1:] ** 2, axis=-1) + smooth)
 
 
 def dolp(e):
@@ -52,12 +59,12 @@ def dolp(e):
 def emissivity_column_form(model, params, theta_e, order=128):
     """e_j = δ_j0 − ∫ F_j0(ωi → ωe) cos θi dΩi by a product Gauss–Legendre × trapezoid rule over
     incident directions (independent of the row form; for tests and reports)."""
-    x, w = _gl01(order)
-    phi, wphi = _periodic(2 * order)
+    x, w = gauss_legendre_01(order)
+    phi, wphi = periodic_nodes(2 * order)
     te = jnp.asarray(theta_e)[..., None, None]
     mu = jnp.asarray(x)[:, None]
     ti = jnp.arccos(mu)
-    comps = model.components(_expand(params, 2), ti, te, jnp.asarray(phi)[None, :])
+    comps = model.components(expand_params(params, 2), ti, te, jnp.asarray(phi)[None, :])
     weight = (mu * jnp.asarray(w)[:, None]) * jnp.asarray(wphi)[None, :]
     col = []
     for j in range(4):

@@ -32,17 +32,20 @@ from ..physics.facets import distribution as get_distribution
 from ..physics.geometry import safe_sqrt
 from ..registry import Registry
 
-__all__ = ["Rule", "RULES", "first_row", "integrate_fixed", "node_count", "MAX_NODES_PER_CHUNK"]
+__all__ = ["Rule", "RULES", "first_row", "integrate_fixed", "node_count", "MAX_NODES_PER_CHUNK",
+           "gauss_legendre_01", "periodic_nodes", "expand_params"]
 
 
 @lru_cache(maxsize=None)
-def _gl01(n: int):
+def gauss_legendre_01(n: int):
+    """Gauss–Legendre nodes and weights on [0, 1] (cached per order)."""
     x, w = np.polynomial.legendre.leggauss(n)
     return 0.5 * (x + 1.0), 0.5 * w
 
 
 @lru_cache(maxsize=None)
-def _periodic(n: int):
+def periodic_nodes(n: int):
+    """Midpoint nodes and weights on [0, 2π) (exact for trigonometric polynomials of degree < n)."""
     phi = (np.arange(n) + 0.5) * (2.0 * math.pi / n)
     return phi, np.full(n, 2.0 * math.pi / n)
 
@@ -69,21 +72,21 @@ def weighted_sum(row, weight, axes):
     return jnp.stack([jnp.zeros_like(ref) if o is None else o for o in out], -1)
 
 
-def _expand(params, k):
+def expand_params(params, k):
     """Add k trailing singleton axes to every parameter (node axes)."""
     return {name: jnp.asarray(v)[(...,) + (None,) * k] for name, v in params.items()}
 
 
 def _rule_gauss_legendre(model, params, theta_i, order, terms):
-    x, w = _gl01(order)
-    phi, wphi = _periodic(2 * order)
+    x, w = gauss_legendre_01(order)
+    phi, wphi = periodic_nodes(2 * order)
     ti = jnp.asarray(theta_i)[..., None, None]
     mu_i = jnp.cos(ti)
     # μ nodes on [0, μi] and [μi, 1]
     mu = jnp.concatenate([mu_i * x[:, None], mu_i + (1.0 - mu_i) * x[:, None]], axis=-2)
     wmu = jnp.concatenate([mu_i * w[:, None], (1.0 - mu_i) * w[:, None]], axis=-2)
     tr = jnp.arccos(jnp.clip(mu, 0.0, 1.0))
-    row = first_row(model, _expand(params, 2), ti, tr, jnp.asarray(phi)[None, :], terms)
+    row = first_row(model, expand_params(params, 2), ti, tr, jnp.asarray(phi)[None, :], terms)
     weight = (mu * wmu) * jnp.asarray(wphi)[None, :]
     return weighted_sum(row, weight, (-2, -1))
 
@@ -129,7 +132,7 @@ def _phi_panels(ti, s, m, kinked):
     smooth on every panel. Isotropy makes F_00, F_01 even in φ, so [0, π] doubled gives r_0, r_1;
     F_02, F_03 are odd and r_2 = r_3 = 0.
     """
-    x, w = _gl01(m)
+    x, w = gauss_legendre_01(m)
     X, W = jnp.asarray(x), jnp.asarray(w)
     sin_i = jnp.sin(ti)
     tiny = sin_i < 1e-12
@@ -190,8 +193,8 @@ def _rule_half_vector(model, params, theta_i, order, terms):
     dist = get_distribution(spec.distribution)
     kinked = spec.shadowing == "torrance_sparrow"
     cusp = spec.shadowing == "maxwell_beard"
-    x, wx = _gl01(order)
-    p = _expand(params, 2)
+    x, wx = gauss_legendre_01(order)
+    p = expand_params(params, 2)
     scale = dist.slope_scale(p[dist.roughness.name])
     ti = jnp.asarray(theta_i)[..., None, None]
     X, WX = jnp.asarray(x)[:, None], jnp.asarray(wx)[:, None]

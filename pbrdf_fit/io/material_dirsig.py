@@ -36,13 +36,15 @@ import numpy as np
 
 from .._io_util import write_text_atomic
 from .._json import jsonable
-from ..errors import DataError, ModelError
-from ..hemisphere.emissivity import emissivity_from_first_row
+from .._version import __version__
+from ..errors import DataError, ExportRefused
 
-__all__ = ["export_material", "read_material", "read_params", "read_ems", "METHOD_OF_APPROACH"]
+__all__ = ["export_material", "read_material", "read_params", "read_ems", "METHOD_OF_APPROACH",
+           "mat_text", "params_text", "ems_text", "ems_weights"]
 
 METHOD_OF_APPROACH = {"I": 0, "II": 1, "III": 2}
 EMS_ANGLES = np.arange(91.0)
+_EMS_THETA = np.concatenate([EMS_ANGLES[:90], [89.9]])   # 90° itself is grazing: 89.9°
 _TABLE_THETA = np.array([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 75.0, 80.0, 85.0, 88.0, 89.5])
 
 
@@ -62,51 +64,86 @@ def _check_name(name):
 
 def export_material(folder, name, material, report, *, model_spec, material_id=1,
                     force=False, posterior=None, provenance=(), draws=None, wavelengths=None,
-                    version=None):
+                    version=None, verdict=None):
     """Write ``NAME.mat``, ``NAME.params``, ``NAME.ems`` and ``NAME.json`` into ``folder``.
 
     Parameters
     ----------
     material : InterpolatedMaterial
+        Gives its reference parameters, gains and its Stokes emissivity table
+        (``material.emissivity(theta_deg, wavelengths)``).
     report : SuitabilityReport
-        T1–T3 (and T0) results of the material; a failure refuses the export unless ``force``.
+        T1–T3 (and T0) results of the material; a failure refuses the export
+        (:class:`~pbrdf_fit.errors.ExportRefused`) unless ``force``.
     model_spec : dict
-        ``{"preset": ..., "options": {...}}`` — how to rebuild the model.
+        ``{"preset": ..., "options": {...}}`` — how to rebuild the model (:attr:`Model.spec`).
     posterior : dict, optional
         Posterior summaries (e.g. from the fit: R-hat, ESS, mean, sd) for the sidecar.
     provenance : sequence of paths
         Input files; their SHA-256 checksums go into the sidecar.
     draws : dict, optional
         Suitability pass fractions over posterior draws.
+    verdict : dict, optional
+        The run's verdict (``state``, ``headline``, ``posterior`` convergence: see
+        :mod:`pbrdf_fit.fit.verdict`), recorded so that a material exported from an unconverged
+        posterior says so.
     wavelengths : array, optional
         Grid of the emissivity tables (default: the gain grid or 64 points over the references).
     """
-    from .. import __version__
-
     _check_name(name)
     folder = Path(folder)
     failures = [r for r in report.results if not r.passed]
     if failures and not force:
         lines = "; ".join(f"{r.name}: worst {r.worst_value:.4g} at θ = {r.worst_theta_deg}, "
                           f"λ = {r.worst_wavelength_um}" for r in failures)
-        raise ModelError(f"material {name!r} fails its suitability tests ({lines}); export refused. "
-                         "Fix the fit, choose another interpolation approach, or pass force=True to "
-                         "export it with the failures recorded in the files")
+        raise ExportRefused(f"material {name!r} fails its suitability tests ({lines}); export "
+                            "refused. Fix the fit, choose another interpolation approach, or pass "
+                            "force=True to export it with the failures recorded in the files")
+    version = version or __version__
     ref = material.reference_wavelengths
     wl = np.asarray(wavelengths if wavelengths is not None else
                     (material.gain_wavelengths if material.gain_wavelengths is not None
                      else np.linspace(ref[0], ref[-1], 64)), dtype=np.float64)
-    r, err = material.first_row(np.concatenate([EMS_ANGLES[:90], [89.9]]), wl)
-    e = np.asarray(emissivity_from_first_row(r))             # (91, nλ, 4)
-    e0 = e[..., 0]
+    e, err = material.emissivity(_EMS_THETA, wl)                  # (91, nλ, 4)
+    weights, separable_err = ems_weights(e[..., 0])
+    sidecar = {
+        "name": name, "id": int(material_id), "toolkit_version": version,
+        "model": model_spec, "interpolation": material.to_dict(),
+        "suitability": report.to_dict(), "forced": bool(failures), "failures": [f.name for f in failures],
+        "posterior": posterior, "posterior_draw_checks": draws, "verdict": verdict,
+        "emissivity_table": {"theta_deg": _TABLE_THETA.tolist(), "wavelength_um": wl.tolist(),
+                             "stokes_e": e[np.searchsorted(_EMS_THETA, _TABLE_THETA)].tolist(),
+                             "integration_error": err},
+        "ems_separable_max_error": separable_err,
+        "provenance": [{"path": str(p), "sha256": _sha256(p)} for p in provenance],
+    }
+    texts = {".params": params_text(name, material, model_spec),
+             ".ems": ems_text(weights, wl, e[0, :, 0]),
+             ".json": json.dumps(jsonable(sidecar), indent=1) + "\n",
+             ".mat": mat_text(name, material, report, material_id, version)}
+    paths = {}
+    for suffix, text in texts.items():                            # the .mat entry last
+        paths[suffix] = folder / f"{name}{suffix}"
+        write_text_atomic(paths[suffix], text)
+    return paths
+
+
+def ems_weights(e0):
+    """The 91 spectrally constant angular weights of e0 (91, nλ) — the spectral mean of
+    e0(θ, λ)/e0(0°, λ) — and the separable approximation's worst absolute error."""
     weights = np.mean(e0 / np.where(e0[:1] > 0, e0[:1], 1.0), axis=1)
-    separable_err = float(np.max(np.abs(weights[:, None] * e0[:1] - e0)))
-    verdict = [f"# {r_.name}: {'PASS' if r_.passed else 'FAIL'} (worst {r_.worst_value:.6g} at "
-               f"theta = {r_.worst_theta_deg}, lambda = {r_.worst_wavelength_um})" for r_ in report.results]
+    return weights, float(np.max(np.abs(weights[:, None] * e0[:1] - e0)))
+
+
+def mat_text(name, material, report, material_id, version) -> str:
+    """The ``MATERIAL_ENTRY`` text, with the verdict of every test in its comment header."""
+    failures = [r for r in report.results if not r.passed]
+    verdict = [f"# {r.name}: {'PASS' if r.passed else 'FAIL'} (worst {r.worst_value:.6g} at "
+               f"theta = {r.worst_theta_deg}, lambda = {r.worst_wavelength_um})" for r in report.results]
     if failures:
         verdict.insert(0, f"# FORCED EXPORT: {len(failures)} suitability test(s) FAILED")
-    head = [f"# pbrdf_fit {version or __version__} material export: {name}", *verdict]
-    mat = "\n".join(head + [
+    head = [f"# pbrdf_fit {version} material export: {name}", *verdict]
+    return "\n".join(head + [
         "MATERIAL_ENTRY {", f"    ID = {int(material_id)}", f"    NAME = {name}",
         "    SURFACE_PROPERTIES {",
         "        EMISSIVITY_PROP_NAME = ClassicEmissivity", "        EMISSIVITY_PROP {",
@@ -115,39 +152,32 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
         f"            PARAMETER_FILE = {name}.params",
         f"            SPECTRAL_INTERPOLATION_METHOD = {METHOD_OF_APPROACH[material.approach]}",
         "        }", "    }", "}"]) + "\n"
+
+
+def params_text(name, material, model_spec) -> str:
+    """The ``.params`` text: model, approach, reference table and gains."""
     pnames = list(material.reference_params)
-    params = [f"# pbrdf_fit parameter file, schema 1: {name}",
-              f"MODEL = {json.dumps(model_spec, sort_keys=True)}",
-              f"APPROACH = {material.approach}",
-              f"THETA_LAB_DEG = {material.theta_lab_deg if material.theta_lab_deg is not None else 'none'}",
-              f"NEGATIVE_GAIN_POLICY = {material.negative_gain_policy}",
-              "REFERENCE_BEGIN", "# wavelength_um " + " ".join(pnames)]
-    params += [" ".join(repr(float(x)) for x in [lam, *(material.reference_params[p][j] for p in pnames)])
-               for j, lam in enumerate(ref)]
-    params.append("REFERENCE_END")
+    lines = [f"# pbrdf_fit parameter file, schema 1: {name}",
+             f"MODEL = {json.dumps(model_spec, sort_keys=True)}",
+             f"APPROACH = {material.approach}",
+             f"THETA_LAB_DEG = {material.theta_lab_deg if material.theta_lab_deg is not None else 'none'}",
+             f"NEGATIVE_GAIN_POLICY = {material.negative_gain_policy}",
+             "REFERENCE_BEGIN", "# wavelength_um " + " ".join(pnames)]
+    lines += [" ".join(repr(float(x)) for x in [lam, *(material.reference_params[p][j] for p in pnames)])
+              for j, lam in enumerate(material.reference_wavelengths)]
+    lines.append("REFERENCE_END")
     if material.gain is not None:
-        params += ["GAIN_BEGIN", "# wavelength_um gain"]
-        params += [f"{float(w)!r} {float(g)!r}" for w, g in zip(material.gain_wavelengths, material.gain)]
-        params.append("GAIN_END")
-    ems = [str(1)] + [f"{w:.6f}" for w in weights] + ["CURVE_BEGIN"]
-    ems += [f"{w:.6f} {v:.6f}" for w, v in zip(wl, e0[0])]
-    ti = np.searchsorted(np.concatenate([EMS_ANGLES[:90], [89.9]]), _TABLE_THETA)
-    sidecar = {
-        "name": name, "id": int(material_id), "toolkit_version": version or __version__,
-        "model": model_spec, "interpolation": material.to_dict(),
-        "suitability": report.to_dict(), "forced": bool(failures), "failures": [f.name for f in failures],
-        "posterior": posterior, "posterior_draw_checks": draws,
-        "emissivity_table": {"theta_deg": _TABLE_THETA.tolist(), "wavelength_um": wl.tolist(),
-                             "stokes_e": e[ti].tolist(), "integration_error": err},
-        "ems_separable_max_error": separable_err,
-        "provenance": [{"path": str(p), "sha256": _sha256(p)} for p in provenance],
-    }
-    paths = {}
-    for suffix, text in ((".params", "\n".join(params) + "\n"), (".ems", "\n".join(ems) + "\n"),
-                         (".json", json.dumps(jsonable(sidecar), indent=1) + "\n"), (".mat", mat)):
-        paths[suffix] = folder / f"{name}{suffix}"
-        write_text_atomic(paths[suffix], text)
-    return paths
+        lines += ["GAIN_BEGIN", "# wavelength_um gain"]
+        lines += [f"{float(w)!r} {float(g)!r}" for w, g in zip(material.gain_wavelengths, material.gain)]
+        lines.append("GAIN_END")
+    return "\n".join(lines) + "\n"
+
+
+def ems_text(weights, wavelengths, e0_normal) -> str:
+    """The new-format ``.ems`` text: one curve (the normal emissivity) and 91 angular weights."""
+    lines = [str(1)] + [f"{w:.6f}" for w in weights] + ["CURVE_BEGIN"]
+    lines += [f"{w:.6f} {v:.6f}" for w, v in zip(wavelengths, e0_normal)]
+    return "\n".join(lines) + "\n"
 
 
 # ---------------------------------------------------------------------------- reading

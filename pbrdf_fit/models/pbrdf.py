@@ -45,11 +45,16 @@ class Model:
     terms : tuple of Term
     doc : str
         Human-readable description (equations, sources) of this configuration.
+    spec : dict or None
+        The recipe that rebuilds it, ``{"preset": name, "options": {...}}``
+        (:func:`pbrdf_fit.models.from_spec`); None for a hand-assembled model. Excluded from
+        equality and hashing, like ``doc``.
     """
 
     name: str
     terms: tuple[Term, ...]
     doc: str = field(default="", compare=False)
+    spec: dict | None = field(default=None, compare=False)
 
     def __post_init__(self):
         if not self.terms:

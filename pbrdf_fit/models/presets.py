@@ -27,7 +27,7 @@ from ..registry import Registry
 from .pbrdf import Model
 from .terms import BULK_TERMS, PolarizedBulk, Specular
 
-__all__ = ["Preset", "PRESETS", "model"]
+__all__ = ["Preset", "PRESETS", "model", "from_spec"]
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ class Preset:
         doc = (f"{self.doc}\nConfiguration: distribution={cfg.distribution}, shadowing="
                f"{cfg.shadowing}, gain={gain or 'fixed 1'}, bulk={list(cfg.bulk)}, "
                f"polarized={cfg.polarized}")
-        return Model(self.name, tuple(terms), doc)
+        return Model(self.name, tuple(terms), doc, spec={"preset": self.name, "options": dict(options)})
 
 
 PRESETS: Registry[Preset] = Registry("preset")
@@ -150,5 +150,19 @@ def model(name: str, **options) -> Model:
     >>> m = model("priest_germer", shadowing="torrance_sparrow", bulk=("lambertian",))
     >>> m.parameter_names
     ('n', 'k', 'sigma', 'rho_L')
+
+    Lists among the option values (as YAML and JSON give them) are read as tuples.
     """
+    options = {k: tuple(v) if isinstance(v, list) else v for k, v in options.items()}
     return PRESETS.get_checked(name).build(**options)
+
+
+def from_spec(spec) -> Model:
+    """The model described by ``spec = {"preset": ..., "options": {...}}`` (:attr:`Model.spec`)."""
+    try:
+        preset, options = spec["preset"], spec.get("options") or {}
+    except (TypeError, KeyError) as e:
+        raise ModelError(f"model spec {spec!r} needs a 'preset' and optional 'options'") from e
+    if not isinstance(options, dict):
+        raise ModelError(f"model spec options must be a mapping, got {type(options).__name__}")
+    return model(preset, **options)

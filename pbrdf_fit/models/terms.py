@@ -40,6 +40,7 @@ __all__ = [
     "Volume",
     "PolarizedBulk",
     "BULK_TERMS",
+    "BULK_VARIANTS",
     "N_SPEC",
     "K_SPEC",
     "internal_hemispherical_reflectance",
@@ -247,7 +248,7 @@ class PolarizedBulk(Term):
     name: str = "polarized_bulk"
 
     def __post_init__(self):
-        _BULK_VARIANTS.get_checked(self.variant, "polarized bulk variant")
+        BULK_VARIANTS.get_checked(self.variant, "polarized bulk variant")
 
     @property
     def params(self):
@@ -258,7 +259,7 @@ class PolarizedBulk(Term):
 
     def components(self, g, p):
         n, rho = p["n"], p["rho_B"]
-        K = _BULK_VARIANTS[self.variant](n, rho)
+        K = BULK_VARIANTS[self.variant](n, rho)
         ti0, ti1 = transmittance_column(n, safe_cos(g.ci))
         tr0, tr1 = transmittance_column(n, safe_cos(g.cr))
         return {
@@ -269,11 +270,11 @@ class PolarizedBulk(Term):
         }
 
 
-_BULK_VARIANTS: Registry = Registry("polarized bulk variant")
-_BULK_VARIANTS.register(
+BULK_VARIANTS: Registry = Registry("polarized bulk variant")
+BULK_VARIANTS.register(
     "scatmech", lambda n, rho: rho / (_PI * n * n * (1.0 - rho * internal_hemispherical_reflectance(n)))
 )
-_BULK_VARIANTS.register("baek", lambda n, rho: rho / _PI)
+BULK_VARIANTS.register("baek", lambda n, rho: rho / _PI)
 
 BULK_TERMS: Registry = Registry("bulk term")
 BULK_TERMS.register("lambertian", Lambertian)

@@ -16,6 +16,7 @@ import jinja2
 import numpy as np
 
 from .._io_util import write_text_atomic
+from .._version import __version__
 from ..config import dump_config
 from .figures import FIGURES, to_data_uri
 
@@ -114,11 +115,13 @@ def render_report(inputs, progress=None) -> tuple[str, dict]:
     suit = summary["suitability"]
     html = _ENV.get_template("report.html.j2").render(
         name=inputs.name, passed=summary["passed"], exit_code=summary.get("exit_code"),
+        state=summary.get("verdict", "pass" if summary["passed"] else "fail"),
+        headline=summary.get("headline", "PASS" if summary["passed"] else "FAIL"),
         created=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        version=__import__("pbrdf_fit").__version__,
+        version=__version__,
         model=res.model_spec, wavelengths=res.wavelengths, map=res.map,
         parameters=_parameter_rows(res), tests=suit["tests"],
-        draws=(res.suitability or {}).get("draws"),
+        draws=res.draw_checks,
         recommendation=summary.get("recommendation"), approach=summary.get("approach"),
         agreement=summary.get("sphere_agreement"),
         convergence=res.convergence or {}, sampling=res.sampling,

@@ -39,7 +39,7 @@ class ReportInputs:
         """Re-build the inputs of a finished run from its folder."""
         from ..config import load_config
         from ..fit import FitResult
-        from ..run import _load_data
+        from ..io.run_data import load_run_data
         from ..spectral import interpolate
 
         folder = Path(folder)
@@ -48,7 +48,7 @@ class ReportInputs:
         if missing:
             raise ConfigError(f"{folder}: not a finished run folder; missing {missing}")
         cfg = load_config(need[0])
-        tables, sd = _load_data(cfg)
+        tables, sd = load_run_data(cfg["data"])
         res = FitResult.load(need[1])
         summary = json.loads(need[2].read_text(encoding="utf-8"))
         material = interpolate(res.model(), res.wavelengths, res.map_params, summary["approach"],

@@ -127,7 +127,7 @@ class _InterpolatedMaterial(SceneMaterial):
         self.check_wavelengths(wavelengths)
 
     def check_wavelengths(self, wavelengths) -> None:
-        self.material._weights(np.asarray(wavelengths, dtype=np.float64))  # raises outside range
+        self.material.weights(np.asarray(wavelengths, dtype=np.float64))  # raises outside range
 
     def first_row(self, theta, wavelengths, counts, rtol=1e-6, order=None):
         if order is not None:
@@ -136,7 +136,7 @@ class _InterpolatedMaterial(SceneMaterial):
         theta_deg = np.degrees(np.asarray(theta, dtype=np.float64))
         # InterpolatedMaterial keeps its reference integrals per (θ grid, rtol): a repeat costs
         # nothing and is not counted
-        cached = (theta_deg.tobytes(), float(rtol)) in self.material.__dict__.get("_row_cache", {})
+        cached = self.material.has_rows(theta_deg, rtol)
         r, err = self.material.first_row(theta_deg, wavelengths, rtol=rtol)
         if not cached:
             n_sub = sum(s is not None for s in split_terms(self.material.model))

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import ModelError
 from ..hemisphere.dhr import hemispherical_reflectance
+from ..hemisphere.emissivity import emissivity_from_first_row
 from ..models.pbrdf import Model, mueller_brdf
 from ..registry import Registry
 
@@ -49,15 +50,53 @@ def _subset(model, params):
 
 @dataclass(frozen=True)
 class Approach:
+    """One spectral-interpolation approach: how interpolated terms combine with a gain, and how
+    the gain is solved from the sphere. Subclasses override :meth:`combine` and :meth:`gain`."""
+
     name: str
-    gain: str        # "none" | "bulk" | "total"
     doc: str
+    needs_gain = False   # whether the approach solves a gain from a DHR spectrum
+    needs_bulk = False   # whether that gain multiplies the bulk term alone
+
+    def combine(self, s, b, g):
+        """The material from interpolated surface ``s`` and bulk ``b`` values and gain ``g``
+        (broadcast against them); ``s`` or ``b`` may be 0 for a model without that part."""
+        return s + b
+
+    def gain(self, lab, s, b, specular):
+        """The raw gain that makes the material's DHR at θ_lab equal ``lab``; ``s``, ``b`` are
+        the interpolated surface and bulk DHR there, ``specular`` whether the sphere includes
+        the specular component."""
+        return None
+
+
+@dataclass(frozen=True)
+class _BulkGain(Approach):
+    needs_gain = True
+    needs_bulk = True
+
+    def combine(self, s, b, g):
+        return s + g * b
+
+    def gain(self, lab, s, b, specular):
+        return ((lab - s) if specular else lab) / b
+
+
+@dataclass(frozen=True)
+class _TotalGain(Approach):
+    needs_gain = True
+
+    def combine(self, s, b, g):
+        return g * (s + b)
+
+    def gain(self, lab, s, b, specular):
+        return lab / ((s + b) if specular else b)
 
 
 APPROACHES: Registry[Approach] = Registry("spectral interpolation approach")
-APPROACHES.register("I", Approach("I", "none", "linear interpolation of the modelled BRDF"))
-APPROACHES.register("II", Approach("II", "bulk", "interpolated first surface + bulk gain matching the sphere DHR"))
-APPROACHES.register("III", Approach("III", "total", "interpolated BRDF times one gain matching the sphere DHR"))
+APPROACHES.register("I", Approach("I", "linear interpolation of the modelled BRDF"))
+APPROACHES.register("II", _BulkGain("II", "interpolated first surface + bulk gain matching the sphere DHR"))
+APPROACHES.register("III", _TotalGain("III", "interpolated BRDF times one gain matching the sphere DHR"))
 
 
 @dataclass
@@ -77,7 +116,9 @@ class InterpolatedMaterial:
     negative_gain: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ weights
-    def _weights(self, wavelength):
+    def weights(self, wavelength):
+        """(bracketing reference index k, linear weight t) of each wavelength; raises outside
+        [λ1, λm] (no extrapolation)."""
         lam = np.asarray(wavelength, dtype=np.float64)
         ref = self.reference_wavelengths
         if np.any(~np.isfinite(lam)) or np.any(lam < ref[0] - 1e-12) or np.any(lam > ref[-1] + 1e-12):
@@ -106,7 +147,7 @@ class InterpolatedMaterial:
         """(1 − t, t) interpolation of per-reference values ``a`` (m, ...) → (n_λ, ...)."""
         if a is None:
             return 0.0
-        k, t = self._weights(wavelength)
+        k, t = self.weights(wavelength)
         a = np.asarray(a)
         lo, hi = a[k], a[np.minimum(k + 1, self.reference_wavelengths.size - 1)]
         tt = t.reshape(t.shape + (1,) * (a.ndim - 1))
@@ -116,13 +157,8 @@ class InterpolatedMaterial:
         """Combine per-reference term values (m, ...) into the material at ``wavelength``."""
         s, b = self.interp(surf_k, wavelength), self.interp(bulk_k, wavelength)
         g = self.gain_at(wavelength)
-        kind = APPROACHES[self.approach].gain
         gg = g.reshape(g.shape + (1,) * (np.ndim(s if surf_k is not None else b) - g.ndim))
-        if kind == "none":
-            return s + b
-        if kind == "bulk":
-            return s + gg * b
-        return gg * (s + b)
+        return APPROACHES[self.approach].combine(s, b, gg)
 
     # ------------------------------------------------------------------ evaluation
     def first_row(self, theta_deg, wavelengths, rtol=1e-6):
@@ -135,6 +171,16 @@ class InterpolatedMaterial:
         lam = np.asarray(wavelengths, dtype=np.float64)
         r = self._combine(parts[0], parts[1], lam)          # (n_λ, n_θ, 4)
         return np.swapaxes(r, 0, 1), err
+
+    def emissivity(self, theta_deg, wavelengths, rtol=1e-6):
+        """Stokes emissivity e (n_θ, n_λ, 4) by Kirchhoff from :meth:`first_row`, and its error."""
+        r, err = self.first_row(theta_deg, wavelengths, rtol=rtol)
+        return np.asarray(emissivity_from_first_row(r)), err
+
+    def has_rows(self, theta_deg, rtol) -> bool:
+        """Whether the reference integrals for this θ grid and ``rtol`` are already kept."""
+        key = (np.asarray(theta_deg, dtype=np.float64).tobytes(), float(rtol))
+        return key in self.__dict__.get("_row_cache", {})
 
     def _reference_rows(self, theta_deg, rtol):
         th_deg = np.asarray(theta_deg, dtype=np.float64)
@@ -181,7 +227,7 @@ class InterpolatedMaterial:
         return self._combine_rows(out[0], out[1], lam)
 
     def _combine_rows(self, surf, bulk, lam):
-        k, t = self._weights(lam)
+        k, t = self.weights(lam)
         idx = np.arange(lam.size)
 
         def pick(a):
@@ -192,9 +238,7 @@ class InterpolatedMaterial:
             return (1.0 - t)[:, None, None] * lo + t[:, None, None] * hi
 
         s, b = pick(surf), pick(bulk)
-        g = self.gain_at(lam)[:, None, None]
-        kind = APPROACHES[self.approach].gain
-        return s + b if kind == "none" else (s + g * b if kind == "bulk" else g * (s + b))
+        return APPROACHES[self.approach].combine(s, b, self.gain_at(lam)[:, None, None])
 
     @classmethod
     def from_dict(cls, d, model) -> "InterpolatedMaterial":
@@ -242,7 +286,7 @@ def interpolate(model, reference_wavelengths, reference_params, approach="II", d
         raise ModelError(f"reference wavelengths must increase strictly, got {ref.tolist()}")
     params = {k: np.broadcast_to(np.asarray(v, float), ref.shape).copy() for k, v in reference_params.items()}
     mat = InterpolatedMaterial(approach, model, ref, params, negative_gain_policy=negative_gain)
-    if appr.gain == "none":
+    if not appr.needs_gain:
         return mat
     if dhr is None:
         raise ModelError(f"approach {approach} needs the sphere DHR spectrum (dhr=)")
@@ -267,14 +311,10 @@ def interpolate(model, reference_wavelengths, reference_params, approach="II", d
     specular = dhr.specular_included is not False
     mat.gain_wavelengths, mat.theta_lab_deg, mat.specular_included = grid, float(theta), specular
     s, b = mat.interp(d["surface"], grid), mat.interp(d["bulk"], grid)
-    if appr.gain == "bulk":
-        if bulk is None:
-            raise ModelError(f"approach II needs a bulk term; model {model.name!r} has only "
-                             f"{[t.name for t in model.terms]}")
-        raw = ((lab - s) if specular else lab) / b
-    else:
-        denom = (s + b) if specular else b
-        raw = lab / denom
+    if appr.needs_bulk and bulk is None:
+        raise ModelError(f"approach {approach} needs a bulk term; model {model.name!r} has only "
+                         f"{[t.name for t in model.terms]}")
+    raw = appr.gain(lab, s, b, specular)
     neg = raw < 0
     mat.negative_gain = {"count": int(neg.sum()), "min": float(raw.min()),
                          "wavelengths_um": grid[neg][:20].tolist()}

@@ -13,17 +13,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..checks.suitability import DEFAULT_THETA_DEG, SuitabilityReport, t2_interpolated_dhr, \
-    t3_emission_polarization
+from ..checks.suitability import DEFAULT_THETA_DEG, SuitabilityReport, t2_score, t3_score
 from ..errors import ModelError
 from .interpolation import APPROACHES, interpolate
 
 __all__ = ["check_material", "recommend"]
 
-
-class _Res:
-    def __init__(self, rule, order, converged=True):
-        self.rule, self.order, self.converged = rule, order, converged
+_TABLE_INTEGRATION = {"rule": "adaptive (per term, at the references)", "order": 0, "converged": True}
 
 
 def check_material(material, dhr=None, theta_deg=None, wavelengths=None, tol=1e-6, rtol=1e-6):
@@ -35,9 +31,8 @@ def check_material(material, dhr=None, theta_deg=None, wavelengths=None, tol=1e-
             np.linspace(ref[0], ref[-1], 64)
     wl = np.asarray(wavelengths, dtype=np.float64)
     r, err = material.first_row(theta_deg, wl, rtol=rtol)
-    grid = (r, np.full(r.shape, err), _Res("adaptive (per term, at the references)", 0))
-    t2 = t2_interpolated_dhr(None, None, wl, theta_deg, tol, rtol, refine=False, grid=grid)
-    t3 = t3_emission_polarization(None, None, wl, theta_deg, tol, rtol, refine=False, grid=grid)
+    t2 = t2_score(r, np.full(r.shape, err), theta_deg, wl, tol, integration=_TABLE_INTEGRATION)
+    t3 = t3_score(r, np.full(r.shape, err), theta_deg, wl, tol, integration=_TABLE_INTEGRATION)
     agreement = None
     if dhr is not None:
         theta_lab = material.theta_lab_deg if material.theta_lab_deg is not None else dhr.theta_i_deg

@@ -13,32 +13,31 @@ from pathlib import Path
 
 import numpy as np
 
+from ..checks.suitability import SuitabilityReport, t0_index_plausibility, t1_reference_dhr
 from ..errors import DataError
-from .suitability import SuitabilityReport, t0_index_plausibility, t1_reference_dhr
+from ..io.material_dirsig import read_material
+from ..io.refractive_index import refractive_index
+from ..models import from_spec
+from .interpolation import InterpolatedMaterial
+from .recommend import check_material
 
 __all__ = ["load_material", "check_material_file"]
 
 
 def load_material(path):
     """(InterpolatedMaterial, read_material dict) of ``NAME.mat``."""
-    from ..io.material_dirsig import read_material
-    from ..models import model as build
-    from ..spectral.interpolation import InterpolatedMaterial
-
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{str(path)!r}: material file does not exist")
     got = read_material(path)
     p = got["params"]
-    spec = p["MODEL"]
-    opts = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.get("options", {}).items()}
-    model = build(spec["preset"], **opts)
+    model = from_spec(p["MODEL"])
     gain = p["gain"]
     d = {"approach": p.get("APPROACH"), "reference_wavelengths_um": p["reference_wavelengths"],
          "reference_params": p["reference_params"],
          "gain_wavelengths_um": None if gain is None else gain[:, 0],
          "gain": None if gain is None else gain[:, 1],
-         "theta_lab_deg": float(p["THETA_LAB_DEG"]) if p.get("THETA_LAB_DEG") not in (None, "None") else None,
+         "theta_lab_deg": float(p["THETA_LAB_DEG"]) if p.get("THETA_LAB_DEG") not in (None, "None", "none") else None,
          "negative_gain_policy": p.get("NEGATIVE_GAIN_POLICY", "clamp")}
     material = InterpolatedMaterial.from_dict(d, model)
     side = got["sidecar"]
@@ -63,8 +62,6 @@ def _agree(path, material, side):
 
 def check_material_file(path, dhr=None, constituent=None, rtol=1e-6):
     """(SuitabilityReport, sphere agreement or None) of an exported material."""
-    from ..spectral.recommend import check_material
-
     material, _ = load_material(path)
     report, agreement = check_material(material, dhr, rtol=rtol)
     tests = list(report.results)
@@ -78,8 +75,6 @@ def check_material_file(path, dhr=None, constituent=None, rtol=1e-6):
     if constituent is not None:
         if "n" not in params:
             raise DataError(f"{str(path)!r}: T0 needs a refractive index; the model has no 'n'")
-        from ..io.refractive_index import refractive_index
-
         N = np.asarray(refractive_index(constituent)(wl))
         tests.insert(0, t0_index_plausibility(params["n"], params.get("k", np.zeros_like(wl)), wl,
                                               N.real, N.imag))

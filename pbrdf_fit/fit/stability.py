@@ -29,6 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..models import model as build_model, mueller_brdf
+
 __all__ = ["SWEEP_MODELS", "sweep_models", "sample_params", "sample_angles", "singular_counts",
            "sweep_mueller", "sweep_grad", "sweep_first_row", "sweep_likelihood", "ROUGHNESS"]
 
@@ -58,9 +60,7 @@ SWEEP_MODELS = tuple(
 
 def sweep_models(labels=None):
     """[(label, Model)] for ``SWEEP_MODELS`` (or the named subset)."""
-    import pbrdf_fit as pf
-
-    return [(lab, pf.model(p, **o)) for lab, p, o in SWEEP_MODELS
+    return [(lab, build_model(p, **o)) for lab, p, o in SWEEP_MODELS
             if labels is None or lab in labels]
 
 
@@ -187,7 +187,6 @@ def _result(points, bad, offenders, t0, **extra):
 # ---------------------------------------------------------------------------------- sweeps
 def sweep_mueller(model, n, seed=0, batch=10_000):
     """(a) ``pf.mueller_brdf`` values at ``n`` extreme samples."""
-    import pbrdf_fit as pf
 
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
@@ -197,7 +196,7 @@ def sweep_mueller(model, n, seed=0, batch=10_000):
 
     def fn(c):
         q = {k: c[k] for k in model.parameter_names}
-        return (pf.mueller_brdf(model, q, c["theta_i"], c["theta_r"], c["phi"]),)
+        return (mueller_brdf(model, q, c["theta_i"], c["theta_r"], c["phi"]),)
 
     (F,) = _run_batched(fn, inputs, n, batch)
     bad = _bad_rows(F)
@@ -284,8 +283,9 @@ def _synthetic_objective(model, preset, options, rng):
     """An Objective on a small synthetic table, with priors spanning the sweep's ranges."""
     import pandas as pd
 
-    import pbrdf_fit as pf
-    from ..fit import LikelihoodOptions, Objective, ParameterSpace, fit_data
+    from .data import fit_data
+    from .likelihood import LikelihoodOptions, Objective
+    from .parameters import ParameterSpace
 
     truth = {"n": 1.5, "k": 0.01, "sigma": 0.15, "alpha": 0.2, "g": 0.1, "tau": 0.3, "omega": 0.7,
              "rho_s": 1.0, "bias": 0.04, "rho_L": 0.4, "rho_V": 0.02, "rho_B": 0.5}
@@ -293,7 +293,7 @@ def _synthetic_objective(model, preset, options, rng):
     geo = np.array([(a, b, c) for a in (0.0, 30.0, 75.0) for b in (0.0, 30.0, 89.0)
                     for c in (0.0, 90.0, 180.0)])
     ti, tr, ph = np.deg2rad(geo.T)
-    F = np.asarray(pf.mueller_brdf(model, truth, ti, tr, ph, 0.6328))
+    F = np.asarray(mueller_brdf(model, truth, ti, tr, ph, 0.6328))
     keep = F[:, 0, 0] > 1e-100  # log residuals need F00 > 0 (a bare lobe underflows at 89°)
     geo, F = geo[keep], F[keep]
     f = F[:, 0, 0] * np.exp(rng.normal(0.0, 0.03, len(geo)))
@@ -334,15 +334,15 @@ def _extreme_u(space, rng, n):
 
 
 def sweep_likelihood(model, n, seed=0, batch=2_000, n_constraints=None, options=None):
-    """(e) log posterior and its gradient (``vmap`` of the objective's pure ``_logpost``), and
+    """(e) log posterior and its gradient (``vmap`` of the objective's pure ``logpost_fn``), and
     the constraints with their Jacobian at ``n_constraints`` points (default n // 10), at
     extreme coordinates of the fit's box (``space.bounds_u()``, including exactly the bounds)."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     obj = _synthetic_objective(model, model.name, options, rng)
     U = _extreme_u(obj.space, rng, n)
-    a = obj._arrays
-    fn = jax.jit(jax.vmap(jax.value_and_grad(obj._logpost), in_axes=(0, None)))
+    a = obj.arrays
+    fn = jax.jit(jax.vmap(jax.value_and_grad(obj.logpost_fn), in_axes=(0, None)))
     vals, grads = [], []
     for s, e in _batches(n, batch):
         v, g = fn(jnp.asarray(_pad(U[s:e], batch)), a)
@@ -360,7 +360,9 @@ def sweep_likelihood(model, n, seed=0, batch=2_000, n_constraints=None, options=
         return {"likelihood": res}
     t1 = time.perf_counter()
     cb = max(1, min(batch // 10, nc))
-    cfn = jax.jit(jax.vmap(lambda u: (obj._constraints(u, a), jax.jacfwd(obj._constraints)(u, a))))
+    b = obj.bound_slots
+    cfn = jax.jit(jax.vmap(lambda u: (obj.constraints_fn(u, a, b),
+                                      jax.jacfwd(obj.constraints_fn)(u, a, b))))
     Uc = U[:nc]
     outs = [[], []]
     for s, e in _batches(nc, cb):
