@@ -20,32 +20,61 @@ import pandas as pd
 
 from ..errors import DataError, DataWarning
 
-__all__ = ["read_text", "split_rows", "numeric_columns", "Problems", "POLICIES", "check_policy"]
+__all__ = ["read_text", "split_rows", "numeric_columns", "Problems", "POLICIES", "check_policy",
+           "quote", "check_path"]
 
 POLICIES = ("raise", "drop")
 MAX_LISTED = 8
+MAX_QUOTED = 200  # characters of input text quoted in an error message
+
+
+def quote(value, limit=MAX_QUOTED) -> str:
+    """``repr(value)`` cut to about ``limit`` characters (error messages never echo a whole file)."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... (cut; {len(text)} characters)"
+
+
+def check_path(path, function: str):
+    """``path`` as a :class:`~pathlib.Path`; a clear TypeError for anything but str / os.PathLike."""
+    if isinstance(path, Path):
+        return path
+    if isinstance(path, str) or (hasattr(path, "__fspath__") and not isinstance(path, bytes)):
+        try:
+            return Path(path)
+        except TypeError:  # __fspath__ returned bytes or a non-string
+            pass
+    raise TypeError(f"{function}: path = {quote(path)} ({type(path).__name__}) is not a file path; "
+                    f"pass a str or os.PathLike (e.g. pathlib.Path) naming the file to read")
 _CONTROL = re.compile(r"[\x00-\x08\x0e-\x1f\x7f]")
 
 
 def check_policy(on_invalid) -> str:
-    if on_invalid not in POLICIES:
-        raise DataError(f"on_invalid = {on_invalid!r} is not a valid policy; valid: {POLICIES}")
+    if not isinstance(on_invalid, str) or on_invalid not in POLICIES:
+        raise DataError(f"on_invalid = {quote(on_invalid)} is not a valid policy; valid: {POLICIES}")
     return on_invalid
 
 
 def read_text(path, what="data file", max_bytes=2**31) -> str:
     """Return the text of ``path`` (UTF-8, BOM stripped) or raise a :class:`DataError` that says why not."""
-    path = Path(path)
-    if not path.exists():
-        raise DataError(f"{what} {str(path)!r} does not exist")
-    if not path.is_file():
-        raise DataError(f"{what} {str(path)!r} is not a regular file")
-    size = path.stat().st_size
+    path = check_path(path, f"reading a {what}")
+    try:
+        if not path.exists():
+            raise DataError(f"{what} {str(path)!r} does not exist")
+        if not path.is_file():
+            raise DataError(f"{what} {str(path)!r} is not a regular file")
+        size = path.stat().st_size
+    except OSError as e:  # a name too long, a permission on a parent folder
+        raise DataError(f"{what} {str(path)!r} could not be accessed: {e.strerror or e}") from e
     if size == 0:
         raise DataError(f"{what} {str(path)!r} is empty (0 bytes)")
     if size > max_bytes:
         raise DataError(f"{what} {str(path)!r} is {size} bytes; at most {max_bytes} are read")
-    raw = path.read_bytes()
+    try:
+        raw = path.read_bytes()
+    except OSError as e:  # permissions, a file removed meanwhile, an unreadable device
+        raise DataError(f"{what} {str(path)!r} could not be read: {e.strerror or e}") from e
     nul = raw.find(b"\x00")
     if nul >= 0:
         raise DataError(f"{what} {str(path)!r} is not a text file: NUL byte at offset {nul}")
@@ -173,7 +202,7 @@ def numeric_columns(rows: Rows, index: dict[str, int], problems: Problems) -> di
                 elif not tokens[i]:
                     problems.add(i, name, "empty value")
                 else:
-                    problems.add(i, name, f"{tokens[i]!r} is not a finite number")
+                    problems.add(i, name, f"{quote(tokens[i])} is not a finite number")
             values[bad] = np.nan
         out[name] = values
     return out

@@ -17,7 +17,8 @@ YAML form (every key but ``columns`` is optional; defaults shown)::
       #           m01 ... m33 and m01_sigma ... (0-based Mueller indices, m01 = F01/F00)
     delimiter: whitespace     # or "," ";" "\\t"
     comment: "#"
-    header: line              # line | comment (names on the last comment line) | none (give names:)
+    header: line              # line | comment (names on the last comment line before the data)
+                              # | none (give names:)
     names: []                 # column names when header: none
     angle_unit: deg           # deg | rad
     wavelength_unit: um       # um | nm
@@ -39,9 +40,11 @@ import difflib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from ..errors import ConfigError
+from ._text import quote
 
 __all__ = ["ColumnMap", "ELEMENTS", "QUANTITIES", "load_column_map"]
 
@@ -84,18 +87,37 @@ class ColumnMap:
     def __post_init__(self):
         where = "column map"
         for key, allowed in CHOICES.items():
-            if getattr(self, key) not in allowed:
-                raise ConfigError(f"{where}: {key} = {getattr(self, key)!r} is not allowed; "
+            if not isinstance(getattr(self, key), str) or getattr(self, key) not in allowed:
+                raise ConfigError(f"{where}: {key} = {quote(getattr(self, key))} is not allowed; "
                                   f"valid: {allowed}")
+        if not isinstance(self.columns, dict):
+            raise ConfigError(f"{where}: columns = {quote(self.columns)} must be a mapping of "
+                              f"quantity -> file column name, e.g. {{theta_i: zenith_in, theta_r: "
+                              f"zenith_out, f00: brdf}}")
         cols = dict(self.columns)
         for q in cols:
-            if q not in QUANTITIES:
+            if not isinstance(q, str) or q not in QUANTITIES:
                 close = difflib.get_close_matches(str(q), QUANTITIES, n=1)
                 hint = f" Did you mean {close[0]!r}?" if close else ""
-                raise ConfigError(f"{where}: columns has unknown quantity {q!r}; valid: "
+                raise ConfigError(f"{where}: columns has unknown quantity {quote(q)}; valid: "
                                   f"{', '.join(QUANTITIES[:8])}, m01..m33, m01_sigma..m33_sigma.{hint}")
             if not isinstance(cols[q], str) or not cols[q]:
-                raise ConfigError(f"{where}: columns.{q} = {cols[q]!r} must be a file column name")
+                raise ConfigError(f"{where}: columns.{q} = {quote(cols[q])} must be a file column "
+                                  f"name (a non-empty string; quote a numeric name in YAML: '1')")
+        if self.delimiter is not None and self.delimiter not in DELIMITERS.values():
+            raise ConfigError(f"{where}: delimiter = {quote(self.delimiter)} is not allowed; valid: "
+                              f"{list(DELIMITERS)}")
+        if self.comment is not None and not (isinstance(self.comment, str) and self.comment
+                                             and not self.comment.isspace()):
+            raise ConfigError(f"{where}: comment = {quote(self.comment)} must be a non-blank string "
+                              f"(the prefix of comment lines) or null")
+        if not isinstance(self.names, (list, tuple)) or not all(
+                isinstance(x, str) and x for x in self.names):
+            raise ConfigError(f"{where}: names = {quote(self.names)} must be a list of column names "
+                              f"(non-empty strings)")
+        if not isinstance(self.signed_zenith, bool):
+            raise ConfigError(f"{where}: signed_zenith = {quote(self.signed_zenith)} must be true or "
+                              f"false")
         missing = [q for q in REQUIRED if q not in cols]
         if missing:
             raise ConfigError(f"{where}: columns lacks the required quantities {missing}")
@@ -110,14 +132,18 @@ class ColumnMap:
                               f"wavelength (got column={cols.get('wavelength')!r}, "
                               f"constant={self.wavelength!r})")
         if self.wavelength is not None and not (isinstance(self.wavelength, (int, float))
+                                                and not isinstance(self.wavelength, bool)
+                                                and np.isfinite(self.wavelength)
                                                 and self.wavelength > 0):
-            raise ConfigError(f"{where}: wavelength = {self.wavelength!r} must be a positive number")
+            raise ConfigError(f"{where}: wavelength = {quote(self.wavelength)} must be a positive "
+                              f"number (in wavelength_unit)")
         if self.header == "none" and not self.names:
             raise ConfigError(f"{where}: header: none needs the column names in 'names'")
         for key in ("f00_rel_sigma", "m_sigma"):
             v = getattr(self, key)
-            if not (isinstance(v, (int, float)) and v > 0):
-                raise ConfigError(f"{where}: {key} = {v!r} must be a positive number")
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+                    and v > 0):
+                raise ConfigError(f"{where}: {key} = {quote(v)} must be a positive number")
         object.__setattr__(self, "columns", cols)
         object.__setattr__(self, "names", tuple(self.names))
 
@@ -127,15 +153,16 @@ class ColumnMap:
         if not isinstance(mapping, dict):
             raise ConfigError(f"{where} must be a mapping, got {type(mapping).__name__}")
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(mapping) - known)
+        unknown = sorted((k for k in mapping if k not in known), key=str)
         if unknown:
             close = difflib.get_close_matches(str(unknown[0]), sorted(known), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
-            raise ConfigError(f"{where}: unknown key(s) {unknown}; valid keys: {sorted(known)}.{hint}")
+            raise ConfigError(f"{where}: unknown key(s) {quote(unknown)}; valid keys: "
+                              f"{sorted(known)}.{hint}")
         kw = dict(mapping)
         if "delimiter" in kw:
-            if kw["delimiter"] not in DELIMITERS:
-                raise ConfigError(f"{where}: delimiter = {kw['delimiter']!r} is not allowed; "
+            if not isinstance(kw["delimiter"], str) or kw["delimiter"] not in DELIMITERS:
+                raise ConfigError(f"{where}: delimiter = {quote(kw['delimiter'])} is not allowed; "
                                   f"valid: {list(DELIMITERS)}")
             kw["delimiter"] = DELIMITERS[kw["delimiter"]]
         return cls(**kw)

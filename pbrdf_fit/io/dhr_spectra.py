@@ -6,7 +6,19 @@ convention; values as a fraction). Formats are in :data:`DHR_FORMATS`: ``"two-co
 whitespace, ``#`` comments, units from a header such as ``# Wavelength [nm], Reflectance [%]``) and
 ``"ecostress"`` (ECOSTRESS / ASTER spectral library: ``Key: value`` header, blank line, rows).
 Units are never guessed: they come from the file or the arguments, which must agree, and numbers
-that contradict the declared unit (percent vs fraction, nm vs µm) are an error.
+that contradict the declared unit are an error:
+
+* a wavelength outside 0.1–100 µm in the declared unit (:mod:`pbrdf_fit.io._units`; the message
+  says which unit it looks like: nm, µm, m or cm⁻¹); a header stating wavenumbers (cm⁻¹) is refused
+  (convert: λ/µm = 10⁴ / ν̃/cm⁻¹);
+* values declared a fraction whose maximum is above 1.5 (they look like percent).
+
+A stated unit is honoured, never rescaled against the file: values of 0.4–1.0 under a
+``[fraction]`` header are a DHR of 0.4–1.0, even if the author meant 0.4–1.0 % (a dark material):
+nothing in the numbers contradicts a fraction. The one ambiguous case is the reverse: values whose
+maximum is at most 1.5 declared *only by the header* as percent (a dark material, or a fraction
+under a copied ``[%]`` header) are refused until ``value_unit='percent'`` confirms them; stated as
+an argument, percent is read as percent (a maximum of 1.33 % is a DHR of 0.0133).
 """
 
 from __future__ import annotations
@@ -20,18 +32,20 @@ import pandas as pd
 
 from ..errors import DataError
 from ..registry import Registry
-from ._text import (MAX_LISTED, Problems, Rows, check_policy, check_widths, numeric_columns,
-                    read_text, split_rows)
+from ._text import (MAX_LISTED, Problems, Rows, check_path, check_policy, check_widths,
+                    numeric_columns, quote, read_text, split_rows)
+from ._units import UNIT_TO_UM, check_wavelengths
 
 __all__ = ["DHRSpectrum", "load_dhr_spectrum", "DHR_FORMATS", "WAVELENGTH_UNITS", "VALUE_UNITS"]
 
 WAVELENGTH_UNITS = ("nm", "um")  # "µm" is accepted as a spelling of "um"
 VALUE_UNITS = ("fraction", "percent")
 OVER_ONE_TOLERANCE = 0.05  # DHR in (1, 1.05] is kept and counted (metadata["n_above_one"])
-_LOOKS = {"nm": "nm", "um": "µm", "fraction": "a fraction", "percent": "percent"}
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
 _WL_UNIT = [("nm", re.compile(r"\bnm\b|\bnanomet(?:er|re)s?\b", re.I)),
-            ("um", re.compile(r"(?<![a-z])[uµμ]m\b|\bmicro(?:met(?:er|re)s?|ns?)\b", re.I))]
+            ("um", re.compile(r"(?<![a-z])[uµμ]m\b|\bmicro(?:met(?:er|re)s?|ns?)\b", re.I)),
+            ("cm-1", re.compile(r"\bcm\s*(?:-|\^-|⁻|\*\*-)\s*[1¹]|1\s*/\s*cm\b|\bwave\s*numbers?\b",
+                                re.I))]
 _VAL_UNIT = [("percent", re.compile(r"[\[(]\s*%\s*[\])]|\bpercent\b", re.I)),
              ("fraction", re.compile(r"\bfraction\b", re.I))]
 
@@ -147,7 +161,7 @@ def _detect_two_column(lines):
     for i, s in data:
         tokens = s.split(delim)
         if len(tokens) not in (2, 3) or not all(_NUMBER.match(t.strip()) for t in tokens):
-            return f"line {i} is not 2 or 3 numbers: {s[:60]!r}"
+            return f"line {i} is not 2 or 3 numbers: {quote(s[:60])}"
     return None
 
 
@@ -161,19 +175,28 @@ def _parse_two_column(text, path):
     header = [(n, c) for n, c in rows.comments if n < data[0][0]]
     out = _Parsed(rows, Path(path).stem,
                   {"header": [c for _, c in header], "delimiter": delim or "whitespace"})
-    for attr, table, words in (("wavelength_unit", _WL_UNIT, ("wavelength", "lambda", "λ")),
+    for attr, table, words in (("wavelength_unit", _WL_UNIT,
+                                ("wavelength", "lambda", "λ", "wavenumber", "wave number")),
                                ("value_unit", _VAL_UNIT, ("wavelength", "reflect", "dhr"))):
         stated = {}
         for n, c in header:
             if any(w in c.lower() for w in words) and _unit_in(c, table):
                 stated.setdefault(_unit_in(c, table), n)
         if len(stated) > 1 or "ambiguous" in stated:
-            raise DataError(f"{str(path)!r}, lines {sorted(stated.values())}: the header states "
+            raise DataError(f"{str(path)!r}, lines {sorted(stated.values())[:MAX_LISTED]}: the header states "
                             f"conflicting units ({attr}); fix the header, or delete it and pass "
                             f"{attr}=")
         if stated:
             setattr(out, attr, next(iter(stated)))
+    if out.wavelength_unit == "cm-1":
+        _refuse_wavenumbers(path, min(n for n, c in header if _unit_in(c, _WL_UNIT) == "cm-1"))
     return out
+
+
+def _refuse_wavenumbers(path, line):
+    raise DataError(f"{str(path)!r}, line {line}: the header states wavenumbers (cm⁻¹); DHR spectra "
+                    f"are read on a wavelength axis (nm or µm) only. Convert the first column "
+                    f"(λ in µm = 10⁴ / wavenumber in cm⁻¹) and state [nm] or [um] in the header.")
 
 
 def _detect_ecostress(lines):
@@ -197,7 +220,7 @@ def _parse_ecostress(text, path):
             header[last] += " " + line.strip()
         else:
             raise DataError(f"{str(path)!r}, line {i + 1}: expected an ECOSTRESS 'Key: value' "
-                            f"header line, found {line.strip()[:60]!r}")
+                            f"header line, found {quote(line.strip()[:60])}")
     get = {k.lower(): (v, where[k.lower()]) for k, v in header.items()}.get
     rows = split_rows("\n" * n_header + "\n".join(lines[n_header:]), path)  # keeps line numbers
     out = _Parsed(rows, get("name", ("",))[0] or Path(path).stem, {"header": header})
@@ -206,21 +229,27 @@ def _parse_ecostress(text, path):
         value, line = get(key, (None, None))
         if value is not None:
             unit = _unit_in(value, table)
+            if unit == "cm-1":
+                _refuse_wavenumbers(path, line)
             if unit in (None, "ambiguous"):
-                raise DataError(f"{str(path)!r}, line {line}: {key.title()} {value!r} names no "
+                raise DataError(f"{str(path)!r}, line {line}: {key.title()} {quote(value)} names no "
                                 f"unit known here (X: nanometers, micrometers; Y: percent, "
                                 f"fraction); fix the header")
             setattr(out, attr, unit)
     y_units, line = get("y units", ("reflectance", None))
     if "reflectance" not in y_units.lower():
-        raise DataError(f"{str(path)!r}, line {line}: Y Units {y_units!r} is not a reflectance")
+        raise DataError(f"{str(path)!r}, line {line}: Y Units {quote(y_units)} is not a reflectance")
     measurement, line = get("measurement", (None, None))
     if measurement:
         m = measurement.lower()
         if "bidirectional" in m or "hemispherical" not in m:
-            raise DataError(f"{str(path)!r}, line {line}: Measurement {measurement!r} is not a "
+            raise DataError(f"{str(path)!r}, line {line}: Measurement {quote(measurement)} is not a "
                             f"directional-hemispherical reflectance")
-        angle = re.search(r"\(\s*([0-9.]+)\s*deg", m)
+        angle = re.search(r"\(\s*([^\s()]*)\s*deg", m)
+        if angle and not (_NUMBER.match(angle.group(1)) and 0 <= float(angle.group(1)) < 90):
+            raise DataError(f"{str(path)!r}, line {line}: Measurement {quote(measurement)}: the "
+                            f"incidence angle {quote(angle.group(1))} is not a number of degrees in "
+                            f"[0, 90); fix the header, e.g. 'Directional (10 Degree) Hemispherical'")
         out.theta_i_deg = float(angle.group(1)) if angle else None
         out.specular_included = "diffuse" not in m
     out.declared = {k: get(k) for k in ("number of x values", "first x value", "last x value")
@@ -240,17 +269,21 @@ def _check_arguments(format, wavelength_unit, value_unit, theta_i_deg, specular_
     units = []
     for name, value, allowed in (("wavelength_unit", wavelength_unit, WAVELENGTH_UNITS),
                                  ("value_unit", value_unit, VALUE_UNITS)):
+        if value is not None and not isinstance(value, str):
+            raise TypeError(f"load_dhr_spectrum: {name} = {quote(value)} ({type(value).__name__}) "
+                            f"is not a unit name; allowed: {allowed}, or None to take it from the "
+                            f"file")
         value = "um" if value in ("µm", "μm") else value
         if value is not None and value not in allowed:
-            raise DataError(f"{name} = {value!r} is not valid; allowed: {allowed}, or None to take "
+            raise DataError(f"{name} = {quote(value)} is not valid; allowed: {allowed}, or None to take "
                             f"it from the file")
         units.append(value)
     if theta_i_deg is not None and (isinstance(theta_i_deg, bool) or not isinstance(
             theta_i_deg, (int, float, np.number)) or not 0.0 <= float(theta_i_deg) < 90.0):
-        raise DataError(f"theta_i_deg = {theta_i_deg!r} is not valid; allowed: degrees in [0, 90), "
+        raise DataError(f"theta_i_deg = {quote(theta_i_deg)} is not valid; allowed: degrees in [0, 90), "
                         f"or None")
     if not (specular_included is None or isinstance(specular_included, (bool, np.bool_))):
-        raise DataError(f"specular_included = {specular_included!r} is not valid; allowed: True, "
+        raise DataError(f"specular_included = {quote(specular_included)} is not valid; allowed: True, "
                         f"False or None")
     return units
 
@@ -284,30 +317,45 @@ def _check_declared(path, parsed, wl):
     rows = parsed.rows
     for key, (token, line) in parsed.declared.items():
         if key == "number of x values":
-            if not token.isdigit() or int(token) != len(rows.cells):
-                raise DataError(f"{str(path)!r}, line {line}: Number of X Values is {token!r} but "
+            if not re.fullmatch(r"[0-9]+", token) or int(token) != len(rows.cells):
+                raise DataError(f"{str(path)!r}, line {line}: Number of X Values is {quote(token)} but "
                                 f"{len(rows.cells)} data rows were read; rows are missing or extra")
             continue
         i = 0 if key == "first x value" else -1
         half = 0.5 * 10.0 ** -len(token.partition(".")[2]) if _NUMBER.match(token) else None
         if half is None or (np.isfinite(wl[i]) and abs(float(token) - wl[i]) > half * 1.001):
-            raise DataError(f"{str(path)!r}, line {line}: {key.title()} is {token!r} but the "
+            raise DataError(f"{str(path)!r}, line {line}: {key.title()} is {quote(token)} but the "
                             f"{'first' if i == 0 else 'last'} data row (line {rows.lines[i]}) has "
-                            f"{rows.cells[i][0]!r}; rows are missing or out of place")
+                            f"{quote(rows.cells[i][0])}; rows are missing or out of place")
 
 
-def _check_unit(path, rows, x, unit, column, limit):
-    """Raise if the largest value contradicts ``unit`` (above ``limit`` or not, by the unit)."""
+def _check_wavelength_unit(path, rows, wl, unit, from_argument):
+    """Every wavelength in 0.1–100 µm in the declared unit (:func:`~pbrdf_fit.io._units.check_wavelengths`)."""
+    fix = (f"Pass wavelength_unit={'um' if unit == 'nm' else 'nm'!r} if that is the unit, or "
+           f"convert the file." if from_argument else
+           "Fix the header (or delete its unit and pass wavelength_unit=), or convert the file.")
+    check_wavelengths(wl * UNIT_TO_UM[unit], unit,
+                      lambda i: f"{str(path)!r}, line {rows.lines[i]}, column 'wavelength'", fix)
+
+
+def _check_value_unit(path, rows, x, unit, from_argument, limit=1.5):
+    """Fraction with a maximum above ``limit``: an error (looks like percent). Percent with a maximum
+    at most ``limit`` stated only by the file: an error until ``value_unit='percent'`` confirms."""
     finite = np.flatnonzero(np.isfinite(x))
     if finite.size == 0:
         return
     i = finite[np.argmax(x[finite])]
-    other = {"um": "nm", "nm": "um", "fraction": "percent", "percent": "fraction"}[unit]
-    if (x[i] > limit) == (unit in ("um", "fraction")):
-        arg = "wavelength_unit" if column == "wavelength" else "value_unit"
-        raise DataError(f"{str(path)!r}, line {rows.lines[i]}, column {column!r}: declared "
-                        f"{_LOOKS[unit].removeprefix('a ')} but the largest value is {x[i]:g}: "
-                        f"this looks like {_LOOKS[other]}. Pass {arg}={other!r} or fix the header.")
+    where = f"{str(path)!r}, line {rows.lines[i]}, column 'value'"
+    if unit == "fraction" and x[i] > limit:
+        fix = ("Pass value_unit='percent' if that is the unit" if from_argument else
+               "Fix the header (or delete its unit and pass value_unit='percent')")
+        raise DataError(f"{where}: declared fraction but the largest value is {x[i]:g}: this "
+                        f"looks like percent. {fix}.")
+    if unit == "percent" and x[i] <= limit and not from_argument:
+        raise DataError(f"{where}: declared percent (by the file) but the largest value is "
+                        f"{x[i]:g}: this looks like a fraction. If it really is percent (a "
+                        f"DHR of at most {x[i] / 100:g}), pass value_unit='percent' to confirm; "
+                        f"if it is a fraction, fix the file's unit.")
 
 
 def load_dhr_spectrum(path, format=None, *, wavelength_unit=None, value_unit=None,
@@ -342,7 +390,11 @@ def load_dhr_spectrum(path, format=None, *, wavelength_unit=None, value_unit=Non
         For bad arguments or a bad file (naming file, line and column), for unsorted or duplicated
         wavelengths, and for units missing, contradicting the arguments or contradicted by the data.
     """
+    path = check_path(path, "load_dhr_spectrum")
     check_policy(on_invalid)
+    if format is not None and not isinstance(format, str):
+        raise TypeError(f"load_dhr_spectrum: format = {quote(format)} ({type(format).__name__}) is "
+                        f"not a format name; pass one of {list(DHR_FORMATS)} or None")
     wavelength_unit, value_unit = _check_arguments(format, wavelength_unit, value_unit,
                                                    theta_i_deg, specular_included)
     text = read_text(path, what="DHR spectrum file")
@@ -370,8 +422,8 @@ def load_dhr_spectrum(path, format=None, *, wavelength_unit=None, value_unit=Non
                    parsed.theta_i_deg)
     spec = _merge(path, "specular_included", None if specular_included is None
                   else bool(specular_included), parsed.specular_included)
-    _check_unit(path, rows, wl, wu, "wavelength", 100.0 if wu == "um" else 30.0)
-    _check_unit(path, rows, val, vu, "value", 1.5)
+    _check_wavelength_unit(path, rows, wl, wu, wavelength_unit is not None)
+    _check_value_unit(path, rows, val, vu, value_unit is not None)
 
     wl_nm = wl * (1000.0 if wu == "um" else 1.0)
     scale = 0.01 if vu == "percent" else 1.0

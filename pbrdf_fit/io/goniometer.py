@@ -36,6 +36,7 @@ import pandas as pd
 from .._io_util import atomic_path
 from ..errors import DataError
 from ._text import Problems
+from ._units import UNIT_TO_UM, check_radian_azimuths, check_wavelengths, check_zeniths
 from .column_map import ELEMENTS, ColumnMap
 
 __all__ = ["CANONICAL", "ELEMENT_TOLERANCE", "assemble", "element_columns", "table_geometry",
@@ -104,20 +105,64 @@ def _check_range(problems, values, name, lo, hi, unit):
     problems.add_mask(bad, name, lambda i: f"{float(values[i])!r} {unit} is outside [{lo:g}, {hi:g}] {unit}")
 
 
+def _check_units(cols, cmap: ColumnMap, problems: Problems, lam, wavelength_where, fix):
+    """File-level unit sanity (:mod:`pbrdf_fit.io._units`): raises whatever ``on_invalid`` says."""
+    path = repr(str(problems.path))
+    if "wavelength" in cols:
+        name = cmap.columns["wavelength"]
+        check_wavelengths(lam, cmap.wavelength_unit,
+                          lambda i: f"{path}, {problems.where} {problems.lines[i]}, column {name!r}",
+                          fix["wavelength"])
+    elif len(lam):
+        where = wavelength_where or f"{path}: the column map's constant wavelength"
+        check_wavelengths(lam[:1], cmap.wavelength_unit, lambda i: where, fix["wavelength"])
+    if cmap.angle_unit == "rad":
+        for q in ("theta_i", "theta_r"):
+            check_zeniths(cols[q], True, f"{path}, column {cmap.columns[q]!r} ({q})", fix["angle"])
+        for q in ("phi_i", "phi_r", "phi"):
+            if q in cols:
+                check_radian_azimuths(cols[q], f"{path}, column {cmap.columns[q]!r} ({q})",
+                                      fix["angle"])
+
+
+def _warn_radians(cols, cmap: ColumnMap, problems: Problems, keep, fix):
+    """Degrees whose every kept value is ≤ π/2 (not all 0): a DataWarning (``radians?``)."""
+    if cmap.angle_unit != "deg" or not keep.any():
+        return
+    for q in ("theta_i", "theta_r"):
+        check_zeniths(cols[q][keep], False, f"{str(problems.path)!r}, column "
+                      f"{cmap.columns[q]!r} ({q})", fix["angle"], stacklevel=6)
+
+
+FIX = {"wavelength": "State the wavelength unit that the numbers are in (column map "
+                     "wavelength_unit: nm or um; read with format='columns'), or convert the file.",
+       "angle": "If so, read it with format='columns' and a column map stating angle_unit: rad "
+                "(or: deg); otherwise convert the file."}
+
+
 def assemble(cols: dict, cmap: ColumnMap, problems: Problems, source: str,
-             check_phi: np.ndarray | None = None, extra: dict | None = None) -> pd.DataFrame:
+             check_phi: np.ndarray | None = None, extra: dict | None = None,
+             wavelength_where: str | None = None, fix: dict | None = None) -> pd.DataFrame:
     """Canonical table from numeric columns (canonical quantity names) of one file.
 
     Validates every row (angles in range, F00 ≥ 0, sigmas > 0, |m| ≤ 1.2, no duplicate geometry)
     and raises or drops according to ``problems.on_invalid``. ``check_phi`` (canonical files) is a
     stored ``phi_deg`` column to verify against the azimuths.
+
+    Unit sanity (:mod:`pbrdf_fit.io._units`) is file-level and raises under either policy: a
+    wavelength outside 0.1–100 µm (``wavelength_where`` locates a constant wavelength, e.g. a
+    header line), radian angles above 2π; degrees zeniths that all fit in π/2 warn (``radians?``).
+    ``fix`` words what to do next for ``"wavelength"`` and ``"angle"`` (default :data:`FIX`).
     """
+    fix = {**FIX, **(fix or {})}
     n = len(problems.lines)
     ti, pi, tr, pr = _directions(cols, cmap, n)
+    to_um = UNIT_TO_UM[cmap.wavelength_unit]
     if "wavelength" in cols:
-        lam = cols["wavelength"] * (1e-3 if cmap.wavelength_unit == "nm" else 1.0)
+        lam = cols["wavelength"] * to_um
     else:
-        lam = np.full(n, float(cmap.wavelength) * (1e-3 if cmap.wavelength_unit == "nm" else 1.0))
+        lam = np.full(n, float(cmap.wavelength) * to_um)
+    _check_units(cols, cmap, problems, lam, wavelength_where, fix)
     phi = wrap_degrees(pr - pi + 180.0)
     out = {"wavelength_um": lam, "theta_i_deg": ti, "phi_i_deg": pi, "theta_r_deg": tr,
            "phi_r_deg": pr, "phi_deg": phi}
@@ -155,6 +200,7 @@ def assemble(cols: dict, cmap: ColumnMap, problems: Problems, source: str,
     if extra:
         out.update(extra)
     keep = problems.finish()
+    _warn_radians(cols, cmap, problems, keep, fix)
     table = pd.DataFrame(out)
     if not keep.all():
         table = table[keep].reset_index(drop=True)

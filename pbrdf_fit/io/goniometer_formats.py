@@ -20,6 +20,7 @@ columns             any delimited text, described by a column map (YAML or mappi
 
 from __future__ import annotations
 
+import codecs
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,7 +31,8 @@ import pandas as pd
 
 from ..errors import DataError
 from ..registry import Registry
-from ._text import Problems, check_policy, check_widths, numeric_columns, read_text, split_rows
+from ._text import (Problems, check_path, check_policy, check_widths, numeric_columns, quote,
+                    read_text, split_rows)
 from .column_map import ELEMENTS, ColumnMap, load_column_map
 from .goniometer import CANONICAL, CSV_MAGIC, PROVENANCE, assemble
 
@@ -59,30 +61,38 @@ def _register(name, doc, sniff):
     return deco
 
 
-def _parse(path, cmap: ColumnMap, on_invalid, text=None, maxsplit=-1, extra=()):
-    """Tokenize ``path`` with ``cmap`` → (numeric columns, Problems, header names, extra string columns)."""
+def _parse(path, cmap: ColumnMap, on_invalid, text=None, maxsplit=-1, extra=(), header_at=None):
+    """Tokenize ``path`` with ``cmap`` → (numeric columns, Problems, header names, extra string columns).
+
+    ``header_at``: ``(line, names)`` of a header found by the format itself (overrides ``cmap.header``).
+    """
     text = read_text(path, "goniometer file") if text is None else text
     rows = split_rows(text, path, cmap.delimiter, cmap.comment, maxsplit)
-    if cmap.header == "line":
+    if header_at is not None:
+        header_line, names = header_at
+    elif cmap.header == "line":
         if not rows.cells:
             raise DataError(f"{str(path)!r}: no header line and no data rows")
         names, header_line = rows.cells[0], rows.lines[0]
         del rows.cells[0], rows.lines[0]
     elif cmap.header == "comment":
-        if not rows.comments:
-            raise DataError(f"{str(path)!r}: expected the column names on a {cmap.comment!r} line")
-        header_line, head = rows.comments[-1]
+        # the names are on the last comment line before the first data row (comments may follow)
+        before = [c for c in rows.comments if not rows.lines or c[0] < rows.lines[0]]
+        if not before:
+            raise DataError(f"{str(path)!r}: expected the column names on a {cmap.comment!r} line "
+                            f"before the first data row")
+        header_line, head = before[-1]
         names = head.split() if cmap.delimiter is None else [t.strip() for t in head.split(cmap.delimiter)]
     else:
         names, header_line = list(cmap.names), 0
     if len(set(names)) != len(names):
         dup = sorted({x for x in names if names.count(x) > 1})
-        raise DataError(f"{str(path)!r}, line {header_line}: duplicate column name(s) {dup}")
+        raise DataError(f"{str(path)!r}, line {header_line}: duplicate column name(s) {quote(dup)}")
     wanted = [*cmap.columns.values(), *extra]
     missing = [c for c in wanted if c not in names]
     if missing:
-        raise DataError(f"{str(path)!r}, line {header_line}: missing column(s) {missing}; the file "
-                        f"has {names}")
+        raise DataError(f"{str(path)!r}, line {header_line}: missing column(s) {quote(missing)}; "
+                        f"the file has {quote(names)}")
     if not rows.cells:
         raise DataError(f"{str(path)!r}: header found but no data rows")
     problems = Problems(Path(path), np.asarray(rows.lines), check_policy(on_invalid))
@@ -104,8 +114,8 @@ def _finish(table, fmt, path, names=(), used=()):
 def _canonical_map(names, where):
     unknown = [c for c in names if c not in _CANONICAL_ALL]
     if unknown:
-        raise DataError(f"{where}: unknown column(s) {unknown} for the canonical schema; allowed: "
-                        f"{_ALLOWED_TEXT}")
+        raise DataError(f"{where}: unknown column(s) {quote(unknown)} for the canonical schema; "
+                        f"allowed: {_ALLOWED_TEXT}")
     missing = [c for c in (*CANONICAL, *PROVENANCE) if c not in names]
     if missing:
         raise DataError(f"{where}: missing canonical column(s) {missing}")
@@ -120,6 +130,11 @@ def _canonical_map(names, where):
     return ColumnMap(columns=cols, delimiter=",")
 
 
+_CANONICAL_FIX = {"wavelength": "The canonical schema stores wavelength_um in µm: convert the column "
+                                "(or write the table with pbrdf_fit.write_goniometer from a "
+                                "correctly loaded table).",
+                  "angle": "The canonical schema stores degrees (theta_i_deg, theta_r_deg): if these "
+                           "are radians, convert them."}
 _CANONICAL_ALL = {*CANONICAL, *PROVENANCE, *ELEMENTS, *(f"{e}_sigma" for e in ELEMENTS)}
 _ALLOWED_TEXT = f"{', '.join(CANONICAL)}, m01..m33, m01_sigma..m33_sigma, {', '.join(PROVENANCE)}"
 
@@ -128,7 +143,7 @@ def _provenance(strings, problems):
     lines = pd.to_numeric(pd.Series(strings["source_line"], dtype=object), errors="coerce")
     bad = ~np.isfinite(lines.to_numpy(np.float64, na_value=np.nan))
     for i in np.flatnonzero(bad):
-        problems.add(i, "source_line", f"{strings['source_line'][i]!r} is not a line number")
+        problems.add(i, "source_line", f"{quote(strings['source_line'][i])} is not a line number")
     return {"source_line": np.nan_to_num(lines.to_numpy(np.float64, na_value=0)).astype(np.int64),
             "source_file": np.asarray(strings["source_file"], dtype=object)}
 
@@ -143,12 +158,13 @@ def _read_canonical_csv(path, on_invalid, cmap=None):
     names = [t.strip() for t in first[1].split(",")]
     cmap = _canonical_map(names, f"{str(path)!r}, line 2")
     if names[-1] != "source_file":
-        raise DataError(f"{str(path)!r}, line 2: 'source_file' must be the last column (got {names[-1]!r})")
+        raise DataError(f"{str(path)!r}, line 2: 'source_file' must be the last column (got "
+                        f"{quote(names[-1])})")
     cols, problems, names, strings = _parse(path, cmap, on_invalid, text=text,
                                            maxsplit=len(names) - 1, extra=("phi_deg", *PROVENANCE))
     phi = pd.to_numeric(pd.Series(strings["phi_deg"], dtype=object), errors="coerce")
     table = assemble(cols, cmap, problems, str(path), check_phi=phi.to_numpy(np.float64, na_value=np.nan),
-                     extra=_provenance(strings, problems))
+                     extra=_provenance(strings, problems), fix=_CANONICAL_FIX)
     return _finish(table, "canonical-csv", path, names, names)
 
 
@@ -167,16 +183,22 @@ def _read_canonical_parquet(path, on_invalid, cmap=None):
     cols = {}
     for q, c in cmap.columns.items():
         v = pd.to_numeric(frame[c], errors="coerce").to_numpy(np.float64, na_value=np.nan)
-        problems.add_mask(~np.isfinite(v), q, lambda i, c=c: f"{frame[c].iloc[i]!r} is not a finite number")
+        problems.add_mask(~np.isfinite(v), q,
+                          lambda i, c=c: f"{quote(frame[c].iloc[i])} is not a finite number")
         cols[q] = v
     strings = {c: frame[c].astype(str).tolist() for c in PROVENANCE}
     phi = pd.to_numeric(frame["phi_deg"], errors="coerce").to_numpy(np.float64, na_value=np.nan)
-    table = assemble(cols, cmap, problems, str(path), check_phi=phi, extra=_provenance(strings, problems))
+    table = assemble(cols, cmap, problems, str(path), check_phi=phi, extra=_provenance(strings, problems),
+                     fix=_CANONICAL_FIX)
     return _finish(table, "canonical-parquet", path, names, names)
 
 
 # --------------------------------------------------------------------------- NIST
 _NIST_HEAD = ("lambda", "thetai", "phi", "thetar", "phir", "f_r11")
+_NIST_FIX = {"wavelength": "The NIST format stores 'lambda' in µm: convert the column, or read the "
+                           "file with format='columns' and a column map stating wavelength_unit.",
+             "angle": "The NIST format stores degrees: if these are radians, read the file with "
+                      "format='columns' and a column map stating angle_unit: rad."}
 
 
 def _nist_sniff(head: bytes) -> bool:
@@ -199,13 +221,20 @@ def _read_nist(path, on_invalid, cmap=None):
     # NIST stores θi < 0 with φi = 0 for a source at azimuth 180° (data README): signed zenith
     cmap = ColumnMap(columns=cols, delimiter=",", signed_zenith=True, azimuth="source")
     parsed, problems, names, _ = _parse(path, cmap, on_invalid, text=text)
-    table = assemble(parsed, cmap, problems, Path(path).name)
+    table = assemble(parsed, cmap, problems, Path(path).name, fix=_NIST_FIX)
     return _finish(table, "nist-mueller-csv", path, names, cols.values())
 
 
 # --------------------------------------------------------------------------- Scatterworks
 _SW_NAMES = ["phi_i", "theta_i", "phi_o", "theta_o", "brdf"]
-_SW_LAMBDA = re.compile(r"lambda\s*=\s*([0-9.]+)\s*(nm|um|µm)", re.IGNORECASE)
+_SW_LAMBDA = re.compile(r"\blambda\s*=", re.IGNORECASE)
+# the value and unit after "lambda =": a number-like token (validated apart) and a unit word
+_SW_VALUE = re.compile(r"\blambda\s*=\s*([^\s,;a-df-zA-DF-Zµμ]*)\s*([^\s,;()]*)", re.IGNORECASE)
+_SW_UNITS = {"nm": "nm", "um": "um", "µm": "um", "μm": "um"}
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_SW_FIX = {"wavelength": "Fix the header's 'lambda = <value> nm' line (units: nm, um), or read the "
+                         "file with format='columns' and a constant wavelength.",
+           "angle": "If so, read it with format='columns' and a column map stating angle_unit: rad."}
 
 
 def _sw_sniff(head: bytes) -> bool:
@@ -214,47 +243,81 @@ def _sw_sniff(head: bytes) -> bool:
                if line.startswith("#"))
 
 
+def _sw_wavelength(path, header):
+    """(value, unit, where) from the one ``lambda = <value> <unit>`` header line."""
+    found = [(n, c) for n, c in header if _SW_LAMBDA.search(c)]
+    if len(found) != 1:
+        lines = f" (lines {[n for n, _ in found][:8]})" if found else ""
+        raise DataError(f"{str(path)!r}: expected one 'lambda = <value> nm' header line, found "
+                        f"{len(found)}{lines}; read it with format='columns' and a constant "
+                        f"wavelength")
+    n, line = found[0]
+    value, unit = _SW_VALUE.search(line).groups()
+    unit = unit.rstrip(".")  # "lambda = 532 nm." ends a sentence
+    where = f"{str(path)!r}, line {n}: header {quote(line.strip())}"
+    if not _NUMBER.fullmatch(value):
+        raise DataError(f"{where}: {quote(value)} is not a number; expected 'lambda = <value> "
+                        f"<unit>' such as 'lambda = 532 nm'. Fix the header line.")
+    if not float(value) > 0:
+        raise DataError(f"{where}: wavelength {quote(value)} is not positive. Fix the header line.")
+    if unit.lower() not in _SW_UNITS and unit not in _SW_UNITS:
+        raise DataError(f"{where}: wavelength unit {quote(unit)} is not allowed; valid: nm, um "
+                        f"(or µm). Fix the header line.")
+    return float(value), _SW_UNITS.get(unit, _SW_UNITS.get(unit.lower())), where
+
+
 @_register("scatterworks-text", "Scatterworks goniometer text (phi = zenith, theta = azimuth)",
            _sw_sniff)
 def _read_scatterworks(path, on_invalid, cmap=None):
     text = read_text(path, "goniometer file")
-    header = [line for line in text.splitlines() if line.startswith("#")]
-    found = [m for line in header if (m := _SW_LAMBDA.search(line))]
-    if len(found) != 1:
-        raise DataError(f"{str(path)!r}: expected one 'lambda = <value> nm' header line, found "
-                        f"{len(found)}; read it with format='columns' and a constant wavelength")
-    value, unit = found[0].groups()
+    header = [(n, line) for n, line in enumerate(text.split("\n"), start=1)
+              if line.lstrip().startswith("#")]
+    value, unit, where = _sw_wavelength(path, header)
+    names_at = [n for n, line in header if line.strip().lstrip("#").split() == _SW_NAMES]
+    if not names_at:
+        raise DataError(f"{str(path)!r}: no '# {' '.join(_SW_NAMES)}' column header line; read it "
+                        f"with format='columns' and a column map")
     # the header calls the zeniths phi and the azimuths theta: map them explicitly
     cmap = ColumnMap(columns={"theta_i": "phi_i", "phi_i": "theta_i", "theta_r": "phi_o",
                               "phi_r": "theta_o", "f00": "brdf"},
-                     header="comment", wavelength=float(value),
-                     wavelength_unit="nm" if unit.lower() == "nm" else "um",
+                     header="comment", wavelength=value, wavelength_unit=unit,
                      signed_zenith=True, azimuth="source")
-    parsed, problems, names, _ = _parse(path, cmap, on_invalid, text=text)
-    table = assemble(parsed, cmap, problems, Path(path).name)
+    parsed, problems, names, _ = _parse(path, cmap, on_invalid, text=text,
+                                        header_at=(names_at[0], list(_SW_NAMES)))
+    table = assemble(parsed, cmap, problems, Path(path).name, wavelength_where=where, fix=_SW_FIX)
     return _finish(table, "scatterworks-text", path, names, cmap.columns.values())
 
 
 # --------------------------------------------------------------------------- generic
+_COLUMNS_FIX = {"wavelength": "Set the column map's wavelength_unit (nm or um) to the unit the numbers "
+                              "are in, or convert the file.",
+                "angle": "If so, set the column map's angle_unit to rad (or deg)."}
+
+
 @_register("columns", "any delimited text described by a column map", None)
 def _read_columns(path, on_invalid, cmap=None):
     if cmap is None:
         raise DataError(f"{str(path)!r}: format='columns' needs column_map= (a mapping or a YAML "
                         "file; see pbrdf_fit.io.column_map)")
     parsed, problems, names, _ = _parse(path, cmap, on_invalid)
-    table = assemble(parsed, cmap, problems, Path(path).name)
+    table = assemble(parsed, cmap, problems, Path(path).name, fix=_COLUMNS_FIX)
     return _finish(table, "columns", path, names, cmap.columns.values())
 
 
 def detect_format(path) -> str:
     """Name of the one format whose signature matches ``path``; a DataError if none or several do."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(f"goniometer file {str(path)!r} does not exist")
-    with open(path, "rb") as fh:
-        head = fh.read(SNIFF_BYTES)
+    path = check_path(path, "detect_format")
+    try:
+        if not path.is_file():
+            raise DataError(f"goniometer file {str(path)!r} does not exist"
+                            + (" (it is a folder)" if path.is_dir() else ""))
+        with open(path, "rb") as fh:
+            head = fh.read(SNIFF_BYTES)
+    except OSError as e:
+        raise DataError(f"goniometer file {str(path)!r} could not be read: {e.strerror or e}") from e
     if not head:
         raise DataError(f"goniometer file {str(path)!r} is empty (0 bytes)")
+    head = head.removeprefix(codecs.BOM_UTF8)  # a UTF-8 byte-order mark is not part of a signature
     hits = [f.name for f in GONIOMETER_FORMATS.values() if f.sniff is not None and f.sniff(head)]
     if len(hits) == 1:
         return hits[0]
@@ -288,7 +351,11 @@ def load_goniometer(path, format=None, *, column_map=None, on_invalid="raise") -
     pandas.DataFrame
         ``attrs`` holds ``format``, ``source``, ``uncertainty``, ``dropped_rows``, ``unmapped_columns``.
     """
+    path = check_path(path, "load_goniometer")
     check_policy(on_invalid)
+    if format is not None and not isinstance(format, str):
+        raise TypeError(f"load_goniometer: format = {quote(format)} ({type(format).__name__}) is "
+                        f"not a format name; pass one of {list(GONIOMETER_FORMATS)} or None")
     if format is None:
         format = "columns" if column_map is not None else detect_format(path)
     fmt = GONIOMETER_FORMATS.get_checked(format)
