@@ -28,4 +28,6 @@ class FitError(PbrdfError, RuntimeError):
 
 
 class DataWarning(UserWarning):
-    """Rows were dropped from input data under a documented policy (the message gives the count)."""
+    """Input data was accepted with a caveat: rows dropped under a documented policy (the message
+    gives the count), or numbers that look like another unit than the stated one (zenith angles
+    read in degrees that all fit in π/2: ``radians?``)."""

@@ -8,11 +8,13 @@ hold and say which unit they look like.
   (0.1–100 µm, vacuum UV to far IR). A value outside is a :class:`~pbrdf_fit.errors.DataError`
   naming the file, line and column, the value, and each common unit (nm, µm, m, cm⁻¹ wavenumber)
   that would put it in range: 632.8 "µm" → "looks like nm (632.8 nm = 0.6328 µm)".
-  Not detectable by range: wavenumbers (cm⁻¹) read as nm land at 10/x µm, inside the range for
-  every x ≥ 0.1 (15,803 cm⁻¹ read as nm is 15.8 µm); only a header that says cm⁻¹ catches those.
-* :func:`check_zeniths`: a zenith column stated in degrees whose every value satisfies
-  |θ| ≤ π/2 (and not all 0) gets a :class:`~pbrdf_fit.errors.DataWarning` (``radians?``): it may
-  be genuine near-normal data, so it is not an error. A column stated in radians with a value
+  Not detectable by range: wavenumbers (cm⁻¹) read as nm land at 10/λ µm, inside the range for
+  every true λ inside it (15,803 cm⁻¹, λ = 0.6328 µm, read as nm is 15.8 µm); only a header that
+  says cm⁻¹ catches those.
+* :func:`radian_like` / :func:`warn_radians`: a zenith column read in degrees whose every value
+  satisfies |θ| ≤ π/2 (and not all 0) gets one :class:`~pbrdf_fit.errors.DataWarning`
+  (``all θ ≤ 1.57°: radians?``): it may be genuine near-normal data, so it is not an error.
+  :func:`check_zeniths` / :func:`check_radian_azimuths`: a column stated in radians with a value
   |θ| > 2π cannot be radians at all: a DataError (``looks like degrees``).
 """
 
@@ -26,11 +28,12 @@ from ..errors import DataError, DataWarning
 from ._text import MAX_LISTED
 
 __all__ = ["WAVELENGTH_RANGE_UM", "UNIT_TO_UM", "wavelength_suggestions", "check_wavelengths",
-           "check_zeniths", "check_radian_azimuths"]
+           "check_zeniths", "check_radian_azimuths", "radian_like", "warn_radians"]
 
 WAVELENGTH_RANGE_UM = (0.1, 100.0)
 UNIT_TO_UM = {"um": 1.0, "nm": 1e-3}  # the wavelength units the loaders read
-_LABEL = {"um": "µm", "nm": "nm", "m": "m", "cm-1": "cm⁻¹ (wavenumber)"}
+_LABEL = {"um": "µm", "nm": "nm", "m": "m", "cm-1": "cm⁻¹ wavenumbers"}
+_SYMBOL = {"um": "µm", "nm": "nm", "m": "m", "cm-1": "cm⁻¹"}
 # each candidate: raw number -> µm
 _CANDIDATES = {"nm": lambda x: x * 1e-3, "um": lambda x: x, "m": lambda x: x * 1e6,
                "cm-1": lambda x: 1e4 / x}
@@ -58,7 +61,7 @@ def _looks_like(raw: float, stated: str) -> str:
     if not hits:
         return "no common unit (nm, µm, m, cm⁻¹) puts it in that range"
     return "this looks like " + " or ".join(
-        f"{_LABEL[u]} ({raw:g} {_LABEL[u].split()[0]}" + ("" if u == "um" else f" = {um:.6g} µm")
+        f"{_LABEL[u]} ({raw:g} {_SYMBOL[u]}" + ("" if u == "um" else f" = {um:.6g} µm")
         + ")" for u, um in hits)
 
 
@@ -79,33 +82,48 @@ def check_wavelengths(values_um, stated: str, where, fix: str, count_what="rows"
     unit = _LABEL[stated]
     also = ""
     if bad.size > 1:
-        others = ", ".join(f"{lam[j] / UNIT_TO_UM[stated]:g}" for j in bad[:MAX_LISTED] if j != i)
-        also = f" ({bad.size} of {lam.size} {count_what} are outside; also {others}" + (
-            ", ..." if bad.size > MAX_LISTED else "") + ")"
+        distinct = [float(x) for x in np.unique(lam[bad] / UNIT_TO_UM[stated]) if x != raw]
+        others = "; also " + ", ".join(f"{x:g}" for x in distinct[:MAX_LISTED]) + (
+            ", ..." if len(distinct) > MAX_LISTED else "") if distinct else ""
+        also = f" ({bad.size} of {lam.size} {count_what} are outside{others})"
     converted = f"{raw:g} {unit}" if stated == "um" else f"{raw:g} {unit} = {lam[i]:.6g} µm"
     raise DataError(f"{where(i)}: declared {unit} but the wavelength {converted} is outside the "
                     f"plausible range [{lo:g}, {hi:g}] µm{also}: {_looks_like(raw, stated)}. {fix}")
 
 
-def check_zeniths(values, stated_rad: bool, where: str, fix: str, stacklevel: int = 3) -> None:
-    """Zenith column sanity: degrees that all fit in π/2 warn (``radians?``); radians above 2π raise.
+def check_zeniths(values, stated_rad: bool, where: str, fix: str) -> None:
+    """A zenith column stated in radians cannot exceed 2π in magnitude (else: degrees; DataError).
 
     ``values``: the column as read from the file (its own unit); ``where``: file and column text.
     """
     v = np.abs(np.asarray(values, dtype=np.float64))
     v = v[np.isfinite(v)]
+    if stated_rad and v.size and float(v.max()) > 2 * np.pi + 1e-9:
+        raise DataError(f"{where}: declared radians but a zenith angle is {float(v.max()):g} rad "
+                        f"(more than 2π): this looks like degrees. {fix}")
+
+
+def radian_like(values) -> float | None:
+    """The largest |θ| of a degrees column if every finite value is ≤ π/2 and not all are 0
+    (the column looks like radians), else ``None``."""
+    v = np.abs(np.asarray(values, dtype=np.float64))
+    v = v[np.isfinite(v)]
     if v.size == 0:
-        return
+        return None
     top = float(v.max())
-    if stated_rad:
-        if top > 2 * np.pi + 1e-9:
-            raise DataError(f"{where}: declared radians but a zenith angle is {top:g} rad (more "
-                            f"than 2π): this looks like degrees. {fix}")
+    return top if 0.0 < top <= np.pi / 2 else None
+
+
+def warn_radians(path: str, columns: dict, fix: str, stacklevel: int) -> None:
+    """One DataWarning for the degrees zenith columns ``{label: (largest, count)}`` that look
+    like radians (see :func:`radian_like`)."""
+    if not columns:
         return
-    if 0.0 < top <= np.pi / 2:
-        warnings.warn(f"{where}: all θ ≤ 1.57°: radians? Every one of the {v.size} zenith values "
-                      f"is at most π/2 (largest {top:g}°) although the angles are read in "
-                      f"degrees. {fix}", DataWarning, stacklevel=stacklevel)
+    what = ", ".join(f"column {label} ({n} values, largest {top:g}°)"
+                     for label, (top, n) in columns.items())
+    warnings.warn(f"{path}: all θ ≤ 1.57°: radians? Every zenith value of {what} is at most π/2 "
+                  f"although the angles are read in degrees. {fix}", DataWarning,
+                  stacklevel=stacklevel + 1)
 
 
 def check_radian_azimuths(values, where: str, fix: str) -> None:

@@ -36,7 +36,8 @@ import pandas as pd
 from .._io_util import atomic_path
 from ..errors import DataError
 from ._text import Problems
-from ._units import UNIT_TO_UM, check_radian_azimuths, check_wavelengths, check_zeniths
+from ._units import (UNIT_TO_UM, check_radian_azimuths, check_wavelengths, check_zeniths,
+                     radian_like, warn_radians)
 from .column_map import ELEMENTS, ColumnMap
 
 __all__ = ["CANONICAL", "ELEMENT_TOLERANCE", "assemble", "element_columns", "table_geometry",
@@ -126,12 +127,15 @@ def _check_units(cols, cmap: ColumnMap, problems: Problems, lam, wavelength_wher
 
 
 def _warn_radians(cols, cmap: ColumnMap, problems: Problems, keep, fix):
-    """Degrees whose every kept value is ≤ π/2 (not all 0): a DataWarning (``radians?``)."""
+    """Degrees whose every kept value is ≤ π/2 (not all 0): one DataWarning (``radians?``)."""
     if cmap.angle_unit != "deg" or not keep.any():
         return
+    suspects = {}
     for q in ("theta_i", "theta_r"):
-        check_zeniths(cols[q][keep], False, f"{str(problems.path)!r}, column "
-                      f"{cmap.columns[q]!r} ({q})", fix["angle"], stacklevel=6)
+        top = radian_like(cols[q][keep])
+        if top is not None:
+            suspects[f"{cmap.columns[q]!r} ({q})"] = (top, int(np.isfinite(cols[q][keep]).sum()))
+    warn_radians(repr(str(problems.path)), suspects, fix["angle"], stacklevel=5)
 
 
 FIX = {"wavelength": "State the wavelength unit that the numbers are in (column map "
