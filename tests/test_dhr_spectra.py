@@ -317,3 +317,105 @@ def test_fuzz_drop_accounts_for_every_row(tmp_path, raw):
     assert len(s) + n_dropped == data_lines(raw)
     assert s.metadata["n_dropped"] == n_dropped
     assert isinstance(s.to_frame(), pd.DataFrame)
+
+
+# --- unit sanity --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("text, line, match", [
+    ("# Wavelength [um], Reflectance\n0.5 0.9\n632.8 0.9\n", 3,
+     r"declared µm but the wavelength 632\.8 µm is outside the plausible range \[0\.1, 100\] µm: "
+     r"this looks like nm \(632\.8 nm = 0\.6328 µm\)"),
+    ("# Wavelength [um], Reflectance\n5e-07 0.9\n6.328e-07 0.9\n", 3,
+     r"\(2 of 2 rows are outside; also 5e-07\): this looks like m \(6\.328e-07 m = 0\.6328 µm\)"),
+    ("# Wavelength [um], Reflectance\n15803 0.9\n20000 0.9\n", 3,
+     r"cm⁻¹ wavenumbers \(20000 cm⁻¹ = 0\.5 µm\)"),
+    ("# Wavelength [nm], Reflectance\n532 0.9\n0.6328 0.9\n", 3,
+     r"declared nm but the wavelength 0\.6328 nm = 0\.0006328 µm .*looks like µm \(0\.6328 µm\). "
+     r"Fix the header"),
+])
+def test_wavelength_in_another_unit_names_the_likely_unit(tmp_path, text, line, match):
+    raises_at(write(tmp_path, text), line, match, **FRACTION)
+
+
+def test_wavelength_argument_in_the_wrong_unit_says_which_to_pass(tmp_path):
+    path = write(tmp_path, "400 0.9\n500 0.92\n")
+    raises_at(path, 3, r"declared µm but the wavelength 500 µm .*looks like nm .*Pass "
+                       r"wavelength_unit='nm'", wavelength_unit="um", **FRACTION)
+
+
+@pytest.mark.parametrize("header", ["# Wavenumber [cm-1], Reflectance",
+                                    "# Wavelength (cm^-1), DHR", "# wave number [1/cm], R"])
+def test_wavenumber_header_is_refused(tmp_path, header):
+    path = write(tmp_path, f"{header}\n4000 0.9\n5000 0.92\n")
+    raises_at(path, 1, r"the header states wavenumbers \(cm⁻¹\).*10⁴ / wavenumber", **FRACTION)
+
+
+def test_ecostress_wavenumber_x_units_are_refused(tmp_path):
+    text = ECOSTRESS.read_text().replace("X Units: Wavelength (micrometers)",
+                                         "X Units: Wavenumber (cm-1)")
+    raises_at(write(tmp_path, text, "eco.txt"), 16, r"wavenumbers")
+
+
+def test_dark_percent_loads_when_the_unit_is_stated_as_an_argument(tmp_path):
+    """1.33 % at most: read as percent when value_unit='percent' says so (header or not)."""
+    rows = "400 0.40\n500 0.91\n600 1.33\n"
+    for text in (rows, "# Wavelength [nm], Reflectance [%]\n" + rows):
+        s = load_dhr_spectrum(write(tmp_path, text), wavelength_unit="nm", value_unit="percent")
+        assert s.values == pytest.approx([0.004, 0.0091, 0.0133], rel=1e-12)
+        assert s.metadata["file_value_unit"] == "percent" and s.metadata["max_value"] == 0.0133
+    # stated only by the header, a maximum of 1.33 is as likely a fraction under a copied [%]
+    raises_at(write(tmp_path, "# Wavelength [nm], Reflectance [%]\n" + rows), 4,
+              r"declared percent \(by the file\) but the largest value is 1\.33: this looks like a "
+              r"fraction\. If it really is percent .* pass value_unit='percent' to confirm")
+
+
+def test_stated_fraction_is_honoured_never_rescaled(tmp_path):
+    """0.4–1.0 under [fraction] is a DHR of 0.4–1.0 (even if someone meant percent): a fraction
+    in that range is plausible, so the stated unit stands (module docstring)."""
+    path = write(tmp_path, "# Wavelength [nm], Reflectance [fraction]\n400 0.4\n500 0.7\n600 1.0\n")
+    s = load_dhr_spectrum(path)
+    assert s.values == pytest.approx([0.4, 0.7, 1.0]) and s.metadata["file_value_unit"] == "fraction"
+    raises_at(path, None, "value_unit='percent' was passed but the file states 'fraction'",
+              value_unit="percent")
+
+
+@pytest.mark.parametrize("old, new, line, match", [
+    ("(10 Degree)", "(1.2.3 Degree)", 13, r"incidence angle '1\.2\.3' is not a number of degrees"),
+    ("(10 Degree)", "(. Degree)", 13, r"incidence angle '\.' is not a number"),
+    ("(10 Degree)", "(95 Degree)", 13, r"incidence angle '95' is not a number of degrees in \[0, 90\)"),
+    ("First X Value: 2.5000", "First X Value: 2.5.0", 18, r"First X Value is '2\.5\.0'"),
+    ("First X Value: 2.5000", "First X Value: 5..3", 18, r"First X Value is '5\.\.3'"),
+    ("Number of X Values: 40", "Number of X Values: 4.0", 20, r"Number of X Values is '4\.0'"),
+    ("Number of X Values: 40", "Number of X Values: ²", 20, r"Number of X Values is '²'"),
+])
+def test_ecostress_malformed_header_numbers_name_the_line(tmp_path, old, new, line, match):
+    text = ECOSTRESS.read_text()
+    assert old in text
+    raises_at(write(tmp_path, text.replace(old, new), "eco.txt"), line, match)
+
+
+@pytest.mark.parametrize("path", [5, None, 3.5, b"spec.txt", ["spec.txt"]])
+def test_path_that_is_not_a_path_is_a_type_error(path):
+    with pytest.raises(TypeError, match=rf"load_dhr_spectrum: path = .* \({type(path).__name__}\) "
+                                        r"is not a file path; pass a str or os.PathLike"):
+        load_dhr_spectrum(path)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"format": 5}, r"format = 5 \(int\) is not a format name; pass one of \['two-column', 'ecostress'\]"),
+    ({"wavelength_unit": 5}, r"wavelength_unit = 5 \(int\) is not a unit name"),
+    ({"value_unit": ["percent"]}, r"value_unit = \['percent'\] \(list\) is not a unit name"),
+    ({"on_invalid": ["raise"]}, r"on_invalid = \['raise'\] is not a valid policy"),
+])
+def test_arguments_of_the_wrong_type_say_so(tmp_path, kw, match):
+    with pytest.raises((TypeError, DataError), match=match):
+        load_dhr_spectrum(write(tmp_path, GOOD), **kw)
+
+
+def test_long_bad_values_are_quoted_capped(tmp_path):
+    with pytest.raises(DataError) as e:
+        load_dhr_spectrum(write(tmp_path, GOOD), value_unit="p" * 5000)
+    assert "(cut; 5002 characters)" in str(e.value) and len(str(e.value)) < 400
+    msg = raises_at(write(tmp_path, GOOD.replace("500 0.92", "500 " + "9" * 3000 + "x")), 3,
+                    r"is not a finite number", **FRACTION)
+    assert len(msg) < 700

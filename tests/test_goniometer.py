@@ -293,3 +293,195 @@ def test_public_api_is_exported():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert "nist-mueller-csv" in pf.GONIOMETER_FORMATS
+
+
+# ----------------------------------------------------------------------------- unit sanity
+@pytest.mark.parametrize("value, looks", [
+    ("632.8", r"this looks like nm \(632\.8 nm = 0\.6328 µm\)"),
+    ("6.328e-07", r"this looks like m \(6\.328e-07 m = 0\.6328 µm\)"),
+    ("15803", r"cm⁻¹ wavenumbers \(15803 cm⁻¹ = 0\.632791 µm\)"),
+])
+@pytest.mark.parametrize("policy", ["raise", "drop"])
+def test_wavelength_in_another_unit_is_refused_with_the_likely_unit(tmp_path, value, looks, policy):
+    """One row in nm, m or cm⁻¹ among µm rows: a file-level DataError under either policy."""
+    p = _write(tmp_path, GOOD.replace("0.532,-30,0,40", f"{value},-30,0,40"))
+    with pytest.raises(DataError, match=rf"bad\.csv', line 3, column 'lambda': declared µm but the "
+                                        rf"wavelength {value} µm is outside the plausible range "
+                                        rf"\[0\.1, 100\] µm: .*{looks}"):
+        load_goniometer(p, on_invalid=policy)
+
+
+def test_every_out_of_range_wavelength_is_counted(tmp_path):
+    p = _write(tmp_path, GOOD.replace("0.532", "532"))
+    with pytest.raises(DataError, match=r"line 2, column 'lambda'.*\(3 of 3 rows are outside\)"):
+        load_goniometer(p)
+
+
+def test_column_map_wavelength_unit_is_checked(tmp_path):
+    p = _write(tmp_path, "wl ti tr f\n0.6328 10 20 0.5\n1.06 10 30 0.4\n", "m.txt")
+    cmap = {"columns": {"wavelength": "wl", "theta_i": "ti", "theta_r": "tr", "f00": "f"},
+            "wavelength_unit": "nm"}
+    with pytest.raises(DataError, match=r"m\.txt', line 3, column 'wl': declared nm but the "
+                                        r"wavelength 1\.06 nm = 0\.00106 µm is outside the plausible "
+                                        r"range \[0\.1, 100\] µm \(2 of 2 rows are outside; also "
+                                        r"0\.6328\): this looks like µm \(1\.06 µm\)\. Set the column "
+                                        r"map's wavelength_unit"):
+        load_goniometer(p, column_map=cmap)
+    const = {"columns": {"theta_i": "ti", "theta_r": "tr", "f00": "f"}, "wavelength": 632.8}
+    with pytest.raises(DataError, match=r"m\.txt': the column map's constant wavelength: declared "
+                                        r"µm but the wavelength 632\.8 µm .*looks like nm"):
+        load_goniometer(p, column_map=const)
+
+
+SW = """# Scatterworks-style file
+# and is at a wavelength lambda = 532 nm
+#
+# phi_i     theta_i     phi_o     theta_o     brdf
+30.00     -180.00     -40.00     0.00     1.0e-02
+30.00     -180.00     10.00     0.00     2.0e-02
+30.00     -180.00     30.00     0.00     5.0e-01
+"""
+
+
+def test_scatterworks_header_wavelength_in_the_wrong_unit_is_refused(tmp_path):
+    p = _write(tmp_path, SW.replace("532 nm", "0.532 nm"), "sw.txt")
+    with pytest.raises(DataError, match=r"sw\.txt', line 2: header '# and is at a wavelength "
+                                        r"lambda = 0\.532 nm': declared nm but the wavelength "
+                                        r"0\.532 nm = 0\.000532 µm is outside .* looks like µm"):
+        load_goniometer(p)
+    assert load_goniometer(_write(tmp_path, SW.replace("532 nm", "0.532 µm"), "um.txt"))[
+        "wavelength_um"].tolist() == [0.532] * 3
+
+
+@pytest.mark.parametrize("bad", ["1.2.3", ".", "5..3", "", "1e", "--5", "0x20"])
+def test_malformed_scatterworks_header_number_names_the_line(tmp_path, bad):
+    p = _write(tmp_path, SW.replace("532 nm", f"{bad} nm"), "sw.txt")
+    with pytest.raises(DataError, match=r"sw\.txt', line 2: header .*(is not a number|unit .* is "
+                                        r"not allowed)"):
+        load_goniometer(p)
+
+
+def test_scatterworks_unit_and_count_problems(tmp_path):
+    with pytest.raises(DataError, match=r"line 2: .*wavelength unit 'mm' is not allowed"):
+        load_goniometer(_write(tmp_path, SW.replace("532 nm", "532 mm"), "sw.txt"))
+    with pytest.raises(DataError, match=r"line 2: .*wavelength '0' is not positive"):
+        load_goniometer(_write(tmp_path, SW.replace("532 nm", "0 nm"), "sw.txt"))
+    with pytest.raises(DataError, match=r"expected one 'lambda = <value> nm' header line, found 2 "
+                                        r"\(lines \[2, 3\]\)"):
+        load_goniometer(_write(tmp_path, SW.replace("#\n", "# lambda = 633 nm\n", 1), "sw.txt"))
+
+
+def test_scatterworks_comment_after_the_column_header_is_allowed(tmp_path):
+    plain = load_goniometer(_write(tmp_path, SW, "a.txt"))
+    commented = SW.replace("brdf\n", "brdf\n# measured 2023-01-18, sample 4\n")
+    commented += "# end of data\n"
+    t = load_goniometer(_write(tmp_path, commented, "b.txt"))
+    assert t.attrs["format"] == "scatterworks-text"
+    cols = ["wavelength_um", "theta_i_deg", "phi_i_deg", "theta_r_deg", "phi_r_deg", "f00"]
+    pd.testing.assert_frame_equal(t[cols], plain[cols])
+    assert t["source_line"].tolist() == [6, 7, 8]  # the lines an editor shows
+
+
+@pytest.mark.parametrize("kind", ["canonical", "scatterworks", "nist"])
+def test_utf8_byte_order_mark_is_not_part_of_the_signature(tmp_path, kind):
+    if kind == "canonical":
+        plain = tmp_path / "t.csv"
+        write_goniometer(_small_table(tmp_path), plain)
+        raw = plain.read_bytes()
+    else:
+        raw = (SW if kind == "scatterworks" else GOOD).encode()
+        plain = _write(tmp_path, raw, "plain.txt")
+    bom = _write(tmp_path, b"\xef\xbb\xbf" + raw, "bom.csv")
+    a, b = load_goniometer(plain), load_goniometer(bom)
+    assert b.attrs["format"] == a.attrs["format"]
+    pd.testing.assert_frame_equal(b.drop(columns="source_file"), a.drop(columns="source_file"))
+
+
+RAD = "lambda,thetai,phi,thetar,phir,f_r11\n0.532,-0.5236,0,0.5236,0,0.5\n0.532,-0.5236,0,0.6981,0,0.4\n"
+
+
+def test_zeniths_that_look_like_radians_warn(tmp_path):
+    with pytest.warns(DataWarning, match=r"rad\.csv': all θ ≤ 1\.57°: radians\? Every zenith value "
+                                         r"of column 'thetai' \(theta_i\) \(2 values, largest "
+                                         r"0\.5236°\), column 'thetar' \(theta_r\) .*angle_unit: rad"):
+        t = load_goniometer(_write(tmp_path, RAD, "rad.csv"))
+    assert t["theta_r_deg"].tolist() == [0.5236, 0.6981]  # read as stated: degrees
+
+
+def test_normal_incidence_does_not_look_like_radians(tmp_path):
+    """θi = 0 everywhere is the same in both units: no warning (warnings are errors here)."""
+    text = GOOD.replace("-30", "0")
+    t = load_goniometer(_write(tmp_path, text))
+    assert (t["theta_i_deg"] == 0).all()
+
+
+def test_column_map_radians_that_are_degrees_are_refused(tmp_path):
+    p = _write(tmp_path, "ti tr f\n10 20 0.5\n10 40 0.4\n", "r.txt")
+    cmap = {"columns": {"theta_i": "ti", "theta_r": "tr", "f00": "f"}, "wavelength": 0.6328,
+            "angle_unit": "rad"}
+    with pytest.raises(DataError, match=r"r\.txt', column 'ti' \(theta_i\): declared radians but a "
+                                        r"zenith angle is 10 rad .*looks like degrees"):
+        load_goniometer(p, column_map=cmap)
+
+
+# ----------------------------------------------------------------------------- API misuse
+@pytest.mark.parametrize("path", [5, None, 3.5, b"bad.csv", ["bad.csv"]])
+def test_path_that_is_not_a_path_is_a_type_error(path):
+    with pytest.raises(TypeError, match=rf"load_goniometer: path = .* \({type(path).__name__}\) is "
+                                        r"not a file path; pass a str or os.PathLike"):
+        load_goniometer(path)
+    with pytest.raises(TypeError, match=r"detect_format: path = .* is not a file path"):
+        pf.io.detect_format(path)
+
+
+def test_format_that_is_not_a_name_is_a_type_error(tmp_path):
+    with pytest.raises(TypeError, match=r"format = 5 \(int\) is not a format name; pass one of "
+                                        r"\['canonical-csv'"):
+        load_goniometer(_write(tmp_path, GOOD), 5)
+
+
+@pytest.mark.parametrize("cmap, pattern", [
+    ({"columns": None, "wavelength": 1}, r"columns = None must be a mapping of quantity -> file column"),
+    ({"columns": ["theta_i", "theta_r", "f00"], "wavelength": 1}, r"columns = \['theta_i'.* must be a mapping"),
+    ({"columns": {"theta_i": 1, "theta_r": 2, "f00": 3}, "wavelength": 1},
+     r"columns\.theta_i = 1 must be a file column name .*quote a numeric name in YAML"),
+    ({"columns": {1: "a", "theta_r": "b", "f00": "c"}, "wavelength": 1}, r"unknown quantity 1;"),
+    ({"columns": {"theta_i": "a", "theta_r": "b", "f00": "c"}, "wavelength": 1, 7: 1},
+     r"unknown key\(s\) \[7\]"),
+    ({"columns": {"theta_i": "a", "theta_r": "b", "f00": "c"}, "wavelength": 1, "comment": 5},
+     r"comment = 5 must be a non-blank string"),
+    ({"columns": {"theta_i": "a", "theta_r": "b", "f00": "c"}, "wavelength": 1, "delimiter": 5},
+     r"delimiter = 5 is not allowed"),
+    ({"columns": {"theta_i": "a", "theta_r": "b", "f00": "c"}, "wavelength": 1, "header": "none",
+      "names": "abc"}, r"names = 'abc' must be a list of column names"),
+    ({"columns": {"theta_i": "a", "theta_r": "b", "f00": "c"}, "wavelength": True},
+     r"wavelength = True must be a positive number"),
+    ({"columns": {"theta_i": "a", "theta_r": "b", "f00": "c"}, "wavelength": "1.2.3"},
+     r"wavelength = '1\.2\.3' must be a positive number"),
+    ({"columns": {"theta_i": "a", "theta_r": "b", "f00": "c"}, "wavelength": 1,
+      "signed_zenith": "yes"}, r"signed_zenith = 'yes' must be true or false"),
+    ({"columns": {"theta_i": "a", "theta_r": "b", "f00": "c"}, "wavelength": 1, "angle_unit": ["deg"]},
+     r"angle_unit = \['deg'\] is not allowed"),
+])
+def test_malformed_column_maps_are_config_errors(tmp_path, cmap, pattern):
+    with pytest.raises(ConfigError, match=pattern):
+        load_goniometer(_write(tmp_path, "a b c\n1 2 3\n"), column_map=cmap)
+
+
+def test_yaml_column_map_with_null_columns(tmp_path):
+    mp = tmp_path / "map.yaml"
+    mp.write_text("columns: null\nwavelength: 0.6328\n")
+    with pytest.raises(ConfigError, match=r"columns = None must be a mapping"):
+        load_goniometer(_write(tmp_path, "a b c\n1 2 3\n"), column_map=mp)
+
+
+def test_quoted_input_is_capped(tmp_path):
+    long = "x" * 5000
+    with pytest.raises(DataError) as e:
+        load_goniometer(_write(tmp_path, GOOD.replace("0.4\n", f"{long}\n")))
+    msg = str(e.value)
+    assert "line 3, column 'f00'" in msg and "(cut; 5002 characters)" in msg and len(msg) < 600
+    with pytest.raises(DataError) as e:
+        load_goniometer(_write(tmp_path, GOOD.replace("phir", "p" * 3000), "wide.csv"),
+                        "nist-mueller-csv")
+    assert "missing column(s) ['phir']" in str(e.value) and len(str(e.value)) < 600

@@ -1,11 +1,15 @@
-"""Hypothesis-generated corrupt goniometer files: a DataError or every row accounted for, never a crash."""
+"""Hypothesis-generated corrupt goniometer files (a DataError or every row accounted for, never a
+crash) and unit mix-ups over every loader format (refused or warned about, never accepted silently)."""
 
+import itertools
 import warnings
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
+import loader_cases as lc
 from pbrdf_fit.errors import DataError, DataWarning
 from pbrdf_fit.io import load_goniometer
 
@@ -88,3 +92,44 @@ def test_corrupt_files_raise_data_error_or_keep_every_row(tmp_path, raw, policy)
     assert table["theta_i_deg"].between(0, 90).all() and (table["f00"] >= 0).all()
     assert not table.duplicated(["wavelength_um", "theta_i_deg", "phi_i_deg", "theta_r_deg",
                                  "phi_r_deg"]).any()
+
+
+# --------------------------------------------------------------------------- unit mix-ups
+# Every loader format (goniometer: NIST, Scatterworks, canonical CSV / Parquet, column maps in µm,
+# nm, radians or with a constant wavelength; DHR: two-column, ECOSTRESS) with one generated unit
+# mix-up (tests/loader_cases.py): wavelengths in nm / µm / m / cm⁻¹ against the declared unit,
+# radian zeniths read as degrees (and the reverse), header units that contradict the values,
+# malformed header numbers, API misuse. Each must end in an error (or, for radian-looking
+# zeniths, a DataWarning) whose message names the file and the unit the numbers look like: no
+# other exception, no silent acceptance. The faithful file ("none") must load to the truth with
+# no warning. benchmarks/loader_fuzz.py runs the same cases over many more seeds.
+GRID = [(f, m) for f, m in itertools.product(lc.FORMATS, lc.MIXUPS) if lc.applicable(f, m)]
+
+
+def _first_case(fmt, mixup, folder, seeds=range(40)):
+    """The first seed whose drawn units admit the mix-up (e.g. wl_as_nm needs a µm declaration)."""
+    for seed in seeds:
+        case = lc.build(fmt, mixup, seed, folder / str(seed))
+        if case is not None:
+            return case
+    raise AssertionError(f"no seed in {seeds} builds a {mixup} case for {fmt}")
+
+
+@pytest.mark.parametrize("fmt, mixup", GRID)
+def test_every_format_and_mixup_is_refused_or_loads_faithfully(tmp_path, fmt, mixup):
+    case = _first_case(fmt, mixup, tmp_path)
+    outcome, detail = lc.run_case(case)
+    assert outcome == "ok", (fmt, mixup, outcome, detail)
+
+
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(kind=st.sampled_from(GRID), seed=st.integers(0, 2**31 - 1))
+def test_generated_unit_mixups_never_crash_and_never_slip_through(tmp_path_factory, kind, seed):
+    fmt, mixup = kind
+    case = lc.build(fmt, mixup, seed, tmp_path_factory.mktemp("mix"))
+    if case is None:  # the drawn declaration does not admit this mix-up (e.g. nm read as nm)
+        event("not applicable")
+        return
+    outcome, detail = lc.run_case(case)
+    event(f"{mixup}: {outcome}")
+    assert outcome == "ok", (fmt, mixup, seed, outcome, detail)

@@ -422,8 +422,9 @@ def load_dhr_spectrum(path, format=None, *, wavelength_unit=None, value_unit=Non
                    parsed.theta_i_deg)
     spec = _merge(path, "specular_included", None if specular_included is None
                   else bool(specular_included), parsed.specular_included)
-    _check_wavelength_unit(path, rows, wl, wu, wavelength_unit is not None)
-    _check_value_unit(path, rows, val, vu, value_unit is not None)
+    ok = ~problems.bad_rows()  # rows already invalid (bad number, wrong width) go by the policy
+    _check_wavelength_unit(path, rows, np.where(ok, wl, np.nan), wu, wavelength_unit is not None)
+    _check_value_unit(path, rows, np.where(ok, val, np.nan), vu, value_unit is not None)
 
     wl_nm = wl * (1000.0 if wu == "um" else 1.0)
     scale = 0.01 if vu == "percent" else 1.0

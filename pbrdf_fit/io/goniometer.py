@@ -109,9 +109,10 @@ def _check_range(problems, values, name, lo, hi, unit):
 def _check_units(cols, cmap: ColumnMap, problems: Problems, lam, wavelength_where, fix):
     """File-level unit sanity (:mod:`pbrdf_fit.io._units`): raises whatever ``on_invalid`` says."""
     path = repr(str(problems.path))
+    ok = ~problems.bad_rows()  # rows already invalid (bad number, wrong width) go by the policy
     if "wavelength" in cols:
         name = cmap.columns["wavelength"]
-        check_wavelengths(lam, cmap.wavelength_unit,
+        check_wavelengths(np.where(ok, lam, np.nan), cmap.wavelength_unit,
                           lambda i: f"{path}, {problems.where} {problems.lines[i]}, column {name!r}",
                           fix["wavelength"])
     elif len(lam):
@@ -119,10 +120,11 @@ def _check_units(cols, cmap: ColumnMap, problems: Problems, lam, wavelength_wher
         check_wavelengths(lam[:1], cmap.wavelength_unit, lambda i: where, fix["wavelength"])
     if cmap.angle_unit == "rad":
         for q in ("theta_i", "theta_r"):
-            check_zeniths(cols[q], True, f"{path}, column {cmap.columns[q]!r} ({q})", fix["angle"])
+            check_zeniths(cols[q][ok], True, f"{path}, column {cmap.columns[q]!r} ({q})",
+                          fix["angle"])
         for q in ("phi_i", "phi_r", "phi"):
             if q in cols:
-                check_radian_azimuths(cols[q], f"{path}, column {cmap.columns[q]!r} ({q})",
+                check_radian_azimuths(cols[q][ok], f"{path}, column {cmap.columns[q]!r} ({q})",
                                       fix["angle"])
 
 
