@@ -70,7 +70,15 @@ class Case:
     detail: dict = field(default_factory=dict)
 
 
+# formats whose wavelength unit is fixed (the others draw nm or um per case)
+FIXED_UNIT = {"nist-mueller-csv": "um", "canonical-csv": "um", "canonical-parquet": "um",
+              "columns-um": "um", "columns-rad": "um", "columns-nm": "nm"}
+
+
 def applicable(fmt: str, mixup: str) -> bool:
+    """Whether ``mixup`` can occur for ``fmt`` (for a drawn unit, :func:`build` may still say no)."""
+    if mixup.startswith("wl_as_") and fmt in FIXED_UNIT:
+        return _mixup_unit(mixup, FIXED_UNIT[fmt], None) is not None
     dhr = fmt.startswith("dhr-")
     if mixup == "zenith_rad":
         return not dhr
@@ -85,7 +93,7 @@ def _declared(fmt, rng):
     """The wavelength unit the loader will read the numbers in."""
     if fmt in ("scatterworks-text", "columns-const", "dhr-two-column", "dhr-ecostress"):
         return str(rng.choice(["nm", "um"]))
-    return "nm" if fmt == "columns-nm" else "um"
+    return FIXED_UNIT[fmt]
 
 
 def _written(lam_um, unit):

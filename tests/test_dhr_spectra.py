@@ -339,7 +339,7 @@ def test_wavelength_in_another_unit_names_the_likely_unit(tmp_path, text, line, 
 
 def test_wavelength_argument_in_the_wrong_unit_says_which_to_pass(tmp_path):
     path = write(tmp_path, "400 0.9\n500 0.92\n")
-    raises_at(path, 3, r"declared µm but the wavelength 500 µm .*looks like nm .*Pass "
+    raises_at(path, 2, r"declared µm but the wavelength 500 µm .*looks like nm .*Pass "
                        r"wavelength_unit='nm'", wavelength_unit="um", **FRACTION)
 
 
@@ -362,7 +362,8 @@ def test_dark_percent_loads_when_the_unit_is_stated_as_an_argument(tmp_path):
     for text in (rows, "# Wavelength [nm], Reflectance [%]\n" + rows):
         s = load_dhr_spectrum(write(tmp_path, text), wavelength_unit="nm", value_unit="percent")
         assert s.values == pytest.approx([0.004, 0.0091, 0.0133], rel=1e-12)
-        assert s.metadata["file_value_unit"] == "percent" and s.metadata["max_value"] == 0.0133
+        assert s.metadata["file_value_unit"] == "percent"
+        assert s.metadata["max_value"] == pytest.approx(0.0133, rel=1e-12)
     # stated only by the header, a maximum of 1.33 is as likely a fraction under a copied [%]
     raises_at(write(tmp_path, "# Wavelength [nm], Reflectance [%]\n" + rows), 4,
               r"declared percent \(by the file\) but the largest value is 1\.33: this looks like a "
@@ -417,5 +418,5 @@ def test_long_bad_values_are_quoted_capped(tmp_path):
         load_dhr_spectrum(write(tmp_path, GOOD), value_unit="p" * 5000)
     assert "(cut; 5002 characters)" in str(e.value) and len(str(e.value)) < 400
     msg = raises_at(write(tmp_path, GOOD.replace("500 0.92", "500 " + "9" * 3000 + "x")), 3,
-                    r"is not a finite number", **FRACTION)
+                    r"is not a finite number", format="two-column", **FRACTION)
     assert len(msg) < 700

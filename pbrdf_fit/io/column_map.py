@@ -176,10 +176,13 @@ def load_column_map(source) -> ColumnMap:
         return ColumnMap.from_mapping(source)
     if isinstance(source, (str, Path)):
         path = Path(source)
-        if not path.is_file():
-            raise ConfigError(f"column map file {str(path)!r} does not exist")
         try:
+            if not path.is_file():
+                raise ConfigError(f"column map file {str(path)!r} does not exist")
             data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except OSError as e:
+            raise ConfigError(f"column map file {str(path)!r} could not be read: "
+                              f"{e.strerror or e}") from e
         except (yaml.YAMLError, UnicodeDecodeError) as e:
             raise ConfigError(f"column map file {str(path)!r} is not valid YAML: {e}") from e
         return ColumnMap.from_mapping(data, where=f"column map {str(path)!r}")

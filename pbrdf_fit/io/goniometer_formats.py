@@ -228,10 +228,8 @@ def _read_nist(path, on_invalid, cmap=None):
 # --------------------------------------------------------------------------- Scatterworks
 _SW_NAMES = ["phi_i", "theta_i", "phi_o", "theta_o", "brdf"]
 _SW_LAMBDA = re.compile(r"\blambda\s*=", re.IGNORECASE)
-# the value and unit after "lambda =": a number-like token (validated apart) and a unit word
-_SW_VALUE = re.compile(r"\blambda\s*=\s*([^\s,;a-df-zA-DF-Zµμ]*)\s*([^\s,;()]*)", re.IGNORECASE)
 _SW_UNITS = {"nm": "nm", "um": "um", "µm": "um", "μm": "um"}
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _SW_FIX = {"wavelength": "Fix the header's 'lambda = <value> nm' line (units: nm, um), or read the "
                          "file with format='columns' and a constant wavelength.",
            "angle": "If so, read it with format='columns' and a column map stating angle_unit: rad."}
@@ -243,6 +241,17 @@ def _sw_sniff(head: bytes) -> bool:
                if line.startswith("#"))
 
 
+def _sw_value_unit(tail):
+    """``("532", "nm")`` from the text after ``lambda =`` (``"532 nm."``, ``"532nm"``, ...); the
+    value is validated by the caller."""
+    tokens = [t.rstrip(".,;:") or t for t in tail.split()[:2]]  # "nm." ends a sentence
+    first = tokens[0] if tokens else ""
+    glued = re.fullmatch(r"(.*?)(nm|um|µm|μm)", first, re.IGNORECASE)  # "532nm"
+    if glued:
+        return glued.group(1), glued.group(2)
+    return first, tokens[1] if len(tokens) > 1 else ""
+
+
 def _sw_wavelength(path, header):
     """(value, unit, where) from the one ``lambda = <value> <unit>`` header line."""
     found = [(n, c) for n, c in header if _SW_LAMBDA.search(c)]
@@ -252,8 +261,7 @@ def _sw_wavelength(path, header):
                         f"{len(found)}{lines}; read it with format='columns' and a constant "
                         f"wavelength")
     n, line = found[0]
-    value, unit = _SW_VALUE.search(line).groups()
-    unit = unit.rstrip(".")  # "lambda = 532 nm." ends a sentence
+    value, unit = _sw_value_unit(line[_SW_LAMBDA.search(line).end():])
     where = f"{str(path)!r}, line {n}: header {quote(line.strip())}"
     if not _NUMBER.fullmatch(value):
         raise DataError(f"{where}: {quote(value)} is not a number; expected 'lambda = <value> "
@@ -309,8 +317,8 @@ def detect_format(path) -> str:
     path = check_path(path, "detect_format")
     try:
         if not path.is_file():
-            raise DataError(f"goniometer file {str(path)!r} does not exist"
-                            + (" (it is a folder)" if path.is_dir() else ""))
+            raise DataError(f"goniometer file {str(path)!r} "
+                            + ("is a folder, not a file" if path.is_dir() else "does not exist"))
         with open(path, "rb") as fh:
             head = fh.read(SNIFF_BYTES)
     except OSError as e:
