@@ -417,6 +417,9 @@ def test_long_bad_values_are_quoted_capped(tmp_path):
     with pytest.raises(DataError) as e:
         load_dhr_spectrum(write(tmp_path, GOOD), value_unit="p" * 5000)
     assert "(cut; 5002 characters)" in str(e.value) and len(str(e.value)) < 400
+    with pytest.raises(DataError, match=r"unknown DHR spectrum format 'tttt") as e:
+        load_dhr_spectrum(write(tmp_path, GOOD), "t" * 5000)
+    assert len(str(e.value)) < 400
     msg = raises_at(write(tmp_path, GOOD.replace("500 0.92", "500 " + "9" * 3000 + "x")), 3,
                     r"is not a finite number", format="two-column", **FRACTION)
     assert len(msg) < 700

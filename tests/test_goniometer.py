@@ -485,3 +485,6 @@ def test_quoted_input_is_capped(tmp_path):
         load_goniometer(_write(tmp_path, GOOD.replace("phir", "p" * 3000), "wide.csv"),
                         "nist-mueller-csv")
     assert "missing column(s) ['phir']" in str(e.value) and len(str(e.value)) < 600
+    with pytest.raises(DataError, match=r"unknown goniometer format 'nnnn") as e:
+        load_goniometer(_write(tmp_path, GOOD), "n" * 5000)
+    assert len(str(e.value)) < 600

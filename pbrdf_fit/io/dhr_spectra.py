@@ -32,8 +32,8 @@ import pandas as pd
 
 from ..errors import DataError
 from ..registry import Registry
-from ._text import (MAX_LISTED, Problems, Rows, check_path, check_policy, check_widths,
-                    numeric_columns, quote, read_text, split_rows)
+from ._text import (MAX_LISTED, MAX_QUOTED, Problems, Rows, check_path, check_policy,
+                    check_widths, numeric_columns, quote, read_text, split_rows)
 from ._units import UNIT_TO_UM, check_wavelengths
 
 __all__ = ["DHRSpectrum", "load_dhr_spectrum", "DHR_FORMATS", "WAVELENGTH_UNITS", "VALUE_UNITS"]
@@ -183,7 +183,8 @@ def _parse_two_column(text, path):
             if any(w in c.lower() for w in words) and _unit_in(c, table):
                 stated.setdefault(_unit_in(c, table), n)
         if len(stated) > 1 or "ambiguous" in stated:
-            raise DataError(f"{str(path)!r}, lines {sorted(stated.values())[:MAX_LISTED]}: the header states "
+            raise DataError(f"{str(path)!r}, lines {sorted(stated.values())[:MAX_LISTED]}: the header "
+                            f"states "
                             f"conflicting units ({attr}); fix the header, or delete it and pass "
                             f"{attr}=")
         if stated:
@@ -264,8 +265,8 @@ DHR_FORMATS.register("ecostress", _Format(_detect_ecostress, _parse_ecostress,
 
 
 def _check_arguments(format, wavelength_unit, value_unit, theta_i_deg, specular_included):
-    if format is not None:
-        DHR_FORMATS.get_checked(format)
+    if format is not None:  # the registry quotes an unknown name: at most ~200 characters of it
+        DHR_FORMATS.get_checked(format if len(format) <= MAX_QUOTED else format[:MAX_QUOTED] + "...")
     units = []
     for name, value, allowed in (("wavelength_unit", wavelength_unit, WAVELENGTH_UNITS),
                                  ("value_unit", value_unit, VALUE_UNITS)):

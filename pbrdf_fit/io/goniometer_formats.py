@@ -31,8 +31,8 @@ import pandas as pd
 
 from ..errors import DataError
 from ..registry import Registry
-from ._text import (Problems, check_path, check_policy, check_widths, numeric_columns, quote,
-                    read_text, split_rows)
+from ._text import (MAX_QUOTED, Problems, check_path, check_policy, check_widths, numeric_columns,
+                    quote, read_text, split_rows)
 from .column_map import ELEMENTS, ColumnMap, load_column_map
 from .goniometer import CANONICAL, CSV_MAGIC, PROVENANCE, assemble
 
@@ -79,7 +79,7 @@ def _parse(path, cmap: ColumnMap, on_invalid, text=None, maxsplit=-1, extra=(), 
         # the names are on the last comment line before the first data row (comments may follow)
         before = [c for c in rows.comments if not rows.lines or c[0] < rows.lines[0]]
         if not before:
-            raise DataError(f"{str(path)!r}: expected the column names on a {cmap.comment!r} line "
+            raise DataError(f"{str(path)!r}: expected the column names on a {quote(cmap.comment)} line "
                             f"before the first data row")
         header_line, head = before[-1]
         names = head.split() if cmap.delimiter is None else [t.strip() for t in head.split(cmap.delimiter)]
@@ -312,6 +312,11 @@ def _read_columns(path, on_invalid, cmap=None):
     return _finish(table, "columns", path, names, cmap.columns.values())
 
 
+def _capped(name: str) -> str:
+    """A format name as the registry's "unknown format" message may quote it (at most ~200 chars)."""
+    return name if len(name) <= MAX_QUOTED else name[:MAX_QUOTED] + "..."
+
+
 def detect_format(path) -> str:
     """Name of the one format whose signature matches ``path``; a DataError if none or several do."""
     path = check_path(path, "detect_format")
@@ -366,7 +371,7 @@ def load_goniometer(path, format=None, *, column_map=None, on_invalid="raise") -
                         f"not a format name; pass one of {list(GONIOMETER_FORMATS)} or None")
     if format is None:
         format = "columns" if column_map is not None else detect_format(path)
-    fmt = GONIOMETER_FORMATS.get_checked(format)
+    fmt = GONIOMETER_FORMATS.get_checked(_capped(format))
     if column_map is not None and fmt.name != "columns":
         raise DataError(f"column_map is only used with format='columns' (got format={fmt.name!r})")
     cmap = load_column_map(column_map) if column_map is not None else None
