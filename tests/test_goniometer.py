@@ -364,7 +364,7 @@ def test_malformed_scatterworks_header_number_names_the_line(tmp_path, bad):
 def test_scatterworks_unit_and_count_problems(tmp_path):
     with pytest.raises(DataError, match=r"line 2: .*wavelength unit 'mm' is not allowed"):
         load_goniometer(_write(tmp_path, SW.replace("532 nm", "532 mm"), "sw.txt"))
-    with pytest.raises(DataError, match=r"line 2: .*wavelength '0' is not positive"):
+    with pytest.raises(DataError, match=r"line 2: .*wavelength '0' is not a positive finite number"):
         load_goniometer(_write(tmp_path, SW.replace("532 nm", "0 nm"), "sw.txt"))
     with pytest.raises(DataError, match=r"expected one 'lambda = <value> nm' header line, found 2 "
                                         r"\(lines \[2, 3\]\)"):

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import loader_cases as lc
 from pbrdf_fit.errors import DataError, DataWarning
-from pbrdf_fit.io import load_goniometer
+from pbrdf_fit.io import load_dhr_spectrum, load_goniometer
 
 HEADER = "lambda,thetai,phi,thetar,phir,f_r11,f_r12/f_r11,f_r33/f_r11"
 VALID = [HEADER] + [f"0.6328,{-ti},0,{tr},{pr},{0.1 + 0.01 * k},0.0{k},-0.5"
@@ -133,3 +133,56 @@ def test_generated_unit_mixups_never_crash_and_never_slip_through(tmp_path_facto
     outcome, detail = lc.run_case(case)
     event(f"{mixup}: {outcome}")
     assert outcome == "ok", (fmt, mixup, seed, outcome, detail)
+
+
+# --------------------------------------------------------------------------- header numbers
+TOKEN = st.text(alphabet="0123456789.eE+-x ,٣()µnm", max_size=8)
+SW_FILE = ("# generated\n# and is at a wavelength lambda = {token} nm\n"
+           "# phi_i     theta_i     phi_o     theta_o     brdf\n"
+           "30.0 -180.0 -40.0 0.0 0.01\n30.0 -180.0 30.0 0.0 0.5\n")
+ECO_FILE = "\n".join([
+    "Name: generated", "Measurement: Directional ({angle} Degree) Hemispherical Reflectance",
+    "X Units: Wavelength (micrometers)", "Y Units: Reflectance (percent)",
+    "First X Value: {first}", "Last X Value: 0.5", "Number of X Values: {count}", "",
+    "0.4 40.0", "0.5 50.0", ""])
+
+
+def _is_number(token):
+    import re
+
+    return re.fullmatch(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", token) is not None
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(token=TOKEN)
+def test_scatterworks_lambda_token_is_a_number_or_a_data_error_naming_the_line(tmp_path, token):
+    path = tmp_path / "sw.txt"
+    path.write_text(SW_FILE.format(token=token), encoding="utf-8")
+    try:
+        t = load_goniometer(path)
+    except DataError as e:
+        assert "sw.txt', line 2: header" in str(e), str(e)
+        return
+    # accepted: an ASCII number (a unit glued on or a sentence's full stop aside) in 0.1–100 µm
+    value = token.split()[0].rstrip(".,;:") or token.split()[0]
+    value = value[:-2] if value[-2:].lower() in ("nm", "um", "µm") else value  # "532nm"
+    assert _is_number(value), token
+    lam = t["wavelength_um"].iloc[0]
+    assert 0.1 <= lam <= 100 and lam == pytest.approx(float(value) / 1e3, rel=1e-15)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(field=st.sampled_from(["angle", "first", "count"]), token=TOKEN)
+def test_ecostress_header_numbers_are_numbers_or_a_data_error_naming_the_line(tmp_path, field, token):
+    values = {"angle": "10", "first": "0.4", "count": "2", field: token}
+    path = tmp_path / "eco.txt"
+    path.write_text(ECO_FILE.format(**values), encoding="utf-8")
+    line = {"angle": 2, "first": 5, "count": 7}[field]
+    try:
+        s = load_dhr_spectrum(path)
+    except DataError as e:
+        assert "eco.txt" in str(e) and f"line {line}" in str(e), str(e)
+        return
+    assert s.wavelength_um.tolist() == [0.4, 0.5]  # accepted only when the header agrees
+    if field == "angle":
+        assert _is_number(token.strip()) and s.theta_i_deg == float(token)

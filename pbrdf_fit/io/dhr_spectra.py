@@ -41,7 +41,7 @@ __all__ = ["DHRSpectrum", "load_dhr_spectrum", "DHR_FORMATS", "WAVELENGTH_UNITS"
 WAVELENGTH_UNITS = ("nm", "um")  # "µm" is accepted as a spelling of "um"
 VALUE_UNITS = ("fraction", "percent")
 OVER_ONE_TOLERANCE = 0.05  # DHR in (1, 1.05] is kept and counted (metadata["n_above_one"])
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?$")  # ASCII digits only
 _WL_UNIT = [("nm", re.compile(r"\bnm\b|\bnanomet(?:er|re)s?\b", re.I)),
             ("um", re.compile(r"(?<![a-z])[uµμ]m\b|\bmicro(?:met(?:er|re)s?|ns?)\b", re.I)),
             ("cm-1", re.compile(r"\bcm\s*(?:-|\^-|⁻|\*\*-)\s*[1¹]|1\s*/\s*cm\b|\bwave\s*numbers?\b",
@@ -246,12 +246,16 @@ def _parse_ecostress(text, path):
         if "bidirectional" in m or "hemispherical" not in m:
             raise DataError(f"{str(path)!r}, line {line}: Measurement {quote(measurement)} is not a "
                             f"directional-hemispherical reflectance")
-        angle = re.search(r"\(\s*([^\s()]*)\s*deg", m)
-        if angle and not (_NUMBER.match(angle.group(1)) and 0 <= float(angle.group(1)) < 90):
+        # "Directional (10 Degree) ...": if degrees are mentioned, the one parenthesis before them
+        # holds the incidence angle, a number in [0, 90)
+        before = m[:m.index("deg")] if "deg" in m else None
+        angle = re.fullmatch(r"[^()]*\(([^()]*)", before) if before is not None else None
+        token = angle.group(1).strip() if angle else (before or "")[-12:].strip()
+        if before is not None and not (angle and _NUMBER.match(token) and 0 <= float(token) < 90):
             raise DataError(f"{str(path)!r}, line {line}: Measurement {quote(measurement)}: the "
-                            f"incidence angle {quote(angle.group(1))} is not a number of degrees in "
+                            f"incidence angle {quote(token)} is not a number of degrees in "
                             f"[0, 90); fix the header, e.g. 'Directional (10 Degree) Hemispherical'")
-        out.theta_i_deg = float(angle.group(1)) if angle else None
+        out.theta_i_deg = float(token) if before is not None else None
         out.specular_included = "diffuse" not in m
     out.declared = {k: get(k) for k in ("number of x values", "first x value", "last x value")
                     if get(k)}

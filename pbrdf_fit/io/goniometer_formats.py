@@ -248,7 +248,10 @@ def _sw_value_unit(tail):
     first = tokens[0] if tokens else ""
     glued = re.fullmatch(r"(.*?)(nm|um|µm|μm)", first, re.IGNORECASE)  # "532nm"
     if glued:
-        return glued.group(1), glued.group(2)
+        second = tokens[1] if len(tokens) > 1 else ""
+        # "532nm um" states two units: keep both, so that the unit check refuses them
+        unit = f"{glued.group(2)} {second}" if second.lower() in _SW_UNITS else glued.group(2)
+        return glued.group(1), unit
     return first, tokens[1] if len(tokens) > 1 else ""
 
 
@@ -266,8 +269,9 @@ def _sw_wavelength(path, header):
     if not _NUMBER.fullmatch(value):
         raise DataError(f"{where}: {quote(value)} is not a number; expected 'lambda = <value> "
                         f"<unit>' such as 'lambda = 532 nm'. Fix the header line.")
-    if not float(value) > 0:
-        raise DataError(f"{where}: wavelength {quote(value)} is not positive. Fix the header line.")
+    if not (np.isfinite(float(value)) and float(value) > 0):
+        raise DataError(f"{where}: wavelength {quote(value)} is not a positive finite number. Fix "
+                        f"the header line.")
     if unit.lower() not in _SW_UNITS and unit not in _SW_UNITS:
         raise DataError(f"{where}: wavelength unit {quote(unit)} is not allowed; valid: nm, um "
                         f"(or µm). Fix the header line.")
