@@ -32,6 +32,11 @@ YAML form (every key but ``columns`` is optional; defaults shown)::
     mueller: normalized       # element columns hold F_ij/F_00 (normalized) or F_ij in 1/sr (absolute)
     f00_rel_sigma: 0.02       # relative F00 uncertainty assumed when there is no f00_sigma column
     m_sigma: 0.02             # absolute element uncertainty assumed when there is no m_ij_sigma column
+
+Units are checked against the numbers (:mod:`pbrdf_fit.io._units`): a wavelength that is outside
+0.1–100 µm in ``wavelength_unit`` is an error that says which unit it looks like; zeniths in
+``deg`` that all fit in π/2 warn (``radians?``); ``rad`` angles above 2π are an error. A malformed
+map (``columns: null``, a numeric column name: quote it, ``'1'``) is a ConfigError.
 """
 
 from __future__ import annotations

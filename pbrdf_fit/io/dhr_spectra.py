@@ -375,7 +375,9 @@ def load_dhr_spectrum(path, format=None, *, wavelength_unit=None, value_unit=Non
         A name in :data:`DHR_FORMATS`; ``None`` detects it by signature (an error if none matches).
     wavelength_unit, value_unit : {"nm", "um"}, {"fraction", "percent"} or None
         Units of the file's wavelengths and of its values and uncertainties: needed when the file
-        does not state them; must agree with it when it does.
+        does not state them; must agree with it when it does. ``value_unit="percent"`` also
+        confirms a percent spectrum whose maximum is at most 1.5 % (a dark material), which the
+        file's header alone does not.
     theta_i_deg, specular_included : float in [0, 90), bool or None
         Incidence zenith angle (degrees) and whether specular reflection is included; must agree
         with the file where it states them.
@@ -391,9 +393,13 @@ def load_dhr_spectrum(path, format=None, *, wavelength_unit=None, value_unit=Non
 
     Raises
     ------
+    TypeError
+        ``path`` is not a str or os.PathLike; ``format`` or a unit is not a str.
     DataError
         For bad arguments or a bad file (naming file, line and column), for unsorted or duplicated
-        wavelengths, and for units missing, contradicting the arguments or contradicted by the data.
+        wavelengths, and for units missing, contradicting the arguments or contradicted by the data
+        (module docstring: a wavelength outside 0.1–100 µm, a fraction above 1.5, a percent
+        maximum ≤ 1.5 stated only by the file; these are raised under either ``on_invalid``).
     """
     path = check_path(path, "load_dhr_spectrum")
     check_policy(on_invalid)

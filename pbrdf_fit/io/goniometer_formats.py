@@ -14,8 +14,14 @@ columns             any delimited text, described by a column map (YAML or mappi
                     :mod:`pbrdf_fit.io.column_map`)                                      detected
 =================== ==================================================================== ==========
 
-``format=None`` detects the format by these signatures; when none or several match, a
-:class:`~pbrdf_fit.errors.DataError` says so — the loader never guesses.
+``format=None`` detects the format by these signatures (a UTF-8 byte-order mark is ignored); when
+none or several match, a :class:`~pbrdf_fit.errors.DataError` says so — the loader never guesses.
+
+Every format gets the same unit sanity (:mod:`pbrdf_fit.io._units`, in
+:func:`~pbrdf_fit.io.goniometer.assemble`): a wavelength outside 0.1–100 µm in the unit the format,
+header or column map states is a DataError naming the file, line and column and the unit the
+number looks like (nm, µm, m, cm⁻¹); zeniths read in degrees that all fit in π/2 give a DataWarning
+(``radians?``); angles declared radians above 2π are a DataError (``looks like degrees``).
 """
 
 from __future__ import annotations
@@ -361,12 +367,21 @@ def load_goniometer(path, format=None, *, column_map=None, on_invalid="raise") -
     on_invalid : {"raise", "drop"}
         Row-level problems (bad numbers, NaN, angles out of range, negative BRDF, duplicate
         geometries, ...) raise one :class:`DataError` listing them (default), or drop those rows
-        with one :class:`~pbrdf_fit.errors.DataWarning` giving the count and lines.
+        with one :class:`~pbrdf_fit.errors.DataWarning` giving the count and lines. Unit problems
+        (a wavelength outside 0.1–100 µm, radians above 2π) are file-level: a DataError under
+        either policy.
 
     Returns
     -------
     pandas.DataFrame
         ``attrs`` holds ``format``, ``source``, ``uncertainty``, ``dropped_rows``, ``unmapped_columns``.
+
+    Raises
+    ------
+    TypeError
+        ``path`` is not a str or os.PathLike, or ``format`` is not a str.
+    DataError, ConfigError
+        A bad file (naming file, line and column) or a bad column map.
     """
     path = check_path(path, "load_goniometer")
     check_policy(on_invalid)
