@@ -488,3 +488,11 @@ def test_quoted_input_is_capped(tmp_path):
     with pytest.raises(DataError, match=r"unknown goniometer format 'nnnn") as e:
         load_goniometer(_write(tmp_path, GOOD), "n" * 5000)
     assert len(str(e.value)) < 600
+
+
+def test_column_map_comment_header_is_the_last_comment_before_the_data(tmp_path):
+    p = _write(tmp_path, "# lab export\n# ti tr f\n10 20 0.5\n# a remark between rows\n10 30 0.4\n"
+                         "# end\n", "c.txt")
+    t = load_goniometer(p, column_map={"columns": {"theta_i": "ti", "theta_r": "tr", "f00": "f"},
+                                       "header": "comment", "wavelength": 0.6328})
+    assert t["theta_r_deg"].tolist() == [20.0, 30.0] and t["source_line"].tolist() == [3, 5]
