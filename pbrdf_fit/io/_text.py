@@ -26,6 +26,7 @@ __all__ = ["read_text", "split_rows", "numeric_columns", "Problems", "POLICIES",
 POLICIES = ("raise", "drop")
 MAX_LISTED = 8
 MAX_QUOTED = 200  # characters of input text quoted in an error message
+_CONTROL = re.compile(r"[\x00-\x08\x0e-\x1f\x7f]")
 
 
 def quote(value, limit=MAX_QUOTED) -> str:
@@ -47,7 +48,6 @@ def check_path(path, function: str):
             pass
     raise TypeError(f"{function}: path = {quote(path)} ({type(path).__name__}) is not a file path; "
                     f"pass a str or os.PathLike (e.g. pathlib.Path) naming the file to read")
-_CONTROL = re.compile(r"[\x00-\x08\x0e-\x1f\x7f]")
 
 
 def check_policy(on_invalid) -> str:

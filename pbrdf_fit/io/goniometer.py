@@ -107,9 +107,10 @@ def _check_range(problems, values, name, lo, hi, unit):
 
 
 def _check_units(cols, cmap: ColumnMap, problems: Problems, lam, wavelength_where, fix):
-    """File-level unit sanity (:mod:`pbrdf_fit.io._units`): raises whatever ``on_invalid`` says."""
+    """File-level unit sanity (:mod:`pbrdf_fit.io._units`): raises under either ``on_invalid``
+    policy; rows already invalid (bad number, wrong width) are left to that policy."""
     path = repr(str(problems.path))
-    ok = ~problems.bad_rows()  # rows already invalid (bad number, wrong width) go by the policy
+    ok = ~problems.bad_rows()
     if "wavelength" in cols:
         name = cmap.columns["wavelength"]
         check_wavelengths(np.where(ok, lam, np.nan), cmap.wavelength_unit,
