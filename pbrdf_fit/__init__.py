@@ -12,22 +12,51 @@ Public API (DESIGN §11)::
     sd = pf.load_dhr_spectrum(path, format="two-column")   # DHRSpectrum (colour SD + metadata)
     N = pf.refractive_index("Al")(wavelength)   # n + ik from the offline refractiveindex.info data
     images = pf.scene.render((m, params), pf.scene.scene_spec_from_dict({...}))   # check scenes
+
+The names are imported on first use (PEP 562), so ``import pbrdf_fit`` and ``pbrdf-fit --help``
+do not pay for JAX, pandas or arviz; ``pf.fit`` is then loaded exactly as an eager import would
+have loaded it.
 """
 
-from ._jax import enable_compile_cache, enable_x64
-from .errors import ConfigError, DataError, DataWarning, FitError, ModelError, PbrdfError
-from .fit import FitResult, fit
-from .hemisphere import emissivity, hemispherical_reflectance
-from .io import (DHR_FORMATS, GONIOMETER_FORMATS, load_dhr_spectrum, load_goniometer,
-                 refractive_index, write_goniometer)
-from .io.material_dirsig import export_material, read_material
-from .run import run
-from .models import PRESETS, Model, model, mueller_brdf
-from .physics.facets import DISTRIBUTIONS
-from .physics.shadowing import SHADOWING
-from . import scene
+import importlib
+import sys
+import types
 
-__version__ = "0.1.0"
+from ._version import __version__
+
+# public name -> the module (relative to this package) that defines it
+_LAZY = {
+    "enable_x64": "._jax",
+    "enable_compile_cache": "._jax",
+    "PbrdfError": ".errors",
+    "ModelError": ".errors",
+    "ConfigError": ".errors",
+    "DataError": ".errors",
+    "DataWarning": ".errors",
+    "FitError": ".errors",
+    "FitResult": ".fit",
+    "fit": ".fit",
+    "emissivity": ".hemisphere",
+    "hemispherical_reflectance": ".hemisphere",
+    "DHR_FORMATS": ".io",
+    "GONIOMETER_FORMATS": ".io",
+    "load_dhr_spectrum": ".io",
+    "load_goniometer": ".io",
+    "refractive_index": ".io",
+    "write_goniometer": ".io",
+    "export_material": ".io.material_dirsig",
+    "read_material": ".io.material_dirsig",
+    "run": ".run",
+    "PRESETS": ".models",
+    "Model": ".models",
+    "model": ".models",
+    "mueller_brdf": ".models",
+    "DISTRIBUTIONS": ".physics.facets",
+    "SHADOWING": ".physics.shadowing",
+}
+# subpackages reachable as attributes: ``pf.scene`` (public) and those the former eager
+# ``__init__`` bound as a side effect of its imports (``pf.io.material_dirsig`` kept working)
+_SUBMODULES = {"scene", "errors", "hemisphere", "io", "models", "physics"}
 
 __all__ = [
     "enable_x64",
@@ -60,3 +89,36 @@ __all__ = [
     "FitError",
     "__version__",
 ]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """This package's module type: ``fit`` and ``run`` name both a function and a submodule.
+
+    Importing a submodule makes the import system bind it onto its package
+    (``pbrdf_fit.fit = <module pbrdf_fit.fit>``); for these two names that binding is not kept, so
+    ``pf.fit`` and ``pf.run`` stay the public functions whatever was imported first (the submodules
+    stay in ``sys.modules``; ``from pbrdf_fit.fit.sample import ...`` is unaffected).
+    """
+
+    def __setattr__(self, name, value):
+        if name in ("fit", "run") and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

@@ -8,10 +8,23 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
+from ._version import __version__
 from .errors import PbrdfError
 
 __all__ = ["main"]
+
+# Third-party warnings that say nothing about the user's run, silenced for the CLI only (by message
+# and category; a library user still sees them): arviz 0.2x announces its 1.0 refactor on import.
+_QUIET_WARNINGS = [
+    (r"\s*ArviZ is undergoing a major refactor", FutureWarning, r"arviz(\.|$)"),
+]
+
+
+def _plain(text: str) -> str:
+    """Docstring text for the terminal: double-backquoted RST literals become plain words."""
+    return text.replace("``", "")
 
 
 def _cmd_demo(args) -> int:
@@ -150,7 +163,9 @@ COMMANDS = {"batch": _cmd_batch, "demo": _cmd_demo, "render": _cmd_render, "pres
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="pbrdf-fit", description=__doc__)
+    p = argparse.ArgumentParser(prog="pbrdf-fit", description=_plain(__doc__),
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="evaluate presets and write a plot (the current main job)")
     d.add_argument("--out", default="reports/demo", help="output folder (default reports/demo)")
@@ -208,7 +223,10 @@ def main(argv=None) -> int:
     enable_x64()
     enable_compile_cache()
     try:
-        return COMMANDS[args.command](args)
+        with warnings.catch_warnings():
+            for message, category, module in _QUIET_WARNINGS:
+                warnings.filterwarnings("ignore", message=message, category=category, module=module)
+            return COMMANDS[args.command](args)
     except PbrdfError as e:
         print(f"pbrdf-fit {args.command}: error: {' '.join(str(e).split())}", file=sys.stderr)
         return 2

@@ -81,7 +81,7 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
     wavelengths : array, optional
         Grid of the emissivity tables (default: the gain grid or 64 points over the references).
     """
-    from .. import __version__
+    from .._version import __version__
 
     _check_name(name)
     folder = Path(folder)
