@@ -13,9 +13,9 @@ Public API (DESIGN §11)::
     N = pf.refractive_index("Al")(wavelength)   # n + ik from the offline refractiveindex.info data
     images = pf.scene.render((m, params), pf.scene.scene_spec_from_dict({...}))   # check scenes
 
-The names are imported on first use (PEP 562), so ``import pbrdf_fit`` and ``pbrdf-fit --help``
-do not pay for JAX, pandas or arviz; ``pf.fit`` is then loaded exactly as an eager import would
-have loaded it.
+Every name is imported on first use (PEP 562 ``__getattr__``), so ``import pbrdf_fit`` and
+``pbrdf-fit --help`` do not load JAX, pandas or arviz; the first ``pf.model`` (say) imports what an
+eager ``__init__`` would have imported, and the names behave as before.
 """
 
 import importlib
