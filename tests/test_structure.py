@@ -30,8 +30,8 @@ LEVELS = [
     {"report"},
     {"run"},
     {"batch", "demo", "starter"},
-    {"cli", "__main__"},
-    {"<root>"},
+    {"cli"},
+    {"__main__", "<root>"},
 ]
 LEVEL = {name: i for i, names in enumerate(LEVELS) for name in names}
 
