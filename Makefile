@@ -26,6 +26,7 @@ demo: $(STAMP)
 	$(BIN)/pbrdf-fit run configs/white_paint.yaml
 
 test: $(TSTAMP)
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 bench: $(TSTAMP)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pbrdf_fit.checks import suitability as suit
-from pbrdf_fit.errors import DataError, ExportRefused, ModelError
+from pbrdf_fit.errors import DataError, ExportRefused
 from pbrdf_fit.io import material_dirsig as md
 from pbrdf_fit.spectral import interpolate
 

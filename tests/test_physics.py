@@ -86,8 +86,8 @@ def test_jones_to_mueller_matches_trace_formula(rng):
     J = rng.normal(size=(2, 2)) + 1j * rng.normal(size=(2, 2))
     comps = mueller.jones_to_mueller_components(*(jnp.asarray(J[i, j]) for i in (0, 1) for j in (0, 1)))
     sig = mueller._PAULI
-    for (k, l), v in comps.items():
-        ref = 0.5 * np.trace(J.conj().T @ sig[k] @ J @ sig[l])
+    for (k, m), v in comps.items():
+        ref = 0.5 * np.trace(J.conj().T @ sig[k] @ J @ sig[m])
         assert abs(float(v) - ref.real) < 1e-13 and abs(ref.imag) < 1e-13
 
 

@@ -71,7 +71,9 @@ def integrate_kinked(model, ti, s, n):
         x, w = gl(a, b, 2 * n)
         for p, wp in zip(x, w):
             for j in (0, 1):
-                f = lambda mu: mu * np.array(model.MuellerBRDF(ti, np.arccos(mu), p))[0, j]
+                def f(mu, p=p, j=j):
+                    return mu * np.array(model.MuellerBRDF(ti, np.arccos(mu), p))[0, j]
+
                 total[j] += 2 * wp * quad(f, 0.0, 1.0, points=pts, epsabs=1e-13, epsrel=1e-11,
                                           limit=400)[0]
     return total
