@@ -24,6 +24,7 @@ from ..hemisphere.emissivity import dolp, emissivity_from_first_row, polarized_b
 
 __all__ = ["CheckResult", "SuitabilityReport", "t0_index_plausibility", "t1_reference_dhr",
            "t2_interpolated_dhr", "t3_emission_polarization", "t2_score", "t3_score", "t2_scores",
+           "t0_index_range",
            "run_suitability", "worst_bound", "DEFAULT_THETA_DEG"]
 
 DEFAULT_THETA_DEG = np.concatenate([np.arange(0.0, 89.0, 1.0), [89.0, 89.5, 89.9]])
@@ -125,6 +126,27 @@ def t0_index_plausibility(n_fit, k_fit, wavelength, n_lit, k_lit, n_sigma=None, 
         f"{worst_label}: {kind} score ≤ {lim:g}",
         details={"n_fit": n_fit, "k_fit": k_fit, "n_lit": n_lit, "k_lit": k_lit,
                  "wavelength_um": wl, "worst_parameter": worst_label})
+
+
+def t0_index_range(name, values, wavelength, allowed) -> CheckResult:
+    """A fitted index (``n``, ``k`` or a bulk ``n_b``) against a literature range ``[lo, hi]``.
+
+    For materials the shipped database lacks (PTFE: n ≈ 1.35, k ≈ 0): the range comes from the
+    run file. The score is the distance outside the range in units of its width (0 inside); it
+    passes when every wavelength's value lies in ``[lo, hi]``.
+    """
+    lo, hi = (float(x) for x in allowed)
+    if not hi >= lo:
+        raise ModelError(f"T0: literature range of {name!r} has lower {lo:g} > upper {hi:g}")
+    wl = np.atleast_1d(np.asarray(wavelength, float))
+    v = np.broadcast_to(np.asarray(values, float), wl.shape)
+    width = max(hi - lo, 1e-12)
+    score = np.maximum(lo - v, v - hi).clip(min=0.0) / width
+    i = int(np.argmax(score))
+    return CheckResult(
+        f"T0 index plausibility ({name})", bool(np.all((v >= lo) & (v <= hi))), float(v[i]), None,
+        float(wl[i]), 0.0, f"{name} in [{lo:g}, {hi:g}] (literature)",
+        details={"values": v, "wavelength_um": wl, "range": [lo, hi], "score": score})
 
 
 # -- T1 ------------------------------------------------------------------------------------------
