@@ -110,6 +110,24 @@ def test_fit_result_round_trips_through_netcdf(tmp_path):
     path = res.save(tmp_path / "fit.nc")
     back = FitResult.load(path)
     assert back.record() == res.record()
+    # fit.nc is a complete arviz record: the posterior holds every draw the convergence table
+    # judged, so arviz on the reloaded file reproduces it
+    import arviz as az
+
+    post = back.idata.posterior
+    assert post.attrs["inference_library"] == "emcee" and "inference_library_version" in post.attrs
+    rhat, ess = az.rhat(back.idata), az.ess(back.idata, method="bulk")
+    for label, row in res.convergence.items():
+        name, _, wl = label.partition("@")
+        sel = {"wavelength": float(wl)} if wl else {}
+        assert float(rhat[name].sel(sel)) == pytest.approx(row["r_hat"], rel=1e-12)
+        assert float(ess[name].sel(sel)) == pytest.approx(row["ess_bulk"], rel=1e-12)
+    stats = back.idata.sample_stats
+    assert set(stats.data_vars) >= {"lp", "accepted"} and stats.lp.shape == post.n.shape[:2]
+    assert 0 < float(stats.accepted.mean()) < 1
+    ll = back.idata.log_likelihood
+    assert "selection" in ll.attrs and set(ll.draw.values) <= set(post.draw.values)
+    assert "warmup_posterior" in back.idata.groups()
     np.testing.assert_array_equal(back.idata.posterior["n"].values, res.idata.posterior["n"].values)
     assert back.params_at(0.6328) == res.params_at(0.6328)
 

@@ -22,8 +22,7 @@ from ..errors import FitError
 from ..models import Model
 from ..models import model as build_model
 from .data import fit_data
-from .diagnostics import (convergence, kept_draws, posterior_draws, posterior_predictive_check,
-                          to_inference_data)
+from .diagnostics import convergence, kept_draws, posterior_predictive_check, to_inference_data
 from .exchange import exchange_map
 from .likelihood import LikelihoodOptions, Objective
 from .optimize import MapResult, find_map, start_coordinates
@@ -162,7 +161,7 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                        "resumed_from": smp.resumed_from, "nan_count": smp.nan_count,
                        "burn_thin": list(smp.burn_thin()), "backend_path": smp.backend_path,
                        "moves": smp.moves, "adapt_steps": smp.adapt_steps}
-    result.convergence = convergence(posterior_draws(obj, smp))
+    result.convergence = convergence(idata)             # every kept draw (fit.nc holds them)
     result.ppc = posterior_predictive_check(idata)
     if n_check_draws:
         t = time.perf_counter()

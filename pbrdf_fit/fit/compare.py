@@ -72,7 +72,8 @@ def observation_loglik(idata) -> az.InferenceData:
     total = ll["f00"]
     if "elements" in ll:
         total = total + ll["elements"].sum("element")
-    return az.InferenceData(posterior=idata.posterior, log_likelihood=total.to_dataset(name="row"))
+    post = idata.posterior.sel(draw=ll.draw)        # the draws the log likelihood was kept for
+    return az.InferenceData(posterior=post, log_likelihood=total.to_dataset(name="row"))
 
 
 def held_out_residuals(result, tables) -> list[dict]:

@@ -34,19 +34,38 @@ def _posterior_dict(space, X):
 
 
 def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.InferenceData:
-    """Build the InferenceData of a :class:`~pbrdf_fit.fit.sample.SampleResult`."""
+    """Build the InferenceData of a :class:`~pbrdf_fit.fit.sample.SampleResult`.
+
+    ``posterior`` and ``sample_stats`` hold every kept draw (after burn-in and thinning: the draws
+    :func:`convergence` judges, so ``az.rhat``/``az.ess`` on them reproduce the report), and
+    ``warmup_posterior``/``warmup_sample_stats`` the burn-in (the pilot of an adaptive move set
+    included), thinned alike. ``sample_stats``: ``lp`` (log density) and ``accepted`` (the walker
+    moved at that step: for these Metropolis-type moves a rejected proposal leaves it in place).
+    ``log_likelihood``, ``posterior_predictive`` and ``observed_data`` are per observation, so
+    they hold a documented selection of at most ``max_draws`` draws: every ``step``-th kept draw,
+    their ``draw`` coordinate naming which (attribute ``selection``). The root attributes name the
+    inference library (emcee), its version and the move set.
+    """
+    import emcee
+
+    from .._version import __version__
+
     space, data = objective.space, objective.data
-    U, lp = kept_draws(sample)                              # (draws, walkers, ndim), (draws, walkers)
-    step = max(1, int(np.ceil(U.shape[0] * U.shape[1] / max_draws)))
-    U, lp = U[::step], lp[::step]
-    U = np.swapaxes(U, 0, 1)                           # (chains, draws, ndim)
-    lp = np.swapaxes(lp, 0, 1)
+    burn, thin = sample.burn_thin()
+    chain = np.swapaxes(sample.chain, 0, 1)                    # (chains, steps, ndim)
+    logp = np.swapaxes(sample.log_prob, 0, 1)
+    moved = np.concatenate([np.zeros_like(logp[:, :1], dtype=bool),
+                            np.any(chain[:, 1:] != chain[:, :-1], axis=-1)], axis=1)
+    keep, warm = slice(burn, None, thin), slice(0, burn, thin)
+    U, lp, acc = chain[:, keep], logp[:, keep], moved[:, keep]
     nc, nd = U.shape[:2]
-    flat = U.reshape(nc * nd, -1)
-    X = np.asarray(space.natural(flat)).reshape(nc, nd, -1)
-    posterior, dims = _posterior_dict(space, X)
+    natural = lambda V: np.asarray(space.natural(V.reshape(-1, V.shape[-1]))).reshape(V.shape)  # noqa: E731
+    posterior, dims = _posterior_dict(space, natural(U))
+    step = max(1, int(np.ceil(nc * nd / max_draws)))
+    sel = np.arange(0, nd, step)
+    flat = U[:, sel].reshape(nc * sel.size, -1)
     pw = objective.pointwise_batch(flat)
-    loglik = {"f00": pw["f00"].reshape(nc, nd, -1)}
+    loglik = {"f00": pw["f00"].reshape(nc, sel.size, -1)}
     obs_dims = {"f00": ["obs"]}
     observed = {"f00": data.f00}
     f, m = objective.predict_batch(flat)
@@ -56,26 +75,46 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
         f_rep = f * np.exp(rng.normal(size=f.shape) * rel)
     else:
         f_rep = f + rng.normal(size=f.shape) * data.f00_sigma
-    predictive = {"f00": f_rep.reshape(nc, nd, -1)}
+    predictive = {"f00": f_rep.reshape(nc, sel.size, -1)}
     if "elements" in pw and data.elements:
-        loglik["elements"] = pw["elements"].reshape(nc, nd, *data.m.shape)
+        loglik["elements"] = pw["elements"].reshape(nc, sel.size, *data.m.shape)
         m_rep = m + rng.normal(size=m.shape) * data.m_sigma
-        predictive["elements"] = m_rep.reshape(nc, nd, *data.m.shape)
+        predictive["elements"] = m_rep.reshape(nc, sel.size, *data.m.shape)
         observed["elements"] = np.where(data.m_mask, data.m, np.nan)
         obs_dims["elements"] = ["obs", "element"]
     if "dhr" in pw:
-        loglik["dhr"] = pw["dhr"].reshape(nc, nd, -1)
+        loglik["dhr"] = pw["dhr"].reshape(nc, sel.size, -1)
         observed["dhr"] = data.dhr
         obs_dims["dhr"] = ["wavelength"]
     coords = {"wavelength": data.wavelengths, "obs": np.arange(data.n_rows),
               "element": list(data.elements)}
+    attrs = {"inference_library": "emcee", "inference_library_version": emcee.__version__,
+             "creation_library": "pbrdf_fit", "creation_library_version": __version__,
+             "moves": sample.moves, "burn_in": int(burn), "thin": int(thin)}
     with warnings.catch_warnings():
         # arviz guesses the layout from shapes ("more chains than draws"); ours is explicit
         warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
-        return az.from_dict(
-            posterior=posterior, log_likelihood=loglik, posterior_predictive=predictive,
-            observed_data=observed, sample_stats={"lp": lp}, coords=coords,
-            dims={**dims, **obs_dims})
+        idata = az.from_dict(posterior=posterior, sample_stats={"lp": lp, "accepted": acc},
+                             coords=coords, dims=dims)
+        for group in ("posterior", "sample_stats"):
+            getattr(idata, group).attrs.update(attrs)
+        if burn > 0:
+            wpost, _ = _posterior_dict(space, natural(chain[:, warm]))
+            idata.add_groups(warmup_posterior=az.from_dict(posterior=wpost, coords=coords,
+                                                           dims=dims).posterior,
+                             warmup_sample_stats=az.from_dict(
+                                 sample_stats={"lp": logp[:, warm], "accepted": moved[:, warm]}
+                             ).sample_stats)
+        per_obs = az.from_dict(log_likelihood=loglik, posterior_predictive=predictive,
+                               observed_data=observed, coords={**coords, "draw": sel},
+                               dims=obs_dims)
+    selection = f"every {step}th kept draw ({sel.size} of {nd} per chain)"
+    for group in ("log_likelihood", "posterior_predictive"):
+        ds = getattr(per_obs, group)
+        ds.attrs.update(attrs, selection=selection)
+        idata.add_groups({group: ds})
+    idata.add_groups(observed_data=per_obs.observed_data)
+    return idata
 
 
 def kept_draws(sample):
