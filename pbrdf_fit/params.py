@@ -13,7 +13,25 @@ import numpy as np
 
 from .errors import ModelError
 
-__all__ = ["ParamSpec", "check_value"]
+__all__ = ["ParamSpec", "check_value", "DISPLAY_LABELS", "display_label"]
+
+
+#: how each documented parameter is written in figures and tables (symbol, unit)
+DISPLAY_LABELS = {
+    "n": ("n", ""), "k": ("k", ""), "n_b": ("n_b", ""),
+    "sigma": ("σ", "slope"), "alpha": ("α", ""), "g": ("g", ""),
+    "rho_s": ("ρ_s", ""), "bias": ("BIAS", ""), "rho_L": ("ρ_L", ""),
+    "rho_V": ("ρ_V", "sr⁻¹"), "rho_B": ("ρ_B", ""), "tau": ("τ", "rad"), "omega": ("Ω", "rad"),
+}
+
+
+def display_label(label: str) -> str:
+    """``"sigma@0.6328"`` → ``"σ (0.6328 µm)"``; ``"rho_V"`` → ``"ρ_V [sr⁻¹]"``; unknown names
+    are returned as they are."""
+    name, _, wl = label.partition("@")
+    symbol, unit = DISPLAY_LABELS.get(name, (name, ""))
+    out = symbol + (f" [{unit}]" if unit and unit != "slope" else "")
+    return out + (f" ({wl} µm)" if wl else "")
 
 
 @dataclass(frozen=True)

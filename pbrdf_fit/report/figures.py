@@ -13,15 +13,13 @@ import io
 from dataclasses import dataclass
 from typing import Callable
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure as _MplFigure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..checks.suitability import DEFAULT_THETA_DEG  # noqa: E402
-from ..hemisphere.emissivity import dolp, emissivity_from_first_row, polarized_bound  # noqa: E402
-from ..registry import Registry  # noqa: E402
+from ..checks.suitability import DEFAULT_THETA_DEG
+from ..hemisphere.emissivity import dolp, emissivity_from_first_row, polarized_bound
+from ..params import display_label
+from ..registry import Registry
 
 __all__ = ["FIGURES", "Figure", "to_data_uri", "model_at_rows"]
 
@@ -49,11 +47,17 @@ def figure(key, section, title, caption):
     return deco
 
 
+def _subplots(nrows=1, ncols=1, *, figsize=None, **kw):
+    """``plt.subplots`` without pyplot: a :class:`matplotlib.figure.Figure` of its own (no global
+    backend or figure manager is touched, so a notebook user's backend stays theirs)."""
+    fig = _MplFigure(figsize=figsize)
+    return fig, fig.subplots(nrows, ncols, **kw)
+
+
 def to_data_uri(fig) -> str:
-    """PNG data URI of a figure (the figure is closed)."""
+    """PNG data URI of a figure."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
-    plt.close(fig)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -106,7 +110,7 @@ def _per_wavelength(inputs, width):
     """(figure, [(axis, λ, rows, F), ...]): one panel per fit wavelength that has data; panels of
     wavelengths without data are hidden."""
     wls = inputs.result.wavelengths
-    fig, axes = plt.subplots(1, len(wls), figsize=(width * len(wls), 3.4), squeeze=False)
+    fig, axes = _subplots(1, len(wls), figsize=(width * len(wls), 3.4), squeeze=False)
     panels = []
     for ax, wl in zip(axes[0], wls):
         got = _all_rows(inputs, wl)
@@ -183,7 +187,7 @@ def fig_residual_maps(inputs):
     ncol = max((len(_main_incidences(r[0])) for r in per.values() if r is not None), default=0)
     if not ncol:
         return None
-    fig, axes = plt.subplots(len(wls), ncol, figsize=(2.7 * ncol + 0.8, 2.5 * len(wls)), squeeze=False)
+    fig, axes = _subplots(len(wls), ncol, figsize=(2.7 * ncol + 0.8, 2.5 * len(wls)), squeeze=False)
     lim = 0.0
     panels = []
     for i, wl in enumerate(wls):
@@ -235,7 +239,7 @@ def fig_mueller_maps(inputs):
     rows, F = rows[sel], F[sel]
     m = F / F[:, :1, :1]
     x, y = _proj(rows)
-    fig, axes = plt.subplots(4, 4, figsize=(9, 8.6))
+    fig, axes = _subplots(4, 4, figsize=(9, 8.6))
     sc = None
     for i in range(4):
         for j in range(4):
@@ -259,7 +263,8 @@ def fig_mueller_maps(inputs):
 
 
 # ---------------------------------------------------------------------------- posterior
-def _posterior_columns(inputs, cap=10):
+def _posterior_columns(inputs):
+    """Every posterior coordinate: label → (chains, draws)."""
     idata = inputs.result.idata
     if idata is None or "posterior" not in idata.groups():
         return {}
@@ -272,42 +277,57 @@ def _posterior_columns(inputs, cap=10):
                 cols[f"{name}@{float(wl):g}"] = v[:, :, k]
         else:
             cols[name] = v
-    return dict(list(cols.items())[:cap])
+    return cols
 
 
 @figure("traces", "Posterior", "Traces",
         "Posterior draws after burn-in and thinning, one line per walker (emcee's walkers are the "
-        "chains of the R-hat table).")
+        "chains of the R-hat table), for every coordinate.")
 def fig_traces(inputs):
     cols = _posterior_columns(inputs)
     if not cols:
         return None
-    fig, axes = plt.subplots(len(cols), 1, figsize=(7.5, 1.05 * len(cols) + 0.6), squeeze=False,
-                             sharex=True)
+    fig, axes = _subplots(len(cols), 1, figsize=(7.5, 1.05 * len(cols) + 0.6), squeeze=False,
+                          sharex=True)
     for ax, (name, v) in zip(axes[:, 0], cols.items()):
         ax.plot(v.T, lw=0.4, alpha=0.5)
-        ax.set_ylabel(name, fontsize=7, rotation=0, ha="right")
+        ax.set_ylabel(display_label(name), fontsize=7, rotation=0, ha="right")
         ax.tick_params(labelsize=6)
     axes[-1, 0].set_xlabel("draw")
     fig.tight_layout()
     return fig
 
 
-@figure("pairs", "Posterior", "Pair plot",
-        "Marginal histograms and pairwise scatter of the posterior draws; the red cross is the MAP.")
-def fig_pairs(inputs):
-    cols = _posterior_columns(inputs, cap=8)
-    if len(cols) < 2:
+@figure("rank", "Posterior", "Rank plots",
+        "arviz rank plots: the draws of all walkers ranked together, a histogram of the ranks per "
+        "walker. Uniform bars mean the walkers sample the same distribution; bars that climb or "
+        "fall are the signature of an unconverged chain (the R-hat table's numbers, as a picture).")
+def fig_rank(inputs):
+    import arviz as az
+
+    cols = _posterior_columns(inputs)
+    if not cols:
         return None
-    names = list(cols)
-    flat = {k: v.ravel() for k, v in cols.items()}
-    mp = {}
-    for name in names:
-        p, _, wl = name.partition("@")
-        vals = inputs.result.map_params[p]
-        mp[name] = float(vals[inputs.result.wavelengths.index(float(wl))] if wl else vals[0])
+    n = len(cols)
+    ncol = min(4, n)
+    nrow = -(-n // ncol)
+    fig, axes = _subplots(nrow, ncol, figsize=(2.6 * ncol, 1.9 * nrow + 0.3), squeeze=False)
+    flat = axes.ravel()
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    az.plot_rank(inputs.result.idata, kind="vlines", ax=flat[:n])
+    for ax, name in zip(flat[:n], cols):
+        ax.set_title(display_label(name), fontsize=7)
+        ax.tick_params(labelsize=5)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+    fig.tight_layout()
+    return fig
+
+
+def _corner(fig, names, flat, mp):
     n = len(names)
-    fig, axes = plt.subplots(n, n, figsize=(1.5 * n + 0.5, 1.5 * n + 0.5))
+    axes = fig.subplots(n, n, squeeze=False)
     for i in range(n):
         for j in range(n):
             ax = axes[i, j]
@@ -321,10 +341,45 @@ def fig_pairs(inputs):
                 ax.plot(flat[names[j]], flat[names[i]], ".", ms=1, alpha=0.3, color="0.2")
                 ax.plot(mp[names[j]], mp[names[i]], "r+", ms=8)
             if i == n - 1:
-                ax.set_xlabel(names[j], fontsize=6)
+                ax.set_xlabel(display_label(names[j]), fontsize=6)
             if j == 0 and i > 0:
-                ax.set_ylabel(names[i], fontsize=6)
-    fig.tight_layout()
+                ax.set_ylabel(display_label(names[i]), fontsize=6)
+
+
+#: above this many coordinates the corner plot is drawn per wavelength (shared ones in each)
+CORNER_MAX = 8
+
+
+@figure("pairs", "Posterior", "Corner plot",
+        "Marginal histograms and pairwise scatter of every posterior coordinate; the red cross is "
+        "the MAP. With more than eight coordinates, one corner per reference wavelength: that "
+        "wavelength's parameters plus the shared ones.")
+def fig_pairs(inputs):
+    cols = _posterior_columns(inputs)
+    if len(cols) < 2:
+        return None
+    flat = {k: v.ravel() for k, v in cols.items()}
+    mp = {}
+    for name in cols:
+        p, _, wl = name.partition("@")
+        vals = inputs.result.map_params[p]
+        mp[name] = float(vals[inputs.result.wavelengths.index(float(wl))] if wl else vals[0])
+    shared = [c for c in cols if "@" not in c]
+    per_wl = {}
+    for c in cols:
+        if "@" in c:
+            per_wl.setdefault(c.partition("@")[2], []).append(c)
+    groups = [list(cols)] if len(cols) <= CORNER_MAX or not per_wl else \
+        [shared + names for names in per_wl.values()]
+    size = max(len(g) for g in groups)
+    fig = _MplFigure(figsize=(1.5 * size + 0.5, (1.5 * size + 0.7) * len(groups)))
+    subs = np.atleast_1d(fig.subfigures(len(groups), 1))
+    for sub, names, wl in zip(subs, groups, list(per_wl) if len(groups) > 1 else [None]):
+        if len(names) < 2:
+            continue
+        _corner(sub, names, flat, mp)
+        if wl is not None:
+            sub.suptitle(f"{wl} µm", fontsize=8)
     return fig
 
 
@@ -342,7 +397,7 @@ def fig_dhr_theta(inputs):
     wl = np.asarray(res.wavelengths, float)[:, None]
     p = {k: np.asarray(v, float)[:, None] for k, v in res.map_params.items()}
     R = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, :], wl, rtol=1e-5).value)
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig, ax = _subplots(figsize=(6.5, 4))
     for c, (wl, r) in enumerate(zip(res.wavelengths, R)):
         ax.plot(th, r[:, 0], "-", color=f"C{c}", label=f"{wl:g} µm: r0")
         ax.plot(th, polarized_bound(r), "--", color=f"C{c}", lw=0.8)
@@ -396,7 +451,7 @@ def fig_maps(inputs):
     d = dolp(e)
     bad2 = (polarized_bound(r) > 1 + 1e-6) | (r[..., 0] < 0)
     bad3 = ~(d <= 1 + 1e-6)
-    fig, axes = plt.subplots(1, 2, figsize=(10.5, 3.8))
+    fig, axes = _subplots(1, 2, figsize=(10.5, 3.8))
     _map(axes[0], fig, th, lam, r[..., 0], bad2, "DHR r0", vmax=max(1.0, float(r[..., 0].max())))
     axes[0].set_title(f"DHR, approach {inputs.material.approach} (fails: {int(bad2.sum())} cells)")
     _map(axes[1], fig, th, lam, np.where(np.isfinite(d), d, 0.0), bad3, "DoLP(e)")
@@ -418,7 +473,7 @@ def fig_sphere(inputs):
         lam = lam[np.linspace(0, lam.size - 1, 200).round().astype(int)]
     theta_lab = mat.theta_lab_deg if mat.theta_lab_deg is not None else (sd.theta_i_deg or 8.0)
     r, _ = mat.first_row([theta_lab], lam)
-    fig, axes = plt.subplots(1, 2, figsize=(10.5, 3.4))
+    fig, axes = _subplots(1, 2, figsize=(10.5, 3.4))
     ax = axes[0]
     lab = np.asarray(sd.at(lam))
     sig = np.interp(lam, sd.wavelength_um, sd.sigma) if sd.sigma is not None else np.zeros_like(lam)

@@ -1,0 +1,57 @@
+"""Posterior figures of the report on a 16-coordinate posterior (the 5-λ paint's size): every
+coordinate is drawn, the corner plot is grouped per wavelength, and no global pyplot state is used."""
+
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import arviz as az
+import numpy as np
+
+from pbrdf_fit.report.figures import CORNER_MAX, fig_pairs, fig_rank, fig_traces
+
+WL = [0.325, 0.6328, 1.06, 3.39, 10.6]
+
+
+def _inputs():
+    rng = np.random.default_rng(0)
+    post = {p: rng.normal(size=(8, 60, len(WL))) + 1.5 for p in ("n", "k", "rho_B")}
+    post["sigma"] = rng.lognormal(-2, 0.1, size=(8, 60))
+    idata = az.from_dict(posterior=post, coords={"wavelength": WL},
+                         dims={p: ["wavelength"] for p in ("n", "k", "rho_B")})
+    res = SimpleNamespace(idata=idata, wavelengths=WL,
+                          map_params={p: [1.5] * len(WL) for p in ("n", "k", "rho_B")} | {"sigma": [0.13]})
+    return SimpleNamespace(result=res)
+
+
+def _visible(fig):
+    axes = [ax for ax in fig.get_axes() if ax.get_visible()]
+    return axes, {ax.get_xlabel() for ax in axes} | {ax.get_ylabel() for ax in axes}
+
+
+def test_every_coordinate_is_in_the_traces_and_rank_plots():
+    inputs = _inputs()
+    traces, labels = _visible(fig_traces(inputs))
+    assert len(traces) == 16 and "σ" in labels and "ρ_B (10.6 µm)" in labels
+    rank, _ = _visible(fig_rank(inputs))
+    assert len(rank) == 16
+    titles = {ax.get_title() for ax in rank}
+    assert "n (0.325 µm)" in titles and "σ" in titles
+
+
+def test_corner_covers_every_coordinate_grouped_per_wavelength():
+    assert 16 > CORNER_MAX
+    axes, labels = _visible(fig_pairs(_inputs()))
+    # five corners of 4 coordinates (σ shared + n, k, ρ_B at that λ): 10 panels each
+    assert len(axes) == 5 * 10
+    for wl in WL:
+        for p in ("n", "k", "ρ_B"):
+            assert f"{p} ({wl:g} µm)" in labels
+    assert "σ" in labels
+
+
+def test_importing_the_report_figures_leaves_the_backend_alone():
+    code = ("import matplotlib; matplotlib.use('svg'); import pbrdf_fit.report.figures, sys; "
+            "print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["svg", "False"]
