@@ -1,0 +1,151 @@
+"""NIST sintered PTFE: how well physical, constrained models predict held-out measurements.
+
+    .venv/bin/python benchmarks/ptfe_fidelity.py [--models baseline,recommended] [--lines 0.532,...]
+
+For each model and laser line: the constrained MAP (the physical bound on the continuum by the
+exchange loop, accurate T2/T3 afterwards) on NIST's regular grid; at 0.532 µm it predicts NIST's
+random-geometry file, at 0.351, 0.633 and 1.064 µm (no random set) the θi = 45° rows are left out
+of the fit and predicted. Recorded per case: held-out rms of log F00 and of the normalized Mueller
+elements, in-sample rms, the number of free parameters, T2/T3 at the MAP, every fitted index
+against PTFE's literature range (``configs/ptfe_nist.yaml``: n 1.30–1.38, k ≤ 1e-3, for both the
+surface and the bulk), parameters pinned on a prior bound, and times. NIST's own Zernike expansion
+(hundreds of coefficients, not physical) on the same held-out set is quoted from
+``../shared/data/README.md`` (scored there through pySCATMECH): rms log F00 0.015, elements 0.033.
+
+Writes ``reports/benchmarks/ptfe_fidelity.json`` and ``reports/fidelity.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+OUT = ROOT / "reports" / "benchmarks" / "ptfe_fidelity.json"
+MD = ROOT / "reports" / "fidelity.md"
+NIST = ROOT.parent / "shared" / "data" / "nist_ptfe_mueller_brdf"
+LINES = (0.351, 0.532, 0.633, 1.064)
+LEAVE_OUT_THETA_I = 45.0
+INDEX_RANGE = {"n": (1.30, 1.38), "k": (0.0, 1e-3)}
+
+_WIDE = {"n": {"prior": "uniform", "lower": 1.0001, "upper": 2.5},
+         "k": {"prior": "uniform", "lower": 0.0, "upper": 0.5}}
+MODELS = {
+    # today's best (issue #19): one index for the facets and the polarized bulk
+    "baseline": dict(preset="ggx_smith", options={"bulk": ["polarized_bulk"]}, parameters={
+        **_WIDE, "alpha": {"prior": "log_uniform", "lower": 0.01, "upper": 2.0},
+        "rho_B": {"prior": "uniform", "lower": 0.0, "upper": 0.999}}),
+    # the recommended physical model (configs/ptfe_nist.yaml): facets over a forward-scattering
+    # HG half-space with its own bulk index
+    "recommended": dict(preset="ggx_smith", options={"bulk": ["subsurface_hg"]}, parameters={
+        **_WIDE, "alpha": {"prior": "log_uniform", "lower": 0.01, "upper": 2.0},
+        "n_b": {"prior": "uniform", "lower": 1.0001, "upper": 2.5},
+        "omega_b": {"prior": "uniform", "lower": 0.0, "upper": 1.0},
+        "g_hg": {"prior": "uniform", "lower": -0.95, "upper": 0.95}}),
+}
+
+
+def _index_check(res):
+    out, ok = {}, True
+    for p, kind in (("n", "n"), ("k", "k"), ("n_b", "n")):
+        if p in res.map_params:
+            v = float(res.map_params[p][0])
+            lo, hi = INDEX_RANGE[kind]
+            out[p] = {"value": v, "range": [lo, hi], "inside": lo <= v <= hi}
+            ok &= lo <= v <= hi
+    return out, bool(ok)
+
+
+def run_case(name, wl, table, random):
+    import pbrdf_fit as pf
+    from pbrdf_fit.fit import fit
+    from pbrdf_fit.fit.compare import held_out_residuals, pinned_parameters
+
+    spec = MODELS[name]
+    rows = table[np.abs(table["wavelength_um"] - wl) < 1e-9]
+    if abs(wl - 0.532) < 1e-9:
+        train, held, how = rows, random, "NIST random-geometry file"
+    else:
+        out = np.abs(rows["theta_i_deg"] - LEAVE_OUT_THETA_I) < 1e-6
+        train, held, how = rows[~out], rows[out], f"θi = {LEAVE_OUT_THETA_I:g}° left out"
+    t0 = time.perf_counter()
+    res = fit(train, pf.model(spec["preset"], **spec["options"]), spec["parameters"],
+              wavelengths=[wl], likelihood={"dhr": "none", "use_elements": True},
+              optimizer={"n_starts": 4}, sampler=False, progress=False)
+    seconds = time.perf_counter() - t0
+    ins = held_out_residuals(res, [train])[0]
+    ho = held_out_residuals(res, [held])[0]
+    idx, idx_ok = _index_check(res)
+    t2, t3 = res.suitability.only("T2").results[0], res.suitability.only("T3").results[0]
+    return {"model": name, "preset": spec["preset"], "options": spec["options"], "wavelength_um": wl,
+            "held_out": how, "n_train": int(len(train)), "n_held_out": int(len(held)),
+            "n_parameters": len(res.parameters), "map_params": res.map_params,
+            "rms_log_f00_held_out": ho["rms_log_f00"], "rms_elements_held_out": ho.get("rms_elements"),
+            "rms_log_f00_in_sample": ins["rms_log_f00"], "rms_elements_in_sample": ins.get("rms_elements"),
+            "T2": {"passed": t2.passed, "worst": t2.worst_value, "theta_deg": t2.worst_theta_deg},
+            "T3": {"passed": t3.passed, "worst": t3.worst_value, "theta_deg": t3.worst_theta_deg},
+            "feasible": res.feasible, "exchange_rounds": len(res.map["exchange"]),
+            "added_angles_deg": [a for r in res.map["exchange"] for a in r["added_deg"]],
+            "indices": idx, "indices_in_literature_range": idx_ok,
+            "pinned": [p["label"] + " at " + p["bound"] for p in pinned_parameters(res)],
+            "seconds": seconds}
+
+
+def _markdown(doc):
+    lines = ["# NIST PTFE fidelity (benchmarks/ptfe_fidelity.py)", "",
+             f"Machine: {doc['machine']}; written {doc['date']}. Constrained MAP (the physical bound "
+             "on the continuum), full Mueller data, wide priors. Targets (issue #19, at 0.532 µm): "
+             "held-out rms log F00 ≤ 0.03 with ≤ 12 parameters, normalized elements ≤ 0.028, T2/T3 "
+             "pass, every index within PTFE's literature range (n 1.30–1.38, k ≤ 1e-3).", "",
+             "| model | λ (µm) | held out | params | rms log F00 held-out | elements held-out | "
+             "in-sample F00 | T2 | T3 | indices in range | pinned | s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in doc["cases"]:
+        idx = ", ".join(f"{k} {v['value']:.4g}" for k, v in c["indices"].items())
+        lines.append(f"| {c['model']} | {c['wavelength_um']:g} | {c['held_out']} | {c['n_parameters']} | "
+                     f"{c['rms_log_f00_held_out']:.4f} | {c['rms_elements_held_out']:.4f} | "
+                     f"{c['rms_log_f00_in_sample']:.4f} | {'pass' if c['T2']['passed'] else 'FAIL'} "
+                     f"({c['T2']['worst']:.5g}) | {'pass' if c['T3']['passed'] else 'FAIL'} "
+                     f"({c['T3']['worst']:.4g}) | {'yes' if c['indices_in_literature_range'] else 'no'}"
+                     f" ({idx}) | {', '.join(c['pinned']) or '–'} | {c['seconds']:.0f} |")
+    lines += ["", "NIST's Zernike expansion at 0.532 µm (from `../shared/data/README.md`, scored "
+              "through pySCATMECH there): rms log F00 0.015 on the random set, normalized elements "
+              "0.033.", ""]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--models", default=",".join(MODELS))
+    ap.add_argument("--lines", default=",".join(str(x) for x in LINES))
+    args = ap.parse_args(argv)
+    import pbrdf_fit as pf
+    from pbrdf_fit._io_util import write_text_atomic
+
+    pf.enable_x64()
+    pf.enable_compile_cache()
+    table = pf.load_goniometer(NIST / "PTFE.data.csv")
+    random = pf.load_goniometer(NIST / "PTFE.data.random.csv")
+    doc = {"machine": f"{platform.node()} {platform.machine()} ({platform.processor() or 'cpu'})",
+           "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "cases": []}
+    for name in args.models.split(","):
+        for wl in (float(x) for x in args.lines.split(",")):
+            case = run_case(name, wl, table, random)
+            doc["cases"].append(case)
+            print(json.dumps({k: case[k] for k in ("model", "wavelength_um", "rms_log_f00_held_out",
+                                                   "rms_elements_held_out", "T2", "T3",
+                                                   "indices_in_literature_range", "seconds")}),
+                  flush=True)
+            write_text_atomic(OUT, json.dumps(doc, indent=1) + "\n")
+            write_text_atomic(MD, _markdown(doc))
+
+
+if __name__ == "__main__":
+    main()
