@@ -1,7 +1,9 @@
 """Hemispherical reflectance r_j(θi) with an error estimate, at a requested tolerance (DESIGN §5).
 
-``hemispherical_reflectance`` sums closed forms for the bulk terms (exact) and integrates the
-specular term numerically, climbing a rule's order ladder until the difference between two
+``hemispherical_reflectance`` sums closed forms for the bulk terms (exact), evaluates terms with
+a dedicated fixed-order rule (:data:`~.subsurface_rule.TERM_RULES`: the subsurface HG term) on
+their own order ladder (error: the difference of two orders), and integrates the specular term
+numerically, climbing a rule's order ladder until the difference between two
 successive orders is below ``rtol · r_0 + atol`` everywhere in the batch. The returned error is
 that difference (a conservative estimate for these spectrally convergent rules) and the achieved
 rule and order are attached to the result.
@@ -18,6 +20,7 @@ from .._jax import require_x64
 from ..errors import ModelError
 from ..models.pbrdf import Model, validate_angles, validate_params
 from .closed_forms import CLOSED_FORMS
+from .subsurface_rule import FIXED_ORDER, SUBSURFACE_ORDERS, TERM_RULES, term_rule_jit
 from .quadrature import RULES, integrate_fixed
 
 __all__ = ["Integral", "hemispherical_reflectance", "numeric_terms", "first_row_fixed"]
@@ -44,15 +47,40 @@ class Integral(tuple):
 
 
 def numeric_terms(model: Model) -> tuple[str, ...]:
-    return tuple(t.name for t in model.terms if t.name not in CLOSED_FORMS)
+    return tuple(t.name for t in model.terms if t.name not in CLOSED_FORMS
+                 and t.name not in TERM_RULES)
 
 
-def _closed(model, params, theta_i):
+def _closed(model, params, theta_i, term_order=FIXED_ORDER):
+    """Closed forms plus the dedicated term rules at ``term_order``."""
     out = 0.0
     for t in model.terms:
         if t.name in CLOSED_FORMS:
             out = out + CLOSED_FORMS[t.name](t, params, theta_i)
+        elif t.name in TERM_RULES:
+            out = out + TERM_RULES[t.name](t, params, theta_i, term_order)
     return out
+
+
+def _term_rules_adaptive(model, params, theta_i, rtol, atol):
+    """(value, error) of the dedicated term rules: climb their ladder until two orders agree to
+    rtol · |r_0| + atol (error: that difference); (0, 0) when the model has none."""
+    terms = [t for t in model.terms if t.name in TERM_RULES]
+    if not terms:
+        return 0.0, 0.0, True
+
+    def at(order):
+        return sum(term_rule_jit(t, params, theta_i, order) for t in terms)
+
+    prev = at(SUBSURFACE_ORDERS[0])
+    for order in SUBSURFACE_ORDERS[1:]:
+        cur = at(order)
+        err = jnp.abs(cur - prev)
+        ok = bool(jnp.all(err <= rtol * jnp.abs(cur[..., :1]) + atol))
+        if ok:
+            break
+        prev = cur
+    return cur, err, ok
 
 
 def first_row_fixed(model, params, theta_i, rule="half_vector", order=64):
@@ -143,10 +171,16 @@ def _bucket(ti, p, shape):
 
 
 def _adaptive(model, p, ti, rtol, atol, rule, order, max_order):
-    closed = jnp.broadcast_to(_closed(model, p, ti), jnp.shape(ti) + (4,))
+    exact = 0.0
+    for t in model.terms:
+        if t.name in CLOSED_FORMS:
+            exact = exact + CLOSED_FORMS[t.name](t, p, ti)
+    semi, semi_err, semi_ok = _term_rules_adaptive(model, p, ti, rtol, atol)
+    closed = jnp.broadcast_to(exact + semi, jnp.shape(ti) + (4,))
+    semi_err = jnp.broadcast_to(semi_err, jnp.shape(closed))
     terms = numeric_terms(model)
     if not terms:
-        return closed, jnp.zeros_like(closed), "closed_form", 0, True
+        return closed, semi_err, "closed_form", 0, semi_ok
     rule_name = _rule_for(rule, terms)
     ladder = RULES[rule_name].orders
     if order is not None:
@@ -171,4 +205,4 @@ def _adaptive(model, p, ti, rtol, atol, rule, order, max_order):
         prev_order, prev = hi, cur
         if ok:
             break
-    return closed + cur, err, rule_name, hi, ok
+    return closed + cur, err + semi_err, rule_name, hi, ok and semi_ok

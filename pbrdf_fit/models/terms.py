@@ -279,3 +279,12 @@ BULK_TERMS: Registry = Registry("bulk term")
 BULK_TERMS.register("lambertian", Lambertian)
 BULK_TERMS.register("volume", Volume)
 BULK_TERMS.register("polarized_bulk", PolarizedBulk)
+
+
+def _register_subsurface():
+    from .subsurface import SubsurfaceHG  # imports this module: registered after the classes above
+
+    BULK_TERMS.register("subsurface_hg", SubsurfaceHG)
+
+
+_register_subsurface()

@@ -1,0 +1,67 @@
+"""First row r_j(θi) of the subsurface HG term (:mod:`pbrdf_fit.models.subsurface`) by a
+dedicated fixed-order rule (DESIGN §5: no closed form; dispatched where the closed forms are).
+
+With F = K/n_b² · t(θr) t(θi)ᵀ and μr dΩr = n_b² μr' dΩr' (Snell), the first row is
+
+    r_j(θi) = t_j(θi) [ ω E(μi') + M(μi') m_T/(π M̄) + q(μi') η q_T'/q_T ],
+    E(μ0) = ∫ p/(4π) T'(μ) μ/(μ + μ0) dΩ  over the escape cone μ > μc = sqrt(1 − 1/n_b²),
+
+with M, q, M̄, η, q_T the term's (module docstring), m_T and q_T' the same cone integrals as the
+term's m_T, q_T but at the rule's ``order`` (the model's own constants use a fixed node count).
+E uses :func:`~pbrdf_fit.models.subsurface.escape_integral` (panels at the cone edges, graded HG
+variable: converges for any g ∈ (−1, 1)); the cone integrals a Gauss–Legendre rule in x with
+μ = μc + (1 − μc) x² (T' has a √ edge at μc). The driver's error estimate compares two orders
+of :data:`SUBSURFACE_ORDERS`. r_2 = r_3 = 0. Since E ≤ a, m_T/π ≤ M̄ and η ≤ 1,
+r_0 + |r⃗| ≤ max(Ts, Tp)(θi) A(μi') ≤ 1 for ω ≤ 1.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from ..models.subsurface import (
+    escape_integral,
+    first_pass,
+    internal_kernel_parts,
+    loop_escape,
+    transmittances,
+)
+from ..physics.geometry import safe_sqrt
+
+__all__ = ["TERM_RULES", "SUBSURFACE_ORDERS", "FIXED_ORDER", "subsurface_first_row", "term_rule_jit"]
+
+SUBSURFACE_ORDERS = (16, 32, 64)  # ladder of the adaptive driver; first_row_fixed uses 32
+FIXED_ORDER = 32
+
+
+def subsurface_first_row(term, p, theta_i, order=FIXED_ORDER):
+    """r_j (..., 4) of the ``subsurface_hg`` term at one static order (pure; jittable).
+
+    The model's constants (M̄, m_T, Ā, α_T, q_T at their fixed node count) stay as defined; the
+    integrals over outgoing directions (E at μi', m_T and q_T of the outgoing side) use ``order``.
+    """
+    n, om, g = p["n_b"], p["omega_b"], p["g_hg"]
+    ti = jnp.asarray(theta_i)
+    ci, si = jnp.maximum(jnp.cos(ti), 0.0), jnp.sin(ti)
+    mi = safe_sqrt(1.0 - si * si / (n * n))
+    t0, t1 = transmittances(n, ci, mi)
+    Mbar, m_T, Abar, a_T, q_T, m_out, q_out = internal_kernel_parts(n, om, g, term.order,
+                                                                    n_cone=order)
+    M, q = first_pass(n, om, g, mi, term.order, Mbar, m_T)
+    X = om * escape_integral(mi, g, order, n=n) + M * m_out / (math.pi * (Mbar + 1e-300)) + \
+        q * loop_escape(Abar, a_T) * q_out / (q_T + 1e-300)
+    z = jnp.zeros_like(t0 * X)
+    return jnp.stack([t0 * X, t1 * X, z, z], -1)
+
+
+TERM_RULES = {"subsurface_hg": subsurface_first_row}
+
+
+@partial(jax.jit, static_argnums=(0, 3))
+def term_rule_jit(term, params, theta_i, order):
+    """:data:`TERM_RULES` entry of ``term`` at ``order``, compiled once per (term, order, shape)."""
+    return TERM_RULES[term.name](term, params, theta_i, order)
