@@ -5,7 +5,8 @@ from pbrdf_fit.physics.facets import DISTRIBUTIONS
 from pbrdf_fit.physics.shadowing import SHADOWING
 
 DEFAULTS = dict(n=1.5, k=0.0, sigma=0.2, alpha=0.25, g=0.15, tau=0.3, omega=0.7, rho_s=0.9,
-                bias=0.04, rho_L=0.3, rho_V=0.05, rho_B=0.6)
+                bias=0.04, rho_L=0.3, rho_V=0.05, rho_B=0.6,
+                n_b=1.35, omega_b=0.9, g_hg=0.6)
 METAL = dict(DEFAULTS, n=1.2, k=7.0)
 
 
@@ -27,6 +28,7 @@ def all_models():
     out.append(("bulk_baek", pf.model("priest_germer", bulk=("polarized_bulk",),
                                       bulk_variant="baek")))
     out.append(("scalar_facet", pf.model("torrance_sparrow", polarized=False)))
+    out.append(("subsurface_hg", pf.model("ggx_smith", bulk=("lambertian", "subsurface_hg"))))
     return out
 
 

@@ -63,23 +63,21 @@ def _closed(model, params, theta_i, term_order=FIXED_ORDER):
 
 
 def _term_rules_adaptive(model, params, theta_i, rtol, atol):
-    """(value, error) of the dedicated term rules: climb their ladder until two orders agree to
-    rtol · |r_0| + atol (error: that difference); (0, 0) when the model has none."""
+    """(value, error, ok) of the dedicated term rules: climb their ladder until ``order`` and
+    ``order // 2`` agree to rtol · |r_0| + atol (error: that difference); (0, 0, True) when the
+    model has none."""
     terms = [t for t in model.terms if t.name in TERM_RULES]
     if not terms:
         return 0.0, 0.0, True
 
-    def at(order):
-        return sum(term_rule_jit(t, params, theta_i, order) for t in terms)
-
-    prev = at(SUBSURFACE_ORDERS[0])
-    for order in SUBSURFACE_ORDERS[1:]:
-        cur = at(order)
-        err = jnp.abs(cur - prev)
+    for order in SUBSURFACE_ORDERS:
+        cur, err = 0.0, 0.0
+        for t in terms:
+            v, e = term_rule_jit(t, params, theta_i, order)
+            cur, err = cur + v, err + e
         ok = bool(jnp.all(err <= rtol * jnp.abs(cur[..., :1]) + atol))
         if ok:
             break
-        prev = cur
     return cur, err, ok
 
 

@@ -11,7 +11,8 @@ term's m_T, q_T but at the rule's ``order`` (the model's own constants use a fix
 E uses :func:`~pbrdf_fit.models.subsurface.escape_integral` (panels at the cone edges, graded HG
 variable: converges for any g ∈ (−1, 1)); the cone integrals a Gauss–Legendre rule in x with
 μ = μc + (1 − μc) x² (T' has a √ edge at μc). The driver's error estimate compares two orders
-of :data:`SUBSURFACE_ORDERS`. r_2 = r_3 = 0. Since E ≤ a, m_T/π ≤ M̄ and η ≤ 1,
+``order`` with ``order // 2``
+(:data:`SUBSURFACE_ORDERS`). r_2 = r_3 = 0. Since E ≤ a, m_T/π ≤ M̄ and η ≤ 1,
 r_0 + |r⃗| ≤ max(Ts, Tp)(θi) A(μi') ≤ 1 for ω ≤ 1.
 """
 
@@ -28,13 +29,14 @@ from ..models.subsurface import (
     first_pass,
     internal_kernel_parts,
     loop_escape,
+    ratio0,
+    sqrt0,
     transmittances,
 )
-from ..physics.geometry import safe_sqrt
 
 __all__ = ["TERM_RULES", "SUBSURFACE_ORDERS", "FIXED_ORDER", "subsurface_first_row", "term_rule_jit"]
 
-SUBSURFACE_ORDERS = (16, 32, 64)  # ladder of the adaptive driver; first_row_fixed uses 32
+SUBSURFACE_ORDERS = (32, 64)  # ladder of the adaptive driver (each step also evaluates order // 2)
 FIXED_ORDER = 32
 
 
@@ -47,13 +49,13 @@ def subsurface_first_row(term, p, theta_i, order=FIXED_ORDER):
     n, om, g = p["n_b"], p["omega_b"], p["g_hg"]
     ti = jnp.asarray(theta_i)
     ci, si = jnp.maximum(jnp.cos(ti), 0.0), jnp.sin(ti)
-    mi = safe_sqrt(1.0 - si * si / (n * n))
+    mi = sqrt0(1.0 - si * si / (n * n))
     t0, t1 = transmittances(n, ci, mi)
     Mbar, m_T, Abar, a_T, q_T, m_out, q_out = internal_kernel_parts(n, om, g, term.order,
                                                                     n_cone=order)
     M, q = first_pass(n, om, g, mi, term.order, Mbar, m_T)
-    X = om * escape_integral(mi, g, order, n=n) + M * m_out / (math.pi * (Mbar + 1e-300)) + \
-        q * loop_escape(Abar, a_T) * q_out / (q_T + 1e-300)
+    X = om * escape_integral(mi, g, order, n=n) + ratio0(M * m_out, math.pi * Mbar) + \
+        ratio0(q * q_out, q_T) * loop_escape(Abar, a_T)
     z = jnp.zeros_like(t0 * X)
     return jnp.stack([t0 * X, t1 * X, z, z], -1)
 
@@ -63,5 +65,8 @@ TERM_RULES = {"subsurface_hg": subsurface_first_row}
 
 @partial(jax.jit, static_argnums=(0, 3))
 def term_rule_jit(term, params, theta_i, order):
-    """:data:`TERM_RULES` entry of ``term`` at ``order``, compiled once per (term, order, shape)."""
-    return TERM_RULES[term.name](term, params, theta_i, order)
+    """(r at ``order``, |r(order) − r(order // 2)|) of ``term``'s :data:`TERM_RULES` entry, one
+    compilation per (term, order, shape)."""
+    f = TERM_RULES[term.name]
+    hi = f(term, params, theta_i, order)
+    return hi, jnp.abs(hi - f(term, params, theta_i, order // 2))

@@ -58,14 +58,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..params import ParamSpec
-from ..physics.geometry import COS_FLOOR, Geometry, safe_sqrt
+from ..physics.geometry import COS_FLOOR, Geometry
 from .terms import Term
 
 __all__ = ["SubsurfaceHG", "hg_phase", "escape_integral", "h_function", "transmittances",
            "internal_kernel_parts", "albedos", "first_pass", "loop_escape", "ALBEDO_ORDER"]
 
 _PI = math.pi
-ALBEDO_ORDER = 20  # nodes per panel axis for a(μ) in the model: error ≤ 1e-7 for μ ≥ 0.1 (tests)
+# nodes per panel axis for a(μ), E(μ) inside the model; measured errors (tests): a ≤ 4e-9 for
+# μ ≥ 0.3 (n_b ≥ 1.05), ≤ 3.1e-7 for μ ≥ 0.1, ~5e-6 as μ → 0 (n_b = 1 at grazing); E ≤ 6e-7
+ALBEDO_ORDER = 20
 _H_NODES = 48  # Gauss–Legendre nodes on [0, 1] for H* and for M̄, Ā
 _H_ITER = 48  # damped iterations; converged to < 1e-13 for every ω* ∈ [0, 1] (tests)
 
@@ -81,10 +83,22 @@ def hg_phase(g, cos_t):
     return (1.0 - g * g) / (1.0 + g * g - 2.0 * g * cos_t) ** 1.5
 
 
+def sqrt0(x):
+    """sqrt(max(x, 0)) with derivative 0 where x ≤ 1e-280 (double-where, STYLE 17).
+
+    Used for the square roots that reach 0 inside the model: 1 − ω* at ω = 1, the cone cosine
+    μc at n_b = 1, μ' at grazing with n_b = 1, sin Θ at Θ = 0, π and the cone edge. There the
+    one-sided derivative of the root is infinite; 0 is returned instead (a subgradient choice),
+    so gradients stay finite and meaningful (no 1e150 spikes from a floored root)."""
+    pos = x > 1e-280
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, x, 1.0)), 0.0)
+
+
 def _small(g):
-    """(|g| < 1e-12, g with those entries replaced by 1): double-where guard for the g → 0 limits."""
+    """(|g| < 1e-12, g with those entries replaced by 0.5): double-where guard for the g → 0
+    limits (0.5 keeps atanh finite in the unused branch, so its derivative is not NaN)."""
     tiny = jnp.abs(g) < 1e-12
-    return tiny, jnp.where(tiny, 1.0, g)
+    return tiny, jnp.where(tiny, 0.5, g)
 
 
 def _hg_map(g, v):
@@ -112,6 +126,13 @@ def _hg_v(g, ct):
     return jnp.clip(jnp.where(tiny, 0.5 * (1.0 - ct), num / (2.0 * jnp.arctanh(gs))), 0.0, 1.0)
 
 
+def ratio0(num, den):
+    """num/den, and 0 (value and derivative) where den ≤ 1e-200: M̄ → 0 (ω = 0) and q_T → 0
+    (n_b = 1, no internal reflection), where the numerators vanish faster (double-where)."""
+    pos = den > 1e-200
+    return jnp.where(pos, num / jnp.where(pos, den, 1.0), 0.0)
+
+
 def transmittances(n, c_out, c_in):
     """((Ts + Tp)/2, (Ts − Tp)/2) of a real-index interface from the two cosines (regular at 0).
 
@@ -119,8 +140,8 @@ def transmittances(n, c_out, c_in):
     :func:`~pbrdf_fit.physics.fresnel.transmission_mueller` with c0 outside, c1 inside.
     """
     q = 4.0 * n * c_out * c_in
-    ts = q / (c_out + n * c_in) ** 2
-    tp = q / (n * c_out + c_in) ** 2
+    ts = ratio0(q, (c_out + n * c_in) ** 2)  # both cosines 0 (grazing at n = 1): 0
+    tp = ratio0(q, (n * c_out + c_in) ** 2)
     return 0.5 * (ts + tp), 0.5 * (ts - tp)
 
 
@@ -139,7 +160,7 @@ def escape_integral(mu0, g, order, n=None):
     the incident direction) the upward z-component is μ = −μ0 ct + s0 st cos ψ; the escape
     arc |ψ| < ψc opens at Θ1 = π − θc − θ0 and becomes the full circle at Θ2 = π − θc + θ0
     (θ0 ≤ θc always inside). Panels in the scale variable v of :func:`_hg_map`: [Θ2, π] full
-    circle (GL in v); [Θ1, Θ2] partial arc (smoothstep in v for the square-root edges). In ψ,
+    circle (v − v2 ∝ x²); [Θ1, Θ2] partial arc (smoothstep in v for the square-root edges). In ψ,
     ψ = ψc(1 − (1 − x)⁴) (ψc = π on the full circle), which grades nodes into the arc edge where
     μ/(μ + μ0) has a layer of width μ0 and w a √ edge. ``order`` nodes per axis and panel; mu0 and g broadcast.
     """
@@ -147,12 +168,12 @@ def escape_integral(mu0, g, order, n=None):
     X, W = jnp.asarray(x)[:, None], jnp.asarray(w)[:, None]
     mu0 = jnp.asarray(mu0)[..., None, None]
     g = jnp.asarray(g)[..., None, None]
-    s0 = safe_sqrt(1.0 - mu0 * mu0)
+    s0 = sqrt0(1.0 - mu0 * mu0)
     if n is None:
         mu_c, s_c = 0.0, 1.0
     else:
         nn = jnp.asarray(n)[..., None, None]
-        mu_c = safe_sqrt(1.0 - 1.0 / (nn * nn))
+        mu_c = sqrt0(1.0 - 1.0 / (nn * nn))
         s_c = 1.0 / nn
     ct1 = s_c * s0 - mu_c * mu0  # cos Θ1 = −cos(θc + θ0)
     ct2 = -(mu_c * mu0 + s_c * s0)  # cos Θ2 = −cos(θc − θ0)
@@ -161,17 +182,18 @@ def escape_integral(mu0, g, order, n=None):
     def weight(mu):
         if n is None:
             return mu / (mu + mu0)
-        c_out = safe_sqrt(jnp.maximum(1.0 - nn * nn * (1.0 - mu * mu), 0.0))
+        c_out = sqrt0(jnp.maximum(1.0 - nn * nn * (1.0 - mu * mu), 0.0))
         return transmittances(nn, c_out, jnp.maximum(mu, 0.0))[0] * mu / (mu + mu0)
 
-    # v nodes of both panels in one array (one graph): [v2, 1] full circle (GL), [v1, v2] partial
-    # arc (smoothstep for the square-root edges at both ends)
+    # v nodes of both panels in one array (one graph): [v2, 1] full circle (v − v2 ∝ x²: the
+    # weight's √ edge where the circle touches the cone), [v1, v2] partial arc (smoothstep for the
+    # square-root edges at both ends)
     S = X * X * (3.0 - 2.0 * X)
     dS = 6.0 * X * (1.0 - X) * W
-    v = jnp.concatenate([v2 + (1.0 - v2) * X, v1 + (v2 - v1) * S], -2)
-    dv = jnp.concatenate([(1.0 - v2) * W, (v2 - v1) * dS], -2)
+    v = jnp.concatenate([v2 + (1.0 - v2) * X * X, v1 + (v2 - v1) * S], -2)
+    dv = jnp.concatenate([(1.0 - v2) * 2.0 * X * W, (v2 - v1) * dS], -2)
     ct, wv = _hg_map(g, v)
-    st = safe_sqrt(1.0 - ct * ct)
+    st = sqrt0(1.0 - ct * ct)
     A, B = -mu0 * ct, s0 * st
     big = B > 1e-300
     c = jnp.where(big, (mu_c - A) / jnp.where(big, B, 1.0), jnp.where(A > mu_c, -1.0, 1.0))
@@ -194,7 +216,7 @@ def h_function(omega, mu):
     x, w = _gl01(_H_NODES)
     X, W = jnp.asarray(x), jnp.asarray(w)
     om = jnp.asarray(omega)
-    root = safe_sqrt(1.0 - om)
+    root = sqrt0(1.0 - om)
     kern = W * X / (X[:, None] + X)  # (node, node')
 
     def step(_, h):
@@ -216,7 +238,7 @@ def albedos(n, omega, g, mu, order):
                           n=jnp.stack([jnp.ones_like(nb), nb]))
     a, E = esc[0], esc[1]
     om_s = omega * (1.0 - g) / (1.0 - omega * g)
-    A_star = 1.0 - safe_sqrt(1.0 - om_s) * h_function(om_s, mu)
+    A_star = 1.0 - sqrt0(1.0 - om_s) * h_function(om_s, mu)
     M = jnp.maximum(A_star - omega * a, 0.0)
     return a, E, M, omega * a + M
 
@@ -226,15 +248,15 @@ def _cone_nodes(n, order):
     2π ∫_{μc}^1 · T'(μ) μ dμ (T' has a √ edge at μc); n carries a trailing node axis."""
     x, w = _gl01(order)
     X, W = jnp.asarray(x), jnp.asarray(w)
-    mu_c = safe_sqrt(1.0 - 1.0 / (n * n))
+    mu_c = sqrt0(1.0 - 1.0 / (n * n))
     mu = mu_c + (1.0 - mu_c) * X * X
-    c_out = safe_sqrt(jnp.maximum(1.0 - n * n * (1.0 - mu * mu), 0.0))
+    c_out = sqrt0(jnp.maximum(1.0 - n * n * (1.0 - mu * mu), 0.0))
     T = transmittances(n, c_out, mu)[0]
     return mu, 2.0 * _PI * T * mu * (1.0 - mu_c) * 2.0 * X * W
 
 
 def _fraction(m, Mbar):
-    return m / (_PI * (Mbar + 1e-300))
+    return ratio0(m, _PI * Mbar)
 
 
 def internal_kernel_parts(n, omega, g, order=ALBEDO_ORDER, n_cone=None):
@@ -296,26 +318,32 @@ class SubsurfaceHG(Term):
                       doc="Henyey–Greenstein asymmetry ⟨cos Θ⟩ of the bulk (> 0 forward)"),
         )
 
-    def kernel(self, g: Geometry, p: dict):
-        """K/n_b² and the cosines: (scale, c_i, μi', c_r, μr')."""
+    def kernel_parts(self, g: Geometry, p: dict):
+        """(K_ss, K_ms, K_fb) of the module docstring (internal kernels, sr⁻¹) and the cosines
+        (c_i, μi', c_r, μr')."""
         n, om, gg = p["n_b"], p["omega_b"], p["g_hg"]
         n2 = n * n
         ci, cr = jnp.maximum(g.ci, 0.0), jnp.maximum(g.cr, 0.0)
-        mi = safe_sqrt(1.0 - g.si * g.si / n2)
-        mr = safe_sqrt(1.0 - g.sr * g.sr / n2)
+        mi = sqrt0(1.0 - g.si * g.si / n2)
+        mr = sqrt0(1.0 - g.sr * g.sr / n2)
         cos_t = g.si * g.sr * g.cp / n2 - mi * mr
         k_ss = om * hg_phase(gg, cos_t) / (4.0 * _PI * jnp.maximum(mi + mr, COS_FLOOR))
         Mbar, m_T, Abar, a_T, q_T = internal_kernel_parts(n, om, gg, self.order)
         M2, q2 = first_pass(n, om, gg, jnp.stack(jnp.broadcast_arrays(mi, mr)), self.order,
                             Mbar, m_T)
-        Mi, Mr, qi, qr = M2[0], M2[1], q2[0], q2[1]
-        k_ms = Mi * Mr / (_PI * (Mbar + 1e-300))
-        k_fb = qi * qr * loop_escape(Abar, a_T) / (q_T + 1e-300)
-        return (k_ss + k_ms + k_fb) / n2, ci, mi, cr, mr
+        k_ms = ratio0(M2[0] * M2[1], _PI * Mbar)
+        k_fb = ratio0(q2[0] * q2[1], q_T) * loop_escape(Abar, a_T)
+        return (k_ss, k_ms, k_fb), (ci, mi, cr, mr)
 
-    def components(self, g: Geometry, p: dict) -> dict:
-        K, ci, mi, cr, mr = self.kernel(g, p)
-        ti0, ti1 = transmittances(p["n_b"], ci, mi)
-        tr0, tr1 = transmittances(p["n_b"], cr, mr)
+    def transmitted(self, K, cosines, n):
+        """Sparse Mueller elements of K/n² · t(θr) t(θi)ᵀ."""
+        ci, mi, cr, mr = cosines
+        ti0, ti1 = transmittances(n, ci, mi)
+        tr0, tr1 = transmittances(n, cr, mr)
+        K = K / (n * n)
         return {(0, 0): K * tr0 * ti0, (0, 1): K * tr0 * ti1,
                 (1, 0): K * tr1 * ti0, (1, 1): K * tr1 * ti1}
+
+    def components(self, g: Geometry, p: dict) -> dict:
+        (k_ss, k_ms, k_fb), cosines = self.kernel_parts(g, p)
+        return self.transmitted(k_ss + k_ms + k_fb, cosines, p["n_b"])
