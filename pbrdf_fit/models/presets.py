@@ -6,7 +6,8 @@ presets accept the same, each has the preset's documented default):
 ``distribution``  facet distribution name (``gaussian``, ``beckmann``, ``ggx``, ``cauchy``)
 ``shadowing``     shadowing name (``none``, ``torrance_sparrow``, ``smith_separable``,
                   ``smith_correlated``, ``maxwell_beard``)
-``bulk``          tuple of bulk terms (``lambertian``, ``volume``, ``polarized_bulk``)
+``bulk``          tuple of bulk terms (``lambertian``, ``volume``, ``polarized_bulk``,
+                  ``subsurface_hg``)
 ``rho_s``         ``"fixed"`` (ρs = 1, physical) or ``"free"`` (adds parameter ``rho_s``)
 ``polarized``     full Mueller matrix (True) or scalar F00 only (False)
 ``bulk_variant``  ``"scatmech"`` or ``"baek"`` for ``polarized_bulk``
@@ -15,7 +16,8 @@ presets accept the same, each has the preset's documented default):
 Unknown presets or options raise :class:`~pbrdf_fit.errors.ModelError` listing the valid ones.
 Parameter names: ``n``, ``k`` (complex index N = n + ik); the roughness named by the distribution
 (``sigma`` for gaussian, ``alpha`` for beckmann/ggx, ``g`` for cauchy); ``tau``, ``omega`` (rad)
-for Maxwell–Beard shadowing; ``rho_s`` or ``bias``; ``rho_L``, ``rho_V``, ``rho_B``.
+for Maxwell–Beard shadowing; ``rho_s`` or ``bias``; ``rho_L``, ``rho_V``, ``rho_B``;
+``n_b``, ``omega_b``, ``g_hg`` (subsurface HG term).
 """
 
 from __future__ import annotations

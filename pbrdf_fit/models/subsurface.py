@@ -13,8 +13,9 @@ i.e. the volume depolarizes, so F = M_T(θr) diag(1,0,0,0) M_T(θi) K/n_b²; its
 p-polarized like SCATMECH's ``Diffuse_Subsurface_BRDF_Model``.) 1/n_b² is the radiance factor of
 the exit refraction. The internal kernel K (sr⁻¹, a BRDF inside the medium) has three parts:
 
-* single scattering (exact for this medium; Chandrasekhar 1960 §. 47 with a Fresnel interface as in
-  Hanrahan & Krueger, SIGGRAPH 1993, Eq. 21 — here with the 1/n² radiance factor made explicit):
+* single scattering (exact for this medium: the first-order reflection of a semi-infinite
+  medium, Chandrasekhar, Radiative Transfer, 1960, behind a Fresnel interface as in Hanrahan &
+  Krueger, SIGGRAPH 1993, here with the exit radiance factor 1/n_b² written out):
   K_ss = ω p(cos Θ) / (4π (μi' + μr')),  cos Θ = sin θi sin θr cos φ / n_b² − μi' μr',
   p the HG phase function normalized to ∫ p dΩ/4π = 1;
 * multiple scattering, an energy-consistent separable approximation (documented choice):
@@ -34,12 +35,19 @@ the exit refraction. The internal kernel K (sr⁻¹, a BRDF inside the medium) h
   medium returns Ā, α_T/π leaves). The q(μi') q(μr') form is the reciprocal one: light that left
   after an internal reflection would, reversed, be internally reflected on its first pass.
   ∫ K_fb T' μ'' dΩ'' = q(μi') η, so r_0 + |r⃗| = max(Ts, Tp)(θi) (e + q η)(μi') ≤ A(μi') ≤ 1:
-  energy conservation holds in closed form for ω ≤ 1 (equality A = 1, η = 1 at ω = 1).
+  energy conservation holds in closed form for ω ≤ 1 (equality A = 1, η = 1 at ω = 1), up to
+  the model's own quadrature of a and E (``ALBEDO_ORDER``): measured r_0 + |r⃗| ≤ 1 + 1e-9 for
+  n_b ≥ 1.05, but up to 1 + 1.3e-5 at n_b = 1, θi → 90° (μ' → 0; a known limitation).
 
 K is symmetric in (i, r) (cos Θ is invariant under i ↔ r, φ → −φ) and t(θr) t(θi)ᵀ is invariant
 under Q(·)ᵀQ, so F is exactly reciprocal; F is a non-negative multiple of M_T D M_T, hence
-realizable. Measured against the Monte Carlo of ``tests/subsurface_mc.py``: K_ss to MC error; the
-approximate K_ms + K_fb as recorded in ``tests/test_subsurface.py``.
+realizable. Measured against the Monte Carlo of ``tests/subsurface_mc.py`` (table in
+``tests/reference/subsurface_mc.csv``): K_ss agrees to MC error (|z| < 1, ~0.1 %); K_ms + K_fb
+per direction within 3.7 % for g = 0 (n_b = 1: exact theory, DHR to 1e-4), but off by up to
++23 % (g = 0.7, ω = 0.9), −19…+53 % (g = −0.5) and −71…+115 % (g = −0.9, where the low orders of
+a strong backscatterer keep a retro lobe that the separable form lacks); total DHR within 3.3 %
+(g = 0) and 15.4 % (anisotropic, g = 0.7 worst). The similarity relation is the weak point for
+moderate ω and |g|.
 
 a(μ) is computed by :func:`escape_integral` in a scale variable of the HG peak (nodes graded
 geometrically from the peak, so |g| → 1 costs nothing) with panels cut where the escape arc
