@@ -168,6 +168,41 @@ def _render_scenes(specs, material, out, echo, progress=False):
     return scenes
 
 
+def _literature_step(cfg, res) -> list:
+    """T0 of every fitted index (surface n, k and a bulk n_b) against ``index_literature``."""
+    from .checks.suitability import t0_index_range
+    from .fit.compare import INDEX_PARAMETERS
+
+    lit = cfg.get("index_literature")
+    if not lit:
+        return []
+    return [t0_index_range(p, res.map_params[p], res.wavelengths, lit[kind])
+            for p, kind in INDEX_PARAMETERS.items() if p in res.map_params and kind in lit]
+
+
+def _compare_step(cfg, plan, tables, res, out, progress, echo):
+    """Fit the ``compare:`` candidates like the run's model and rank all of them (compare.json)."""
+    from .fit.compare import compare
+
+    held = [load_run_data({**cfg["data"], "goniometer": [p], "dhr": {}})[0][0]
+            for p in cfg["data"].get("held_out") or []]
+    f = cfg["fit"]
+    fit_options = dict(wavelengths=res.wavelengths, likelihood=f["likelihood"],
+                       optimizer=f["optimizer"], n_check_draws=0, seed=cfg["seed"],
+                       sampler=False if f["sampler"] is False else dict(f["sampler"]))
+    cmp = compare(tables, cfg.get("compare") or [], held_out=held,
+                  index_literature=cfg.get("index_literature"), fit_options=fit_options,
+                  progress=progress, fitted={cfg["name"]: res})
+    write_text_atomic(out / "compare.json", json.dumps(jsonable(cmp), indent=1) + "\n")
+    for row in cmp["rows"]:
+        loo = (f"elpd {row['elpd_loo']:.1f} ± {row['se']:.1f}" if "elpd_loo" in row
+               else "no posterior (MAP only): no LOO")
+        ho = "; ".join(f"held-out rms log F00 {h['rms_log_f00']:.4f}" for h in row.get("held_out", []))
+        echo(f"[compare] {row['name']}: {loo}" + (f"; {ho}" if ho else "")
+             + "".join(f"; {p['message']}" for p in row["pinned"]))
+    return cmp
+
+
 def _export(cfg, out, material, report, res, sd, force, verdict=None):
     from .io.material_dirsig import export_material
 
@@ -272,12 +307,19 @@ def run(config, progress=True, echo=print) -> dict:
     if plan.scenes:
         with timer("scenes"):
             scenes = _render_scenes(plan.scenes, spectral.material, out, echo, progress)
+    comparison = None
+    if cfg.get("compare"):
+        with timer("compare"):
+            comparison = _compare_step(cfg, plan, tables, res, out, progress, echo)
     # T0/T1 judge the fitted model at the references; T2/T3 the interpolated material
-    report = SuitabilityReport(res.suitability.only("T0", "T1").results + spectral.report.results)
+    report = SuitabilityReport(_literature_step(cfg, res) + res.suitability.only("T0", "T1").results
+                               + spectral.report.results)
     verdict = run_verdict(report, res)
     exported, export_error = _export_step(cfg, out, spectral.material, report, res, sd, verdict)
     summary = _summary(cfg, res, spectral, report, verdict, scenes, exported, export_error,
                        {**timer.seconds, **res.timings, "total_s": timer.total()})
+    if comparison is not None:
+        summary["comparison"] = comparison
     if cfg["report"]["enabled"]:
         with timer("report"):
             summary["report"] = _report_step(cfg, tables, sd, res, spectral.material, summary,

@@ -160,30 +160,36 @@ def assess(name, result, *, held_out=None, index_literature=None) -> dict:
 
 
 def compare(tables, candidates, *, held_out=None, index_literature=None, fit_options=None,
-            progress=False) -> dict:
+            progress=False, fitted=None) -> dict:
     """Fit every candidate (:class:`Candidate` or its dict form) and rank them.
 
     ``fit_options`` are keyword arguments of :func:`pbrdf_fit.fit.fit` shared by every candidate
     (data options, likelihood, optimizer, sampler, seed); a sampler is needed for PSIS-LOO.
-    Returns ``{"rows": [...], "ranking": [...]}``: one row per candidate (:func:`assess`) and, when
-    every candidate has a posterior, ``arviz.compare``'s order with elpd differences and their
-    standard errors.
+    ``fitted`` maps names to already fitted results (e.g. the run's own model), ranked with the
+    others without fitting them again. Returns ``{"rows": [...], "ranking": [...]}``: one row per
+    model (:func:`assess`) and, when every model has a posterior, ``arviz.compare``'s order with
+    elpd differences and their standard errors.
     """
     from .api import fit
 
     cands = [c if isinstance(c, Candidate) else Candidate.from_dict(c, f"compare[{i}]")
              for i, c in enumerate(candidates)]
-    names = [c.name for c in cands]
+    fitted = dict(fitted or {})
+    names = [*fitted, *(c.name for c in cands)]
     if len(set(names)) != len(names):
-        raise FitError(f"compare: candidate names must be unique, got {names}")
+        raise FitError(f"compare: model names must be unique, got {names}")
     rows, idatas = [], {}
+    for name, res in fitted.items():
+        rows.append(assess(name, res, held_out=held_out, index_literature=index_literature))
+        if res.idata is not None:
+            idatas[name] = observation_loglik(res.idata)
     for c in cands:
         res = fit(tables, c.model, c.parameters, progress=progress, **dict(fit_options or {}))
         rows.append(assess(c.name, res, held_out=held_out, index_literature=index_literature))
         if res.idata is not None:
             idatas[c.name] = observation_loglik(res.idata)
     ranking = []
-    if len(idatas) == len(cands) and len(cands) > 1:
+    if len(idatas) == len(names) and len(names) > 1:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")   # per-model Pareto-k warnings are in each row
             table = az.compare(idatas, ic="loo")
