@@ -1,7 +1,8 @@
 """The ``pbrdf-fit`` command line.
 
 Exit codes: 0 ok, 1 the material failed its tests, 2 bad input (one line on stderr naming the file,
-key or parameter), 130 interrupted (Ctrl-C; re-run the same command to resume).
+key or parameter), 3 an unexpected error (one line naming a log file with the traceback),
+130 interrupted (Ctrl-C; re-run the same command to resume).
 """
 
 from __future__ import annotations
@@ -49,17 +50,14 @@ def _cmd_presets(args) -> int:
 def _cmd_run(args) -> int:
     from .run import run
 
-    summary = run(args.config, progress=not args.no_progress)
+    summary = run(args.config, progress=not args.no_progress, fresh=args.fresh)
     return int(summary["exit_code"])
 
 
 def _cmd_validate(args) -> int:
-    from .config import load_config
+    from .run import check_run
 
-    from .run import preflight
-
-    cfg = load_config(args.config)
-    preflight(cfg)      # the same checks run makes before any work
+    cfg = check_run(args.config).cfg     # the very checks run makes before any work
     print(f"pbrdf-fit validate: {args.config} is valid (run {cfg['name']!r}, output {cfg['output']})")
     return 0
 
@@ -78,7 +76,10 @@ def _cmd_check(args) -> int:
         print(f"sphere agreement at θ = {agreement['theta_lab_deg']:g}°: χ²/n "
               f"{agreement['chi2_per_point']:.3g}, max |Δ| {agreement['max_abs_diff']:.3g} "
               f"at {agreement['worst_wavelength_um']:g} µm")
-    print(f"pbrdf-fit check: {args.material}: {'PASS' if report.passed else 'FAIL'}")
+    ran = "; ".join(f"{k}: {v}" for k, v in report.cross_checks.items()) \
+        if getattr(report, "cross_checks", None) else ""
+    print(f"pbrdf-fit check: {args.material}: {'PASS' if report.passed else 'FAIL'}"
+          + (f" ({ran})" if ran else ""))
     return 0 if report.passed else 1
 
 
@@ -175,6 +176,12 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="the main job: load, fit, check, interpolate, export (a YAML run)")
     r.add_argument("config", help="run configuration (YAML; see configs/)")
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
+    mode = r.add_mutually_exclusive_group()
+    mode.add_argument("--resume", dest="fresh", action="store_false", default=False,
+                      help="reuse the MAP and continue the sampler chain saved in the output "
+                      "folder by an earlier run of the same problem (the default)")
+    mode.add_argument("--fresh", dest="fresh", action="store_true",
+                      help="ignore (delete) the saved MAP and chain and start over")
     v = sub.add_parser("validate", help="check a run configuration without running it")
     v.add_argument("config")
     c = sub.add_parser("check", help="suitability tests T0-T3 on an exported material (NAME.mat)")
@@ -231,13 +238,51 @@ def main(argv=None) -> int:
                 warnings.filterwarnings("ignore", message=message, category=category, module=module)
             return COMMANDS[args.command](args)
     except PbrdfError as e:
-        print(f"pbrdf-fit {args.command}: error: {' '.join(str(e).split())}", file=sys.stderr)
+        text = " ".join(str(e).split())
+        if len(text) > 2000:
+            text = text[:2000] + "... (cut)"
+        print(f"pbrdf-fit {args.command}: error: {text}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"pbrdf-fit {args.command}: interrupted; nothing half-written was left. Run the same "
-              "command again to resume (the MAP and the saved sampler steps are reused).",
-              file=sys.stderr)
+        _interrupted(args)
         return 130
+    except Exception as e:          # not a bad input: a bug or an environment failure
+        return _unexpected(args, e)
+
+
+def _log_folder(e):
+    import tempfile
+    from pathlib import Path
+
+    out = getattr(e, "pbrdf_output", None)
+    if out is not None and Path(out).is_dir():
+        return Path(out)
+    return Path(tempfile.mkdtemp(prefix="pbrdf-fit-"))
+
+
+def _unexpected(args, e) -> int:
+    """Exit 3 with one line; the traceback goes to ``pbrdf-fit-error.log`` in the run's output
+    folder (a new temporary folder before there is one)."""
+    import traceback
+
+    try:
+        log = _log_folder(e) / "pbrdf-fit-error.log"
+        log.write_text(f"pbrdf-fit {' '.join(sys.argv[1:]) or args.command}\n"
+                       + "".join(traceback.format_exception(e)), encoding="utf-8")
+        where = f"traceback in {log}"
+    except OSError as write_error:
+        where = f"the log file could not be written ({write_error})"
+    text = " ".join(f"{type(e).__name__}: {e}".split())
+    text = text if len(text) <= 200 else text[:200] + "..."
+    print(f"pbrdf-fit {args.command}: unexpected error ({text}); {where}. Please report it.",
+          file=sys.stderr)
+    return 3
+
+
+def _interrupted(args):
+    print(f"pbrdf-fit {args.command}: interrupted; nothing half-written was left. Run the same "
+          "command again to resume (the MAP and the saved sampler steps are reused).",
+          file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,15 @@ backend), ``fit.nc`` (the :class:`~pbrdf_fit.fit.FitResult`), ``scenes/`` (check
 ``report.html`` (the self-contained diagnostic report), ``summary.json`` (verdict, suitability
 table, timings) and the material files of :func:`pbrdf_fit.export_material`. The exit code is 0
 when the material passes its tests and is exported, 1 when it fails them (nothing exported unless
-``export.force``), 2 for bad input.
+``export.force``), 2 for bad input, 3 for an unexpected error (the CLI writes its traceback to a
+log file).
+
+Before any work, :func:`check_run` — the very function ``pbrdf-fit validate`` calls — reads the run
+file through the schema, builds the model, the parameter declarations and the scenes, loads the
+data and checks the scenes' wavelengths and the sampler's walkers: a bad run file fails there and
+nothing is written. Then the run takes the output folder's lock (``.pbrdf-fit.lock``: a second run
+into the same folder is refused naming the holder's pid; a lock left by a dead process is taken
+over) and removes partial files left by an interrupted atomic write.
 
 :func:`run` is a sequence of named steps — ``load``, ``fit``, ``spectral``, ``scenes``,
 ``export``, ``report`` — each timed once by a :class:`StepTimer`; results pass between them as
@@ -27,15 +35,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._io_util import write_text_atomic
+from ._io_util import folder_lock, remove_partial_files, write_text_atomic
 from ._json import jsonable
 from .checks.suitability import SuitabilityReport
 from .config import dump_config, load_config, resolve
-from .errors import ConfigError, ExportRefused
+from .errors import ConfigError, ExportRefused, PbrdfError
 from .fit.verdict import verdict as run_verdict
 from .io.run_data import load_run_data
 
-__all__ = ["run", "preflight", "RunPlan", "SpectralChoice", "StepTimer", "export_from_folder"]
+__all__ = ["run", "check_run", "RunInputs", "preflight", "RunPlan", "SpectralChoice", "StepTimer", "export_from_folder"]
 
 
 class StepTimer:
@@ -77,6 +85,45 @@ class SpectralChoice:
     report: SuitabilityReport
     agreement: dict | None
     recommendation: dict | None = None
+
+
+@dataclass(frozen=True)
+class RunInputs:
+    """Everything :func:`check_run` built: the resolved configuration, the plan and the data."""
+
+    cfg: dict
+    plan: RunPlan
+    tables: list
+    dhr: object
+
+
+def check_run(config) -> RunInputs:
+    """Every check that :func:`run` makes before any work (``pbrdf-fit validate`` is this call):
+    the schema, the model, parameter and scene declarations, the data files, the scenes'
+    wavelength range and the sampler's walker count. Writes nothing."""
+    cfg = load_config(config) if isinstance(config, (str, Path)) else resolve(config)
+    plan = preflight(cfg)
+    tables, sd = load_run_data(cfg["data"])
+    _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
+    _check_walkers(cfg, plan, tables)
+    return RunInputs(cfg, plan, tables, sd)
+
+
+def _check_walkers(cfg, plan, tables):
+    """emcee needs at least 2·ndim walkers; ndim follows from the declarations and wavelengths."""
+    import numpy as np
+
+    sampler = cfg["fit"]["sampler"]
+    if sampler is False or not sampler.get("nwalkers"):
+        return
+    wl = cfg["data"]["wavelengths"] or np.unique(np.concatenate(
+        [t["wavelength_um"].to_numpy() for t in tables]))
+    ndim = sum(0 if p.fixed is not None else 1 if p.shared else len(wl)
+               for p in plan.parameters.values())
+    if sampler["nwalkers"] < 2 * ndim:
+        raise ConfigError(f"fit.sampler.nwalkers = {sampler['nwalkers']}: emcee needs at least "
+                          f"2·ndim = {2 * ndim} walkers for this fit ({ndim} free coordinates "
+                          f"over {len(wl)} wavelength(s)); allowed >= {2 * ndim}")
 
 
 def preflight(cfg) -> RunPlan:
@@ -249,16 +296,55 @@ def _summary(cfg, res, spectral, report, verdict, scenes, exported, export_error
     }
 
 
-def run(config, progress=True, echo=print) -> dict:
-    """Run the main job described by ``config`` (a path or a mapping); returns the summary."""
-    cfg = load_config(config) if isinstance(config, (str, Path)) else resolve(config)
-    plan = preflight(cfg)
+def _take_folder(out, stack, fresh, echo):
+    """Create the output folder, take its lock, remove leftovers (and with ``fresh`` the saved
+    MAP and chain)."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"output = {str(out)!r}: the folder cannot be created "
+                          f"({e.strerror or e})") from e
+    try:
+        stack.enter_context(folder_lock(out))
+    except FileExistsError as e:
+        raise ConfigError(f"output folder {str(out)!r} is in use by another pbrdf-fit run (pid "
+                          f"{getattr(e, 'pid', '?')}, lock file {getattr(e, 'filename', '')}); "
+                          "wait for it to finish or choose another output") from e
+    except OSError as e:
+        raise ConfigError(f"output folder {str(out)!r} is not writable ({e.strerror or e})") from e
+    removed = remove_partial_files(out)
+    if removed:
+        echo(f"removed {len(removed)} partial file(s) of an interrupted write: "
+             + ", ".join(p.name for p in removed[:5]))
+    if fresh:
+        for name in ("map.json", "chain.h5"):
+            if (out / name).exists():
+                (out / name).unlink()
+                echo(f"--fresh: removed the saved {name}")
+
+
+def run(config, progress=True, echo=print, fresh=False) -> dict:
+    """Run the main job described by ``config`` (a path or a mapping); returns the summary.
+
+    ``fresh`` ignores (deletes) a saved MAP and sampler chain in the output folder; by default a
+    run resumes from them. An unexpected exception (not a :class:`~pbrdf_fit.errors.PbrdfError`)
+    carries the output folder as its ``pbrdf_output`` attribute, for the log file."""
     timer = StepTimer()
     with timer("load"):
-        tables, sd = load_run_data(cfg["data"])   # bad data or scene wavelengths: nothing is written
-    _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
+        inputs = check_run(config)          # bad input of any kind: nothing is written
+    cfg, plan, tables, sd = inputs.cfg, inputs.plan, inputs.tables, inputs.dhr
     out = Path(cfg["output"])
-    out.mkdir(parents=True, exist_ok=True)
+    with contextlib.ExitStack() as stack:
+        _take_folder(out, stack, fresh, echo)
+        try:
+            return _steps(cfg, plan, tables, sd, out, timer, progress, echo)
+        except Exception as e:
+            if not isinstance(e, PbrdfError):
+                e.pbrdf_output = out
+            raise
+
+
+def _steps(cfg, plan, tables, sd, out, timer, progress, echo) -> dict:
     write_text_atomic(out / "resolved_config.yaml", dump_config(cfg))
     echo(f"[{cfg['name']}] loaded {sum(len(t) for t in tables)} goniometer rows"
          + (f" and a {len(sd.wavelength_um)}-point DHR spectrum" if sd is not None else ""))

@@ -29,9 +29,9 @@ QUICK = {"report": {"enabled": False}, "scenes": [],
 def _catalogue(folder: Path, n=6, broken=False, output="out") -> Path:
     mats = [{"config": str(FAST), "name": f"m{i}", "overrides": {"seed": i}} for i in range(1, n + 1)]
     mats[-1]["overrides"]["parameters"] = {"rho_L": {"prior": "uniform", "lower": 0.05, "upper": 0.95}}
-    if broken:   # valid YAML, fails at run time: the preset has no parameter 'bogus'
+    if broken:   # a valid run file that fails at run time: scene 'bogus' lies outside the data
         mats.append({"config": str(FAST), "name": "broken",
-                     "overrides": {"parameters": {"bogus": {"prior": "uniform", "lower": 0, "upper": 1}}}})
+                     "overrides": {"scenes": [{"name": "bogus", "wavelengths_um": [12.0], "size": 16}]}})
     path = folder / "catalogue.yaml"
     path.write_text(yaml.safe_dump({"name": "six", "output": output, "defaults": QUICK, "materials": mats}))
     return path

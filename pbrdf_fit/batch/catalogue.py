@@ -27,13 +27,33 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .._io_util import unsafe_name_reason
 from ..config import PATHS, read_yaml, resolve
+from ..config.nodes import Ctx, Custom, Either, Int, List, Map, Optional, PathNode, Str
 from ..errors import ConfigError
 
-__all__ = ["Material", "Catalogue", "load_catalogue", "catalogue_from_configs", "material_key"]
+__all__ = ["Material", "Catalogue", "load_catalogue", "catalogue_from_configs", "material_key",
+           "SCHEMA"]
 
-_KEYS = {"name", "output", "scheduler", "workers", "defaults", "materials"}
-_ENTRY_KEYS = {"config", "name", "overrides"}
+def _mapping(value, path, ctx, line):
+    if not isinstance(value, dict):
+        raise ConfigError(f"{ctx.source}{f', line {line}' if line else ''}: {path} must be a "
+                          f"mapping (run-file keys), got {type(value).__name__}")
+    return value
+
+
+#: the catalogue file's schema (run files and overrides are checked by :func:`pbrdf_fit.config.resolve`)
+_ENTRY = Map({"config": (PathNode(), None),
+              "name": (Optional(Str(nonempty=True, validate=unsafe_name_reason)), None),
+              "overrides": (Optional(Custom(_mapping, "a mapping")), None)},
+             required=frozenset({"config"}), label="catalogue entry")
+SCHEMA = Map({"name": (Optional(Str(nonempty=True, validate=unsafe_name_reason)), None),
+              "output": (Optional(Str(nonempty=True)), None),
+              "scheduler": (Optional(Str(nonempty=True)), None),
+              "workers": (Optional(Int(1)), None),
+              "defaults": (Optional(Custom(_mapping, "a mapping")), None),
+              "materials": (List(Either((str,), PathNode(), _ENTRY), min_len=1), None)},
+             required=frozenset({"materials"}), label="catalogue")
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -104,9 +124,9 @@ def _material(root: Path, config_path: Path, name: str | None, overrides: dict, 
         raise ConfigError(f"{config_path}: a run file must be a mapping")
     cfg = resolve(_merge(raw, overrides), source=config_path)
     name = name or cfg["name"]
-    if not name or "/" in name or name.startswith("."):
-        raise ConfigError(f"{where}: material name {name!r} must be non-empty, without '/', not "
-                          "starting with '.'")
+    why = unsafe_name_reason(name)
+    if why:
+        raise ConfigError(f"{where}: material name {name!r} {why}")
     cfg["name"] = name
     key = material_key(cfg)
     cfg["output"] = str(root / "materials" / name / key[:12])
@@ -128,36 +148,22 @@ def load_catalogue(path, output=None, scheduler=None, workers=None) -> Catalogue
     raw = read_yaml(path, what="catalogue")
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: a catalogue must be a mapping with a 'materials:' list")
-    unknown = sorted(set(raw) - _KEYS)
-    if unknown:
-        raise ConfigError(f"{path}: unknown catalogue key(s) {unknown}; valid: {sorted(_KEYS)}")
-    entries = raw.get("materials")
-    if not isinstance(entries, list) or not entries:
-        raise ConfigError(f"{path}: 'materials' must be a non-empty list of run files, got {entries!r}")
-    defaults = raw.get("defaults") or {}
-    if not isinstance(defaults, dict):
-        raise ConfigError(f"{path}: 'defaults' must be a mapping, got {defaults!r}")
     base = path.resolve().parent
-    root = Path(output) if output else base / str(raw.get("output") or "catalogue")
+    cat = SCHEMA.check(raw, "", Ctx(str(path), base), None)
+    defaults = cat["defaults"] or {}
+    root = Path(output) if output else base / str(cat["output"] or "catalogue")
     mats = []
-    for i, e in enumerate(entries):
+    for i, e in enumerate(cat["materials"]):
         where = f"{path}: materials[{i}]"
-        if isinstance(e, str):
-            e = {"config": e}
-        if not isinstance(e, dict) or "config" not in e or set(e) - _ENTRY_KEYS:
-            raise ConfigError(f"{where}: expected a run-file path or a mapping with keys "
-                              f"{sorted(_ENTRY_KEYS)} ('config' required), got {e!r}")
-        over = e.get("overrides") or {}
-        if not isinstance(over, dict):
-            raise ConfigError(f"{where}.overrides must be a mapping, got {over!r}")
-        cp = (base / e["config"]) if not Path(e["config"]).is_absolute() else Path(e["config"])
-        mats.append(_material(root.resolve(), cp, e.get("name"), _merge(defaults, over), where))
+        e = {"config": e, "name": None, "overrides": None} if isinstance(e, str) else e
+        mats.append(_material(root.resolve(), Path(e["config"]), e["name"],
+                              _merge(defaults, e["overrides"] or {}), where))
     _check_unique(mats, str(path))
-    w = workers if workers is not None else raw.get("workers")
+    w = workers if workers is not None else cat["workers"]
     if w is not None and (not isinstance(w, int) or isinstance(w, bool) or w < 1):
         raise ConfigError(f"{path}: workers = {w!r}; expected a positive integer or null")
-    return Catalogue(name=str(raw.get("name") or path.stem), output=root.resolve(), materials=mats,
-                     scheduler=scheduler or raw.get("scheduler"), workers=w, source=str(path))
+    return Catalogue(name=str(cat["name"] or path.stem), output=root.resolve(), materials=mats,
+                     scheduler=scheduler or cat["scheduler"], workers=w, source=str(path))
 
 
 def catalogue_from_configs(paths, output, scheduler=None, workers=None, name="batch") -> Catalogue:

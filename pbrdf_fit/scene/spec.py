@@ -32,8 +32,15 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .._io_util import unsafe_name_reason
 from ..errors import ConfigError
 from ..registry import Registry
+
+
+def quote(value, limit=200) -> str:
+    """``repr(value)`` cut to about ``limit`` characters for an error message."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}... (cut; {len(text)} characters)"
 
 __all__ = ["SceneSpec", "Kind", "KINDS", "EFFECT_NAMES", "POLARIZATIONS", "scene_spec_from_dict",
            "load_scene_spec"]
@@ -129,7 +136,7 @@ def _fail(where, key, msg):
 def _number(where, key, value, lower=-math.inf, upper=math.inf, upper_open=False,
             lower_open=False, unit=""):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        _fail(where, key, f"{value!r} is not a number; allowed a real number"
+        _fail(where, key, f"{quote(value)} is not a number; allowed a real number"
                           f"{' in ' + unit if unit else ''}")
     v = float(value)
     lo_bad = v <= lower if lower_open else v < lower
@@ -137,14 +144,14 @@ def _number(where, key, value, lower=-math.inf, upper=math.inf, upper_open=False
     if not math.isfinite(v) or lo_bad or hi_bad:
         lo = "(" if lower_open else "["
         hi = ")" if upper_open else "]"
-        _fail(where, key, f"{value!r} is outside the allowed range {lo}{lower:g}, {upper:g}{hi}"
+        _fail(where, key, f"{quote(value)} is outside the allowed range {lo}{lower:g}, {upper:g}{hi}"
                           f"{' ' + unit if unit else ''}")
     return v
 
 
 def _choice(where, key, value, allowed, what):
     if not isinstance(value, str) or value not in allowed:
-        _fail(where, key, f"unknown {what} {value!r}; allowed {sorted(allowed)}")
+        _fail(where, key, f"unknown {what} {quote(value)}; allowed {sorted(allowed)}")
     return value
 
 
@@ -157,7 +164,7 @@ def _wavelengths(where, d):
     if has_list:
         raw = d["wavelengths_um"]
         if not isinstance(raw, (list, tuple)) or not raw:
-            _fail(where, "wavelengths_um", f"{raw!r} is not a non-empty list; allowed a list of "
+            _fail(where, "wavelengths_um", f"{quote(raw)} is not a non-empty list; allowed a list of "
                                            "wavelengths in µm, e.g. [0.55]")
         lam = [_number(where, f"wavelengths_um[{i}]", v, 0.0, lower_open=True, unit="µm")
                for i, v in enumerate(raw)]
@@ -165,7 +172,7 @@ def _wavelengths(where, d):
         band = d["band"]
         bw = f"{where}.band"
         if not isinstance(band, dict):
-            _fail(where, "band", f"{band!r} is not a mapping; allowed {{start_um, stop_um, step_um}}")
+            _fail(where, "band", f"{quote(band)} is not a mapping; allowed {{start_um, stop_um, step_um}}")
         _unknown(bw, band, _BAND_KEYS)
         missing = [k for k in _BAND_KEYS if k not in band]
         if missing:
@@ -179,7 +186,7 @@ def _wavelengths(where, d):
                                  f"into whole steps ({n:.6g}); allowed a step that does")
         lam = list(start + step * np.arange(round(n) + 1))
     if any(b <= a for a, b in itertools.pairwise(lam)):
-        _fail(where, "wavelengths_um", f"{lam!r} is not strictly increasing; allowed strictly "
+        _fail(where, "wavelengths_um", f"{quote(lam)} is not strictly increasing; allowed strictly "
                                        "increasing wavelengths")
     return tuple(float(v) for v in lam)
 
@@ -189,7 +196,7 @@ def _unknown(where, d, allowed):
         if key not in allowed:
             close = difflib.get_close_matches(str(key), list(allowed), n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ConfigError(f"{where}: unknown key {key!r}{hint}; allowed {list(allowed)}")
+            raise ConfigError(f"{where}: unknown key {quote(key)}{hint}; allowed {list(allowed)}")
 
 
 def scene_spec_from_dict(d, where: str = "scene") -> SceneSpec:
@@ -209,18 +216,21 @@ def scene_spec_from_dict(d, where: str = "scene") -> SceneSpec:
         Naming the key path, the bad value and what is allowed.
     """
     if not isinstance(d, dict):
-        raise ConfigError(f"{where}: {d!r} is not a mapping; a scene is a mapping with keys "
+        raise ConfigError(f"{where}: {quote(d)} is not a mapping; a scene is a mapping with keys "
                           f"{list(_KEYS)}")
     _unknown(where, d, _KEYS)
     if "name" not in d:
         raise ConfigError(f"{where}: required key 'name' is missing")
     name = d["name"]
     if not isinstance(name, str) or not name.strip():
-        _fail(where, "name", f"{name!r} is not a non-empty string")
+        _fail(where, "name", f"{quote(name)} is not a non-empty string")
+    why = unsafe_name_reason(name)
+    if why:      # the name becomes the folder scenes/NAME: nothing may land outside the output
+        _fail(where, "name", f"{quote(name)} {why}")
     kind = _choice(where, "kind", d.get("kind", "mirror_sphere"), list(KINDS), "scene kind")
     raw_effects = d.get("effects", ["sky"])
     if not isinstance(raw_effects, (list, tuple)) or not raw_effects:
-        _fail(where, "effects", f"{raw_effects!r} is not a non-empty list; allowed a subset of "
+        _fail(where, "effects", f"{quote(raw_effects)} is not a non-empty list; allowed a subset of "
                                 f"{list(EFFECT_NAMES)}")
     effects = []
     for e in raw_effects:
@@ -232,7 +242,7 @@ def scene_spec_from_dict(d, where: str = "scene") -> SceneSpec:
                   "polarization")
     size = d.get("size", 128)
     if isinstance(size, bool) or not isinstance(size, int) or not MIN_SIZE <= size <= MAX_SIZE:
-        _fail(where, "size", f"{size!r} is not allowed; allowed an integer in "
+        _fail(where, "size", f"{quote(size)} is not allowed; allowed an integer in "
                              f"[{MIN_SIZE}, {MAX_SIZE}] (pixels)")
     view = _number(where, "view_zenith_deg", d.get("view_zenith_deg", 60.0), 0.0, 90.0,
                    upper_open=True, unit="degrees")
@@ -246,7 +256,7 @@ def scene_spec_from_dict(d, where: str = "scene") -> SceneSpec:
             extra[key] = _number(where, key, d[key], lo, hi, upper_open=hi_open,
                                  lower_open=(key == "temperature_k"))
         elif key in d:
-            _fail(where, key, f"{d[key]!r} given but effect {effect!r} is not in effects "
+            _fail(where, key, f"{quote(d[key])} given but effect {effect!r} is not in effects "
                               f"{effects}; allowed only with {effect!r}: add it to effects or "
                               "remove the key")
     return SceneSpec(name=name, wavelengths_um=_wavelengths(where, d), kind=kind,

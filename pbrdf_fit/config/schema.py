@@ -1,0 +1,459 @@
+"""The run file's schema, built from the code it configures (never a second hand-written list).
+
+* ``fit.sampler`` — the keyword arguments of :func:`~pbrdf_fit.fit.sample.sample_posterior`,
+  ``fit.optimizer`` — those of :func:`~pbrdf_fit.fit.optimize.find_map` (both read with
+  :func:`inspect.signature`, less the ones the run sets itself: :data:`SET_BY_THE_RUN`);
+* ``fit.likelihood`` — the fields of :class:`~pbrdf_fit.fit.LikelihoodOptions` (their types from
+  the dataclass), built while reading so its own checks speak here;
+* ``parameters`` — one declaration per model parameter: ``fixed`` or a prior kind of
+  :data:`~pbrdf_fit.fit.priors.PRIORS` with that prior's dataclass fields; bounds may not leave the
+  model's physical domain (they used to be clipped silently);
+* ``model`` — a preset of :data:`~pbrdf_fit.models.PRESETS` and its options (typed from
+  :class:`~pbrdf_fit.models.presets.Preset`), built while reading;
+* ``scenes`` — :func:`~pbrdf_fit.scene.scene_spec_from_dict`;
+* reserved for model comparison (validated, passed through, not used by ``run`` yet): ``compare``,
+  ``data.held_out``, ``index_literature``.
+
+:data:`CONSTRAINTS` holds the ranges that a signature cannot say (``max_steps >= 1``); a keyword
+without a constraint and without a typed default is not settable from a run file, and
+``tests/test_config_schema.py`` fails until it gets one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import os
+from functools import cache
+from pathlib import Path
+
+from ..errors import ConfigError, PbrdfError
+from .._io_util import unsafe_name_reason
+from .nodes import (Bool, Custom, Either, Float, Int, List, Map, Optional, PathNode, Str, fail,
+                    where)
+from .yaml_safe import quote
+
+__all__ = ["run_schema", "sampler_keys", "optimizer_keys", "SET_BY_THE_RUN", "CONSTRAINTS",
+           "PATHS", "build_model", "build_parameters"]
+
+#: keyword arguments the run passes itself (seed, progress bars, the chain file, --fresh)
+SET_BY_THE_RUN = {"sample_posterior": ("objective", "u_map", "seed", "progress", "backend_path",
+                                       "resume"),
+                  "find_map": ("objective", "seed", "progress")}
+#: path-valued keys (relative to the run file) — catalogues hash the files they name
+PATHS = {"output", "data.goniometer", "data.column_map", "data.dhr.path", "data.held_out"}
+
+
+def _moves():
+    from ..fit.moves import MOVES
+    return list(MOVES)
+
+
+def _nlopt_local():
+    import nlopt
+    return [n for n in dir(nlopt) if n[:3] in ("LD_", "LN_") and isinstance(getattr(nlopt, n), int)]
+
+
+def _rules():
+    from ..hemisphere import RULES
+    return list(RULES)
+
+
+def _lik(name):
+    from ..fit import likelihood
+    return getattr(likelihood, name)
+
+
+#: ranges a signature cannot say, by function and keyword
+CONSTRAINTS = {
+    "sample_posterior": {
+        "nwalkers": Optional(Int(2)), "max_steps": Int(1), "check_every": Int(1),
+        "tau_factor": Float(0, lower_open=True), "tau_rtol": Float(0, lower_open=True),
+        "r_hat_below": Optional(Float(1.0, lower_open=True)),
+        "init_scale": Float(0, lower_open=True), "moves": Str(_moves, what="emcee move"), "adapt_steps": Int(0),
+    },
+    "find_map": {
+        "start": Optional(List(Float(), min_len=1)), "n_starts": Int(1), "n_screen": Int(0),
+        "algorithm": Str(_nlopt_local, what="nlopt local algorithm"), "xtol_rel": Float(0, lower_open=True),
+        "ftol_rel": Float(0), "maxeval": Int(1), "constraint_tol": Float(0, lower_open=True),
+        "unconstrained_first": Bool(),
+    },
+    "LikelihoodOptions": {
+        "f00_residual": Str(lambda: _lik("F00_RESIDUALS")), "noise": Str(lambda: _lik("NOISE")),
+        "dhr": Str(lambda: _lik("DHR_MODES")), "nu": Float(0, lower_open=True),
+        "dhr_k_sigma": Float(0, lower_open=True),
+        "theta_grid_deg": List(Float(0.0, 90.0), min_len=1), "rule": Str(_rules),
+        "dhr_rule": Str(_rules), "order": Int(1), "sampler_order": Int(1), "dhr_order": Int(1),
+        "margin": Float(0), "max_exchange_rounds": Int(0), "tempering": Float(0.0, 1.0),
+    },
+}
+
+
+def _by_default(value):
+    """A node from a default value's type (a float default accepts an int)."""
+    if isinstance(value, bool):
+        return Bool()
+    if isinstance(value, int):
+        return Int(0)
+    if isinstance(value, float):
+        return Float()
+    if isinstance(value, str):
+        return Str()
+    return None
+
+
+def _keyword_schema(fn, name) -> dict:
+    sig = inspect.signature(fn)
+    fields = {}
+    for p in sig.parameters.values():
+        if p.name in SET_BY_THE_RUN[name] or p.kind is not p.KEYWORD_ONLY:
+            continue
+        node = CONSTRAINTS[name].get(p.name) or _by_default(p.default)
+        if node is not None:
+            fields[p.name] = (node, p.default)
+    return fields
+
+
+@cache
+def sampler_keys() -> dict:
+    from ..fit.sample import sample_posterior
+    return _keyword_schema(sample_posterior, "sample_posterior")
+
+
+@cache
+def optimizer_keys() -> dict:
+    from ..fit.optimize import find_map
+    return _keyword_schema(find_map, "find_map")
+
+
+def _annotation_node(annotation, default):
+    text = str(annotation).replace("typing.", "")
+    if text == "bool":
+        return Bool()
+    if text == "int":
+        return Int()
+    if text == "float":
+        return Float()
+    if text == "str":
+        return Str()
+    if text.startswith("tuple"):
+        inner = Str() if "str" in text else Float()
+        return List(inner)
+    return _by_default(default)
+
+
+@cache
+def likelihood_keys() -> dict:
+    from ..fit import LikelihoodOptions
+
+    out = {}
+    for f in dataclasses.fields(LikelihoodOptions):
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        node = CONSTRAINTS["LikelihoodOptions"].get(f.name) or _annotation_node(f.type, default)
+        out[f.name] = (node, list(default) if isinstance(default, tuple) else default)
+    return out
+
+
+def _build_likelihood(out, raw, path, ctx):
+    from ..fit import LikelihoodOptions
+
+    given = {k: tuple(v) if isinstance(v, list) else v for k, v in out.items()}
+    try:
+        LikelihoodOptions(**given)
+    except PbrdfError as e:
+        raise ConfigError(f"{where(ctx, _line(raw, next(iter(raw), None)))}: {path}: {e}") from e
+
+
+def _sampler_after(out, raw, path, ctx):
+    from ..fit.moves import MOVES
+
+    keys = sampler_keys()
+    got = {k: out.get(k, keys[k][1]) for k in ("moves", "adapt_steps", "max_steps")}
+    if MOVES[got["moves"]].adaptive and not 0 < got["adapt_steps"] < got["max_steps"]:
+        fail(ctx, _line(raw, "adapt_steps") or _line(raw, "moves"), f"{path}.adapt_steps",
+             f"= {got['adapt_steps']!r}: moves {got['moves']!r} needs a pilot of at least 1 step "
+             f"and fewer than max_steps = {got['max_steps']}")
+
+
+def _line(mapping, key):
+    return getattr(mapping, "lines", {}).get(key)
+
+
+# ---------------------------------------------------------------------------- model, parameters
+def _preset_option_nodes(preset_name) -> dict:
+    from ..models import PRESETS
+
+    preset = PRESETS[preset_name]
+    return {f.name: _annotation_node(f.type, getattr(preset, f.name))
+            for f in dataclasses.fields(preset) if f.name not in ("name", "doc")}
+
+
+def build_model(spec, path, ctx, line):
+    """The :class:`~pbrdf_fit.models.Model` of ``{preset, options}`` (a ConfigError naming the key)."""
+    from ..models import PRESETS, model
+
+    spec = Map({"preset": (Str(lambda: list(PRESETS), what="preset"), None), "options": (Custom(_plain_map), {})},
+               required=frozenset({"preset"})).check(spec, path, ctx, line)
+    nodes = _preset_option_nodes(spec["preset"])
+    opt_lines = getattr(spec["options"], "lines", {})
+    for k, v in spec["options"].items():
+        if k in nodes and nodes[k] is not None:
+            nodes[k].check(v, f"{path}.options.{k}", ctx, opt_lines.get(k, line))
+    try:
+        m = model(spec["preset"], **spec["options"])
+    except PbrdfError as e:
+        raise ConfigError(f"{where(ctx, line)}: {path}: {e}") from e
+    except TypeError as e:       # an option value of the wrong shape deep in a term
+        raise ConfigError(f"{where(ctx, line)}: {path}.options: {quote(str(e))[1:-1]}") from e
+    return spec, m
+
+
+def _plain_map(value, path, ctx, line):
+    if not isinstance(value, dict):
+        fail(ctx, line, path, f"= {quote(value)} is a {type(value).__name__}; expected a mapping")
+    return value
+
+
+def _declaration_node(kind_cls):
+    fields = {"prior": (Str(), None), "shared": (Bool(), False)}
+    for f in dataclasses.fields(kind_cls):
+        node = _annotation_node(f.type, None)
+        if isinstance(node, Float):
+            node = Float(allow_inf=True)
+        default = f.default if f.default is not dataclasses.MISSING else None
+        fields[f.name] = (node, default)
+    return fields
+
+
+def build_parameters(decls, model, path, ctx, line):
+    """``{name: FitParameter}`` for every model parameter (checked against the model's domain)."""
+    from ..fit.parameters import parameter_from_dict
+    from ..fit.priors import PRIORS
+
+    decls = _plain_map(decls, path, ctx, line)
+    lines = getattr(decls, "lines", {})
+    names = list(model.parameter_names)
+    missing = [p for p in names if p not in decls]
+    unknown = [p for p in decls if p not in names]
+    if missing or unknown:
+        hint = ""
+        for u in unknown:
+            import difflib
+            close = difflib.get_close_matches(str(u), missing or names, n=1)
+            hint += f"; {u!r}: did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(f"{where(ctx, line)}: {path}: model {model.name!r} has parameters "
+                          f"{names}; missing {missing}, unknown {[str(u) for u in unknown]}{hint}")
+    out, plain = {}, {}
+    for name in names:
+        spec, ln, p = decls[name], lines.get(name, line), f"{path}.{name}"
+        if not isinstance(spec, dict):
+            fail(ctx, ln, p, f"= {quote(spec)} is a {type(spec).__name__}; expected a mapping "
+                             "{fixed: value} or {prior: kind, ...}")
+        if "fixed" in spec:
+            fields = {"fixed": (Float(), None), "shared": (Bool(), False)}
+        else:
+            if "prior" not in spec:
+                fail(ctx, ln, p, f"= {quote(spec)} has neither 'fixed' nor 'prior'; allowed "
+                                 f"{{fixed: value}} or {{prior: kind, ...}} with kind one of "
+                                 f"{', '.join(PRIORS)}")
+            Str(lambda: list(PRIORS), what="prior kind").check(spec["prior"], f"{p}.prior", ctx,
+                                            _line(spec, "prior") or ln)
+            fields = _declaration_node(PRIORS[spec["prior"]])
+        checked = Map(fields).check(spec, p, ctx, ln)
+        given = {k: v for k, v in checked.items() if k in spec}
+        try:
+            fp = parameter_from_dict(name, given)
+        except PbrdfError as e:
+            raise ConfigError(f"{where(ctx, ln)}: {p}: {e}") from e
+        _in_domain(model.parameters[name], given, p, ctx, spec, ln)
+        out[name], plain[name] = fp, given
+    return plain, out
+
+
+def _in_domain(ps, given, path, ctx, spec, line):
+    """Explicit prior bounds outside the model's domain are errors (no silent clipping)."""
+    lo, hi = given.get("lower"), given.get("upper")
+    if lo is not None and lo < ps.lower:
+        fail(ctx, _line(spec, "lower") or line, f"{path}.lower",
+             f"= {lo!r} is below the physical domain {ps.domain_text()} of {ps.name!r}; allowed "
+             f">= {ps.lower:g} (it would be clipped silently)")
+    if hi is not None and hi > ps.upper:
+        fail(ctx, _line(spec, "upper") or line, f"{path}.upper",
+             f"= {hi!r} is above the physical domain {ps.domain_text()} of {ps.name!r}; allowed "
+             f"<= {ps.upper:g} (it would be clipped silently)")
+
+
+def _model_and_parameters(out, raw, path, ctx):
+    """``model`` and ``parameters`` together (the declarations must cover the model)."""
+    prefix = f"{path}." if path else ""
+    spec, m = build_model(raw.get("model"), prefix + "model", ctx, _line(raw, "model"))
+    out["model"] = {"preset": spec["preset"], "options": dict(spec["options"])}
+    out["parameters"], _ = build_parameters(raw.get("parameters"), m, prefix + "parameters", ctx,
+                                            _line(raw, "parameters"))
+
+
+def _model_block(value, path, ctx, line):
+    return value            # checked with the parameters by _model_and_parameters
+
+
+# ---------------------------------------------------------------------------- names, output, scenes
+def _safe_name(value):
+    return unsafe_name_reason(value)
+
+
+def _output(value, path, ctx, line):
+    if not isinstance(value, str):
+        fail(ctx, line, path, f"= {quote(value)} has type {type(value).__name__}; expected a path")
+    if not value.strip() or "\x00" in value:
+        fail(ctx, line, path, f"= {quote(value)} is not a usable folder path; give a folder name, "
+                              "e.g. output: runs/NAME")
+    p = Path(value)
+    p = p if p.is_absolute() else ctx.base / p
+    try:
+        p = p.resolve()
+    except (OSError, RuntimeError) as e:
+        fail(ctx, line, path, f"= {quote(value)} cannot be resolved ({e})")
+    if p.exists() and not p.is_dir():
+        fail(ctx, line, path, f"= {quote(str(p))} exists and is not a folder; allowed a folder "
+                              "(new or existing)")
+    parent = p
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        fail(ctx, line, path, f"= {quote(str(p))}: {quote(str(parent))} is not a writable folder")
+    return str(p)
+
+
+def _scenes(value, path, ctx, line):
+    from ..scene import scene_spec_from_dict
+
+    if not isinstance(value, list):
+        fail(ctx, line, path, f"= {quote(value)} has type {type(value).__name__}; expected a list "
+                              "of scene mappings")
+    names = {}
+    for i, d in enumerate(value):
+        ln = line
+        try:
+            spec = scene_spec_from_dict(d, where=f"{path}[{i}]")
+        except ConfigError as e:
+            raise ConfigError(f"{where(ctx, ln)}: {e}") from e
+        if spec.name in names:
+            fail(ctx, ln, path, f"names must be unique; {quote(spec.name)} is used by "
+                                f"{path}[{names[spec.name]}] and {path}[{i}]")
+        names[spec.name] = i
+    return value
+
+
+def _range(value, path, ctx, line):
+    if not isinstance(value, list) or len(value) != 2:
+        fail(ctx, line, path, f"= {quote(value)}; expected [lower, upper] (two numbers)")
+    lo, hi = (Float().check(v, f"{path}[{i}]", ctx, line) for i, v in enumerate(value))
+    if lo > hi:
+        fail(ctx, line, path, f"= {quote(value)}: lower {lo!r} > upper {hi!r}; allowed lower <= upper")
+    return list(value)
+
+
+def _candidates(value, path, ctx, line):
+    if not isinstance(value, list):
+        fail(ctx, line, path, f"= {quote(value)} has type {type(value).__name__}; expected a list "
+                              "of candidates {name, model, parameters}")
+    node = Map({"name": (Str(nonempty=True, validate=_safe_name), None),
+                "model": (Custom(_model_block), None), "parameters": (Custom(_model_block), None)},
+               required=frozenset({"name", "model", "parameters"}), after=_model_and_parameters)
+    out, seen = [], set()
+    for i, c in enumerate(value):
+        got = node.check(c, f"{path}[{i}]", ctx, line)
+        if got["name"] in seen:
+            fail(ctx, line, f"{path}[{i}].name", f"= {quote(got['name'])} repeats a candidate name")
+        seen.add(got["name"])
+        out.append(got)
+    return out
+
+
+def _column_map(value, path, ctx, line):
+    from ..io.column_map import load_column_map
+
+    p = PathNode().check(value, path, ctx, line)
+    try:
+        load_column_map(p)
+    except PbrdfError as e:
+        raise ConfigError(f"{where(ctx, line)}: {path}: {e}") from e
+    return p
+
+
+# ---------------------------------------------------------------------------- the whole file
+def _top_after(out, raw, path, ctx):
+    if "output" not in raw:                       # the default, relative to the run file too
+        out["output"] = _output(out["output"], "output", ctx, None)
+    _model_and_parameters(out, raw, path, ctx)
+    if out["fit"]["sampler"] is True:
+        out["fit"]["sampler"] = {}
+    sp = out["spectral"]
+    if sp["approach"] in ("II", "III", "recommend") and not out["data"]["dhr"].get("path"):
+        raise ConfigError(f"{where(ctx, _line(raw, 'spectral'))}: spectral.approach = "
+                          f"{sp['approach']!r} needs data.dhr.path (a sphere spectrum); use "
+                          "approach: I without one")
+    held = set(out["data"]["held_out"])
+    both = [g for g in out["data"]["goniometer"] if g in held]
+    if both:
+        raise ConfigError(f"{where(ctx, _line(raw, 'data'))}: data.held_out: {quote(both[0])} is "
+                          "also in data.goniometer; held-out data must not be fitted")
+
+
+def _goniometer(value, path, ctx, line):
+    if isinstance(value, str):
+        value = [value]
+    return List(PathNode(), min_len=1, unique=True).check(value, path, ctx, line)
+
+
+@cache
+def run_schema() -> Map:
+    from ..io import ON_INVALID
+    from ..spectral.interpolation import APPROACHES, NEGATIVE_GAIN
+
+    dhr = Map({
+        "path": (Optional(PathNode()), None),
+        "format": (Optional(Str()), None),
+        "theta_i_deg": (Optional(Float(0.0, 90.0, upper_open=True)), None),
+        "specular_included": (Optional(Bool()), None),
+        "wavelength_unit": (Optional(Str()), None),
+        "value_unit": (Optional(Str()), None),
+    })
+    data = Map({
+        "goniometer": (Custom(_goniometer, "a list of goniometer files"), None),
+        "format": (Optional(Str()), None),
+        "column_map": (Optional(Custom(_column_map, "a column-map YAML file")), None),
+        "on_invalid": (Str(ON_INVALID), "raise"),
+        "wavelengths": (Optional(List(Float(0.0, lower_open=True), min_len=1, unique=True)), None),
+        "dhr": (dhr, {}),
+        "held_out": (List(PathNode(), unique=True), []),
+    }, required=frozenset({"goniometer"}))
+    # the keyword mappings keep only what the run file gives: the functions' defaults apply
+    sampler = Map(sampler_keys(), after=_sampler_after, fill=False)
+    fit = Map({
+        "likelihood": (Map(likelihood_keys(), after=_build_likelihood, fill=False), {}),
+        "optimizer": (Map(optimizer_keys(), fill=False), {}),
+        "sampler": (Either((bool,), Bool(), sampler), {}),
+        "n_check_draws": (Int(0), 10),
+    })
+    literature = Map({"n": (Custom(_range, "[lower, upper]"), None),
+                      "k": (Optional(Custom(_range, "[lower, upper]")), None)},
+                     required=frozenset({"n"}))
+    return Map({
+        "name": (Str(nonempty=True, validate=_safe_name), None),
+        "output": (Custom(_output, "a folder"), "output"),
+        "seed": (Int(0, 2**63 - 1), 0),
+        "data": (data, None),
+        "model": (Custom(_model_block), None),
+        "parameters": (Custom(_model_block), None),
+        "fit": (fit, {}),
+        "spectral": (Map({"approach": (Str(lambda: ["recommend", *APPROACHES]), "recommend"),
+                          "negative_gain": (Str(NEGATIVE_GAIN), "clamp")}), {}),
+        "export": (Map({"enabled": (Bool(), True), "force": (Bool(), False),
+                        "material_id": (Int(0), 1)}), {}),
+        "report": (Map({"enabled": (Bool(), True)}), {}),
+        "scenes": (Custom(_scenes, "a list of scenes"), []),
+        "compare": (Custom(_candidates, "a list of candidates"), []),
+        "index_literature": (Optional(literature), None),
+    }, required=frozenset({"name", "data", "model", "parameters"}), after=_top_after)
+
