@@ -70,14 +70,14 @@ def _cmd_check(args) -> int:
         from .io import load_dhr_spectrum
 
         sd = load_dhr_spectrum(args.dhr, format=args.dhr_format, theta_i_deg=args.theta_lab)
-    report, agreement = check_material_file(args.material, dhr=sd, constituent=args.constituent)
+    report, agreement, cross = check_material_file(args.material, dhr=sd,
+                                                   constituent=args.constituent, cross_checks=True)
     print(report.summary())
     if agreement:
         print(f"sphere agreement at θ = {agreement['theta_lab_deg']:g}°: χ²/n "
               f"{agreement['chi2_per_point']:.3g}, max |Δ| {agreement['max_abs_diff']:.3g} "
               f"at {agreement['worst_wavelength_um']:g} µm")
-    ran = "; ".join(f"{k}: {v}" for k, v in report.cross_checks.items()) \
-        if getattr(report, "cross_checks", None) else ""
+    ran = "; ".join(f"{k}: {v}" for k, v in cross.items())
     print(f"pbrdf-fit check: {args.material}: {'PASS' if report.passed else 'FAIL'}"
           + (f" ({ran})" if ran else ""))
     return 0 if report.passed else 1

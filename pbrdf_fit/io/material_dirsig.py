@@ -20,7 +20,12 @@ An export of material ``NAME`` into a folder writes, each atomically (temporary 
 ``NAME.json``
     Everything: parameters (with posterior summaries when given), approach and gains, suitability
     results with worst cases, posterior-draw pass fractions, the polarized emissivity table
-    e(θ, λ) (all four Stokes components), data provenance with SHA-256 checksums, toolkit version.
+    e(θ, λ) (all four Stokes components), data provenance with SHA-256 checksums, toolkit version,
+    and (``files``) the SHA-256 of the ``.mat``, ``.params`` and ``.ems`` texts written with it,
+    so that ``pbrdf-fit check`` reports a file edited after export by name.
+
+The ``.mat`` entry may name only files beside it (``PARAMETER_FILE = NAME.params``): a name with a
+folder in it (``../../etc/passwd``) is refused before anything is opened.
 
 The exact keyword set of DIRSIG's polarized models is not public here: the entry uses the names
 that are known (``PriestGermer`` with ``PARAMETER_FILE``), and everything else is in the sidecar.
@@ -34,17 +39,23 @@ from pathlib import Path
 
 import numpy as np
 
-from .._io_util import write_text_atomic
+from .._io_util import unsafe_name_reason, write_text_atomic
 from .._json import jsonable
 from .._version import __version__
 from ..errors import DataError, ExportRefused
+from ._text import quote
 
 __all__ = ["export_material", "read_material", "read_params", "read_ems", "METHOD_OF_APPROACH",
-           "mat_text", "params_text", "ems_text", "ems_weights"]
+           "mat_text", "params_text", "ems_text", "ems_weights", "text_sha256", "file_sha256",
+           "CHECKSUMMED", "EMS_THETA"]
+
+#: the files whose SHA-256 the sidecar records (``files``), by suffix
+CHECKSUMMED = (".mat", ".params", ".ems")
 
 METHOD_OF_APPROACH = {"I": 0, "II": 1, "III": 2}
 EMS_ANGLES = np.arange(91.0)
-_EMS_THETA = np.concatenate([EMS_ANGLES[:90], [89.9]])   # 90° itself is grazing: 89.9°
+EMS_THETA = np.concatenate([EMS_ANGLES[:90], [89.9]])    # 90° itself is grazing: 89.9°
+_EMS_THETA = EMS_THETA
 _TABLE_THETA = np.array([0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 75.0, 80.0, 85.0, 88.0, 89.5])
 
 
@@ -57,9 +68,19 @@ def _sha256(path):
 
 
 def _check_name(name):
-    if not name or any(c in name for c in '/\\{}"\n') or name.strip() != name:
-        raise DataError(f"material name {name!r} must be non-empty and contain no / \\ {{ }} \" or "
-                        "line breaks")
+    why = unsafe_name_reason(name)
+    if why:
+        raise DataError(f"material name {quote(name)} {why}")
+
+
+def text_sha256(text: str) -> str:
+    """SHA-256 of ``text`` as written (UTF-8)."""
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def file_sha256(path) -> str:
+    """SHA-256 of a file's bytes."""
+    return _sha256(path)
 
 
 def export_material(folder, name, material, report, *, model_spec, material_id=1,
@@ -119,8 +140,10 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
     }
     texts = {".params": params_text(name, material, model_spec),
              ".ems": ems_text(weights, wl, e[0, :, 0]),
-             ".json": json.dumps(jsonable(sidecar), indent=1) + "\n",
              ".mat": mat_text(name, material, report, material_id, version)}
+    sidecar["files"] = {f"{name}{k}": {"sha256": text_sha256(texts[k])} for k in CHECKSUMMED}
+    texts = {".params": texts[".params"], ".ems": texts[".ems"],
+             ".json": json.dumps(jsonable(sidecar), indent=1) + "\n", ".mat": texts[".mat"]}
     paths = {}
     for suffix, text in texts.items():                            # the .mat entry last
         paths[suffix] = folder / f"{name}{suffix}"
@@ -202,7 +225,7 @@ def _parse_entry(path):
         if s.endswith("{"):
             key = s[:-1].strip()
             if not key or "=" in key:
-                raise DataError(f"{str(path)!r}, line {i}: malformed section opening {s!r}")
+                raise DataError(f"{str(path)!r}, line {i}: malformed section opening {quote(s)}")
             child = {}
             node[key] = child
             stack.append(node)
@@ -214,11 +237,11 @@ def _parse_entry(path):
         elif "=" in s:
             key, _, value = s.partition("=")
             if not key.strip():
-                raise DataError(f"{str(path)!r}, line {i}: missing key before '=' in {s!r}")
+                raise DataError(f"{str(path)!r}, line {i}: missing key before '=' in {quote(s)}")
             node[key.strip()] = value.strip()
         else:
             raise DataError(f"{str(path)!r}, line {i}: expected 'KEY = value', 'KEY {{' or '}}', "
-                            f"got {s!r}")
+                            f"got {quote(s)}")
     if stack:
         raise DataError(f"{str(path)!r}: {len(stack)} section(s) not closed at end of file")
     if "MATERIAL_ENTRY" not in root:
@@ -230,11 +253,11 @@ def _floats(path, i, s, n=None):
     try:
         vals = [float(x) for x in s.split()]
     except ValueError as e:
-        raise DataError(f"{str(path)!r}, line {i}: {s!r} is not a row of numbers") from e
+        raise DataError(f"{str(path)!r}, line {i}: {quote(s)} is not a row of numbers") from e
     if n is not None and len(vals) != n:
         raise DataError(f"{str(path)!r}, line {i}: expected {n} values, got {len(vals)}")
     if not all(np.isfinite(vals)):
-        raise DataError(f"{str(path)!r}, line {i}: non-finite value in {s!r}")
+        raise DataError(f"{str(path)!r}, line {i}: non-finite value in {quote(s)}")
     return vals
 
 
@@ -263,7 +286,7 @@ def read_params(path) -> dict:
             k, _, v = s.partition("=")
             out[k.strip()] = v.strip()
         else:
-            raise DataError(f"{str(path)!r}, line {i}: unexpected line {s!r}")
+            raise DataError(f"{str(path)!r}, line {i}: unexpected line {quote(s)}")
     if not rows:
         raise DataError(f"{str(path)!r}: no REFERENCE rows")
     try:
@@ -313,9 +336,27 @@ def read_material(path) -> dict:
         props = entry["SURFACE_PROPERTIES"]
         pfile = props["REFLECTANCE_PROP"]["PARAMETER_FILE"]
         efile = props["EMISSIVITY_PROP"]["FILENAME"]
-    except KeyError as e:
+    except (KeyError, TypeError) as e:
         raise DataError(f"{str(path)!r}: MATERIAL_ENTRY lacks {e.args[0]}") from e
-    out = {"entry": entry, "params": read_params(path.parent / pfile), "ems": read_ems(path.parent / efile)}
+    for key, value in (("PARAMETER_FILE", pfile), ("FILENAME", efile)):
+        if not isinstance(value, str) or Path(value).name != value or value in ("", ".", "..") \
+                or "\\" in value or "\x00" in value:
+            raise DataError(f"{str(path)!r}: {key} = {quote(value)} must name a file beside the "
+                            ".mat (a plain file name, no folders); refused without opening it")
+    out = {"entry": entry, "params": read_params(path.parent / pfile), "ems": read_ems(path.parent / efile),
+           "files": {"params": path.parent / pfile, "ems": path.parent / efile}}
     side = path.with_suffix(".json")
-    out["sidecar"] = json.loads(side.read_text(encoding="utf-8")) if side.is_file() else None
+    out["sidecar"] = _read_sidecar(side) if side.is_file() else None
     return out
+
+
+def _read_sidecar(side):
+    try:
+        data = json.loads(side.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise DataError(f"{str(side)!r}: the JSON sidecar is not valid JSON ({quote(str(e))}); "
+                        "re-export the material or delete the sidecar") from e
+    if not isinstance(data, dict):
+        raise DataError(f"{str(side)!r}: the JSON sidecar holds a {type(data).__name__}, not the "
+                        "mapping an export writes")
+    return data

@@ -5,17 +5,32 @@ The material is rebuilt from what a scene simulator reads — the ``.params`` fi
 the sidecar is present the two must agree (a hand-edited file is reported, never trusted silently).
 T2 and T3 always run; T1 and the sphere agreement need the sphere spectrum (``dhr``); T0 needs a
 constituent in the refractive-index database.
+
+Cross-checks, each reported as run or skipped (:func:`check_material_file` with
+``cross_checks=True``; ``pbrdf-fit check`` prints them with the verdict):
+
+``checksums``
+    the SHA-256 of ``NAME.mat``, ``.params`` and ``.ems`` against the sidecar's ``files`` (an
+    edited, truncated or replaced file is a :class:`~pbrdf_fit.errors.DataError` naming it);
+``sidecar cross-check``
+    approach, reference wavelengths and parameters, θ_lab, the model and the gain curve of the
+    ``.params`` against the sidecar;
+``emissivity file``
+    the ``.ems`` weights and normal emissivity against those the ``.params`` material gives
+    (independent of the sidecar, so a deleted sidecar does not hide an edited ``.ems``).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 
 from ..checks.suitability import SuitabilityReport, t0_index_plausibility, t1_reference_dhr
 from ..errors import DataError
-from ..io.material_dirsig import read_material
+from ..io._text import quote
+from ..io.material_dirsig import CHECKSUMMED, ems_weights, file_sha256, read_material
 from ..io.refractive_index import refractive_index
 from ..models import from_spec
 from .interpolation import InterpolatedMaterial
@@ -24,8 +39,12 @@ from .recommend import check_material
 __all__ = ["load_material", "check_material_file"]
 
 
+#: the .ems text carries 6 decimals: half a unit in the last place, plus rounding of λ
+EMS_ATOL = 2e-6
+
+
 def load_material(path):
-    """(InterpolatedMaterial, read_material dict) of ``NAME.mat``."""
+    """(InterpolatedMaterial, read_material dict with ``cross_checks``) of ``NAME.mat``."""
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{str(path)!r}: material file does not exist")
@@ -33,36 +52,126 @@ def load_material(path):
     p = got["params"]
     model = from_spec(p["MODEL"])
     gain = p["gain"]
+    side = got["sidecar"]
+    checks = {"checksums": _checksums(path, got, side)}
+    theta = p.get("THETA_LAB_DEG")
+    try:
+        theta = float(theta) if theta not in (None, "None", "none") else None
+    except ValueError as e:
+        raise DataError(f"{str(path)!r}: THETA_LAB_DEG = {quote(theta)} in the parameter file is "
+                        "not a number or 'none'") from e
+    if theta is not None and not 0.0 <= theta < 90.0:
+        raise DataError(f"{str(path)!r}: THETA_LAB_DEG = {theta!r} in the parameter file; allowed "
+                        "an angle in [0, 90) degrees or 'none'")
     d = {"approach": p.get("APPROACH"), "reference_wavelengths_um": p["reference_wavelengths"],
          "reference_params": p["reference_params"],
          "gain_wavelengths_um": None if gain is None else gain[:, 0],
          "gain": None if gain is None else gain[:, 1],
-         "theta_lab_deg": float(p["THETA_LAB_DEG"]) if p.get("THETA_LAB_DEG") not in (None, "None", "none") else None,
+         "theta_lab_deg": theta,
          "negative_gain_policy": p.get("NEGATIVE_GAIN_POLICY", "clamp")}
     material = InterpolatedMaterial.from_dict(d, model)
-    side = got["sidecar"]
     if side is not None:
-        _agree(path, material, side)
+        _agree(path, material, side, p["MODEL"])
+        checks["sidecar cross-check"] = "ok"
+    else:
+        checks["sidecar cross-check"] = "skipped (no sidecar)"
+    checks["emissivity file"] = _ems_agrees(path, material, got["ems"])
+    got["cross_checks"] = checks
     return material, got
 
 
-def _agree(path, material, side):
+def _checksums(path, got, side):
+    """'ok (...)' or 'skipped (why)'; a DataError naming a file that differs from the sidecar."""
+    if side is None:
+        return "skipped (no sidecar)"
+    files = side.get("files")
+    if not isinstance(files, dict):
+        return "skipped (the sidecar predates checksums)"
+    name = path.stem
+    actual = {f"{name}.mat": path, f"{name}.params": got["files"]["params"],
+              f"{name}.ems": got["files"]["ems"]}
+    for suffix in CHECKSUMMED:
+        key = f"{name}{suffix}"
+        want = (files.get(key) or {}).get("sha256") if isinstance(files.get(key), dict) else None
+        if want is None:
+            raise DataError(f"{str(path)!r}: the sidecar {path.stem}.json has no checksum of {key}; "
+                            "the sidecar was edited or belongs to another material")
+        if not actual[key].is_file():
+            raise DataError(f"{str(path)!r}: {key} is missing")
+        if file_sha256(actual[key]) != want:
+            raise DataError(f"{str(path)!r}: {key} was changed after export (its SHA-256 differs "
+                            f"from the one in {path.stem}.json); re-export the material or restore "
+                            "the file")
+    return "ok (" + ", ".join(f"{name}{s}" for s in CHECKSUMMED) + ")"
+
+
+def _agree(path, material, side, model_spec):
     ref = side.get("interpolation", {})
-    pairs = [("approach", material.approach, ref.get("approach"))]
+    if not isinstance(ref, dict):
+        ref = {}
+    pairs = [("approach", material.approach, ref.get("approach")),
+             ("model", _canon(model_spec), _canon(side.get("model"))),
+             ("the lab incidence angle", material.theta_lab_deg, ref.get("theta_lab_deg")),
+             ("reference wavelengths", material.reference_wavelengths,
+              ref.get("reference_wavelengths_um"))]
+    ref_params = ref.get("reference_params", {}) if isinstance(ref.get("reference_params"), dict) else {}
     for k, v in material.reference_params.items():
-        pairs.append((f"reference parameter {k}", v, ref.get("reference_params", {}).get(k)))
+        pairs.append((f"reference parameter {k}", v, ref_params.get(k)))
     pairs.append(("gain", material.gain, ref.get("gain")))
+    pairs.append(("gain wavelengths", material.gain_wavelengths, ref.get("gain_wavelengths_um")))
     for what, a, b in pairs:
-        same = (a == b) if isinstance(a, str) or a is None or b is None else \
-            np.shape(a) == np.shape(b) and np.allclose(a, b, rtol=1e-12, atol=0)
+        if isinstance(a, (str, dict)) or a is None or b is None:
+            same = a == b
+        elif isinstance(a, float):
+            same = isinstance(b, (int, float)) and math.isclose(a, b, rel_tol=1e-12)
+        else:
+            try:
+                same = np.shape(a) == np.shape(b) and np.allclose(np.asarray(a, float),
+                                                                  np.asarray(b, float),
+                                                                  rtol=1e-12, atol=0)
+            except (TypeError, ValueError):
+                same = False
         if not same:
             raise DataError(f"{str(path)!r}: the parameter file and the JSON sidecar disagree on "
                             f"{what}; one of them was edited after export")
 
 
-def check_material_file(path, dhr=None, constituent=None, rtol=1e-6):
-    """(SuitabilityReport, sphere agreement or None) of an exported material."""
-    material, _ = load_material(path)
+def _canon(spec):
+    import json
+
+    try:
+        return json.loads(json.dumps(spec, sort_keys=True))
+    except (TypeError, ValueError):
+        return repr(spec)
+
+
+def _ems_agrees(path, material, ems):
+    """The .ems against the emissivity the .params material gives (weights and normal curve)."""
+    from ..io.material_dirsig import EMS_THETA
+
+    curves = ems["curves"]
+    if len(curves) != 1 or curves[0].ndim != 2 or curves[0].shape[0] < 1:
+        raise DataError(f"{str(path)!r}: the emissivity file should hold one curve (the normal "
+                        f"emissivity), found {len(curves)}")
+    wl, e0_file = curves[0][:, 0], curves[0][:, 1]
+    e, _ = material.emissivity(EMS_THETA, wl)
+    weights, _ = ems_weights(e[..., 0])
+    for what, a, b in (("angular weights", ems["weights"], weights),
+                       ("normal emissivity", e0_file, e[0, :, 0])):
+        bad = np.abs(np.asarray(a) - np.asarray(b)) > EMS_ATOL
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            raise DataError(f"{str(path)!r}: the emissivity file's {what} differ from the material "
+                            f"of the parameter file (entry {i}: {float(a[i]):.6g} in the file, "
+                            f"{float(b[i]):.6g} expected); the .ems was edited or belongs to "
+                            "another material")
+    return "ok"
+
+
+def check_material_file(path, dhr=None, constituent=None, rtol=1e-6, cross_checks=False):
+    """(SuitabilityReport, sphere agreement or None) of an exported material; with
+    ``cross_checks`` a third item: ``{cross-check: "ok ..." or "skipped (why)"}``."""
+    material, got = load_material(path)
     report, agreement = check_material(material, dhr, rtol=rtol)
     tests = list(report.results)
     wl = material.reference_wavelengths
@@ -78,4 +187,6 @@ def check_material_file(path, dhr=None, constituent=None, rtol=1e-6):
         N = np.asarray(refractive_index(constituent)(wl))
         tests.insert(0, t0_index_plausibility(params["n"], params.get("k", np.zeros_like(wl)), wl,
                                               N.real, N.imag))
+    if cross_checks:
+        return SuitabilityReport(tests), agreement, got["cross_checks"]
     return SuitabilityReport(tests), agreement
