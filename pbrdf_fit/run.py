@@ -104,20 +104,20 @@ def check_run(config) -> RunInputs:
     cfg = load_config(config) if isinstance(config, (str, Path)) else resolve(config)
     plan = preflight(cfg)
     tables, sd = load_run_data(cfg["data"])
-    _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
     _check_walkers(cfg, plan, tables)
+    _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
     return RunInputs(cfg, plan, tables, sd)
 
 
 def _check_walkers(cfg, plan, tables):
-    """emcee needs at least 2·ndim walkers; ndim follows from the declarations and wavelengths."""
-    import numpy as np
+    """The fit's wavelengths have data (the fit's own :func:`~pbrdf_fit.fit.data.fit_data`), and
+    emcee gets at least 2·ndim walkers (ndim from the declarations and those wavelengths)."""
+    from .fit.data import fit_data
 
+    wl = fit_data(tables, cfg["data"]["wavelengths"]).wavelengths
     sampler = cfg["fit"]["sampler"]
     if sampler is False or not sampler.get("nwalkers"):
         return
-    wl = cfg["data"]["wavelengths"] or np.unique(np.concatenate(
-        [t["wavelength_um"].to_numpy() for t in tables]))
     ndim = sum(0 if p.fixed is not None else 1 if p.shared else len(wl)
                for p in plan.parameters.values())
     if sampler["nwalkers"] < 2 * ndim:

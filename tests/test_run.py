@@ -66,7 +66,8 @@ def test_export_and_check_verbs_on_a_finished_run(tmp_path, fast_run, capsys):
     (tmp_path / "x" / "fast_diffuse.params").write_text("\n".join(params) + "\n")
     assert main(["check", str(tmp_path / "x" / "fast_diffuse.mat")]) == 2
     err = capsys.readouterr().err
-    assert "disagree on reference parameter rho_L" in err and len(err.strip().splitlines()) == 1
+    # caught by the sidecar's checksum, naming the file
+    assert "fast_diffuse.params was changed after export" in err and len(err.strip().splitlines()) == 1
 
 
 def test_init_writes_a_valid_commented_starter(tmp_path, capsys):

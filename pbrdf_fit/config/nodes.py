@@ -271,10 +271,12 @@ class PathNode(Node):
         p = p if p.is_absolute() else (ctx.base / p)
         try:
             p = p.resolve()
+            is_file, is_dir = p.is_file(), p.is_dir()
         except (OSError, RuntimeError) as e:
-            fail(ctx, line, path, f"= {quote(value)} cannot be resolved ({e})")
-        if self.kind == "file" and not p.is_file():
-            what = "is a folder, not a file" if p.is_dir() else "does not exist"
+            fail(ctx, line, path, f"= {quote(value)} is not a usable path "
+                                  f"({quote(getattr(e, 'strerror', None) or str(e))[1:-1]})")
+        if self.kind == "file" and not is_file:
+            what = "is a folder, not a file" if is_dir else "does not exist"
             fail(ctx, line, path, f"file {quote(str(p))} {what}")
         return str(p)
 

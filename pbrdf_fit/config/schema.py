@@ -311,15 +311,19 @@ def _output(value, path, ctx, line):
     p = p if p.is_absolute() else ctx.base / p
     try:
         p = p.resolve()
+        if p.exists() and not p.is_dir():
+            fail(ctx, line, path, f"= {quote(str(p))} exists and is not a folder; allowed a folder "
+                                  "(new or existing)")
+        parent = p
+        while not parent.exists():
+            parent = parent.parent
+        writable = parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)
+        if any(len(part.encode()) > 255 for part in p.parts):
+            raise OSError(36, "a folder name is longer than 255 bytes")
     except (OSError, RuntimeError) as e:
-        fail(ctx, line, path, f"= {quote(value)} cannot be resolved ({e})")
-    if p.exists() and not p.is_dir():
-        fail(ctx, line, path, f"= {quote(str(p))} exists and is not a folder; allowed a folder "
-                              "(new or existing)")
-    parent = p
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        fail(ctx, line, path, f"= {quote(value)} is not a usable folder path "
+                              f"({quote(getattr(e, 'strerror', None) or str(e))[1:-1]})")
+    if not writable:
         fail(ctx, line, path, f"= {quote(str(p))}: {quote(str(parent))} is not a writable folder")
     return str(p)
 
