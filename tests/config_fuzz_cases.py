@@ -85,8 +85,8 @@ def _bomb(levels, width=9):
     return "\n".join("    " + s for s in lines) + "\n"
 
 
-def hostile(text):
-    """YAML documents no mapping can express (id, text)."""
+def hostile(text, token=1_000_000):
+    """YAML documents no mapping can express (id, text); ``token``: length of the junk token."""
     yield "alias bomb 9^7 in fit.optimizer", text.replace("fit:\n", "fit:\n  optimizer:\n" + _bomb(7), 1)
     yield "alias bomb 9^9 in fit.optimizer", text.replace("fit:\n", "fit:\n  optimizer:\n" + _bomb(9), 1)
     yield "recursive alias", text + "loop: &l [*l]\n"
@@ -98,7 +98,7 @@ def hostile(text):
     yield "integer key", text + "1: 2\n"
     yield "deep nesting", text + "deep: " + "[" * 200 + "]" * 200 + "\n"
     yield "huge file", text + "# " + "x" * 2_100_000 + "\n"
-    yield "1 MB token", text.replace("name: ", "name: " + "j" * 1_000_000, 1)
+    yield f"{token:,}-character token", text.replace("name: ", "name: " + "j" * token, 1)
     yield "not a mapping", "- a\n- b\n"
     yield "empty", ""
     yield "binary", "\x00\x01\x02"

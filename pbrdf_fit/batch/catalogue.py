@@ -30,6 +30,7 @@ from pathlib import Path
 from .._io_util import unsafe_name_reason
 from ..config import PATHS, read_yaml, resolve
 from ..config.nodes import Ctx, Custom, Either, Int, List, Map, Optional, PathNode, Str
+from ..config.schema import check_output_folder
 from ..errors import ConfigError
 
 __all__ = ["Material", "Catalogue", "load_catalogue", "catalogue_from_configs", "material_key",
@@ -129,7 +130,8 @@ def _material(root: Path, config_path: Path, name: str | None, overrides: dict, 
         raise ConfigError(f"{where}: material name {name!r} {why}")
     cfg["name"] = name
     key = material_key(cfg)
-    cfg["output"] = str(root / "materials" / name / key[:12])
+    cfg["output"] = check_output_folder(str(root / "materials" / name / key[:12]), "output",
+                                        Ctx(where, root), None)
     return Material(name=name, config=cfg, key=key, source=str(config_path))
 
 

@@ -33,7 +33,7 @@ from .nodes import (Bool, Custom, Either, Float, Int, List, Map, Optional, PathN
                     where)
 from .yaml_safe import quote
 
-__all__ = ["run_schema", "sampler_keys", "optimizer_keys", "SET_BY_THE_RUN", "CONSTRAINTS",
+__all__ = ["run_schema", "check_output_folder", "sampler_keys", "optimizer_keys", "SET_BY_THE_RUN", "CONSTRAINTS",
            "PATHS", "build_model", "build_parameters"]
 
 #: keyword arguments the run passes itself (seed, progress bars, the chain file, --fresh)
@@ -299,6 +299,11 @@ def _model_block(value, path, ctx, line):
 # ---------------------------------------------------------------------------- names, output, scenes
 def _safe_name(value):
     return unsafe_name_reason(value)
+
+
+def check_output_folder(value, path, ctx, line):
+    """An output folder path: absolute, usable, not a file, inside a writable folder."""
+    return _output(value, path, ctx, line)
 
 
 def _output(value, path, ctx, line):
