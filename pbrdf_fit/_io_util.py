@@ -81,14 +81,16 @@ def is_partial_file(path) -> bool:
     return False
 
 
-def remove_partial_files(folder) -> list:
-    """Delete the leftovers of interrupted atomic writes in ``folder`` and its subfolders; returns
-    the paths removed. Call it only while holding the folder's :func:`folder_lock`."""
+def remove_partial_files(folder, subfolders=("scenes/*",)) -> list:
+    """Delete the leftovers of interrupted atomic writes in ``folder`` and the ``subfolders``
+    (glob patterns) a run writes into; returns the paths removed. Call it only while holding the
+    folder's :func:`folder_lock`."""
     folder = Path(folder)
     removed = []
     if not folder.is_dir():
         return removed
-    for p in folder.rglob(".*"):
+    places = [folder] + [d for pattern in subfolders for d in folder.glob(pattern) if d.is_dir()]
+    for p in (p for d in places for p in d.glob(".*")):
         if is_partial_file(p):
             p.unlink()
             removed.append(p)

@@ -101,11 +101,20 @@ def check_run(config) -> RunInputs:
     """Every check that :func:`run` makes before any work (``pbrdf-fit validate`` is this call):
     the schema, the model, parameter and scene declarations, the data files, the scenes'
     wavelength range and the sampler's walker count. Writes nothing."""
-    cfg = load_config(config) if isinstance(config, (str, Path)) else resolve(config)
+    from .config.schema import writable_folder_problem
+
+    is_file = isinstance(config, (str, Path))
+    cfg = load_config(config) if is_file else resolve(config)
     plan = preflight(cfg)
     tables, sd = load_run_data(cfg["data"])
-    _check_walkers(cfg, plan, tables)
-    _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
+    try:
+        problem = writable_folder_problem(cfg["output"])
+        if problem:
+            raise ConfigError(f"output = {cfg['output']!r}: {problem}")
+        _check_walkers(cfg, plan, tables)
+        _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
+    except ConfigError as e:
+        raise ConfigError(f"{config}: {e}" if is_file else str(e)) from e
     return RunInputs(cfg, plan, tables, sd)
 
 

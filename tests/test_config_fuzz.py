@@ -11,7 +11,7 @@ import yaml
 
 import config_fuzz_cases as fc
 
-N_SAMPLE = 45          # of ~1,100 single mutations of fast_diffuse.yaml
+N_SAMPLE = 120         # of ~1,100 single mutations of fast_diffuse.yaml (the rest: benchmarks/config_fuzz.py)
 
 
 def _materialize(folder, raw, out_marker):

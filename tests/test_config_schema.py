@@ -143,11 +143,16 @@ def test_bad_yaml_text_exits_2_fast(tmp_path, capsys, case):
     assert not out.exists()
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_read_only_output_folder(tmp_path, capsys):
+def test_read_only_output_folder(tmp_path, capsys, monkeypatch):
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o500)
+    if os.geteuid() == 0:        # root may write anyway: make the permission check see read-only
+        import pbrdf_fit.config.schema as schema
+
+        real = os.access
+        monkeypatch.setattr(schema.os, "access",
+                            lambda p, mode: False if str(p) == str(ro) else real(p, mode))
     try:
         cfg = _write(tmp_path, fast_raw(ro / "out"))
         _exit_2_everywhere(cfg, ro, capsys, r"is not a writable folder")

@@ -16,7 +16,7 @@ from ..errors import ConfigError
 from .yaml_safe import quote
 
 __all__ = ["Ctx", "Node", "Int", "Float", "Str", "Bool", "Optional", "List", "Map", "PathNode",
-           "Custom", "Either", "fail", "where"]
+           "Custom", "Either", "fail", "where", "node_for_default", "node_for_annotation"]
 
 
 @dataclass
@@ -297,3 +297,32 @@ class Custom(Node):
 
     def describe(self):
         return self.text
+
+
+def node_for_default(value):
+    """A node from a default value's type (a float default accepts an int)."""
+    if isinstance(value, bool):
+        return Bool()
+    if isinstance(value, int):
+        return Int(0)
+    if isinstance(value, float):
+        return Float()
+    if isinstance(value, str):
+        return Str()
+    return None
+
+
+def node_for_annotation(annotation, default):
+    text = str(annotation).replace("typing.", "")
+    if text == "bool":
+        return Bool()
+    if text == "int":
+        return Int()
+    if text == "float":
+        return Float()
+    if text == "str":
+        return Str()
+    if text.startswith("tuple"):
+        inner = Str() if "str" in text else Float()
+        return List(inner)
+    return node_for_default(default)

@@ -5,7 +5,7 @@
   :func:`inspect.signature`, less the ones the run sets itself: :data:`SET_BY_THE_RUN`);
 * ``fit.likelihood`` — the fields of :class:`~pbrdf_fit.fit.LikelihoodOptions` (their types from
   the dataclass), built while reading so its own checks speak here;
-* ``parameters`` — one declaration per model parameter: ``fixed`` or a prior kind of
+* ``parameters`` (:mod:`.declarations`) — one declaration per model parameter: ``fixed`` or a prior kind of
   :data:`~pbrdf_fit.fit.priors.PRIORS` with that prior's dataclass fields; bounds may not leave the
   model's physical domain (they used to be clipped silently);
 * ``model`` — a preset of :data:`~pbrdf_fit.models.PRESETS` and its options (typed from
@@ -29,11 +29,12 @@ from pathlib import Path
 
 from ..errors import ConfigError, PbrdfError
 from .._io_util import unsafe_name_reason
+from .declarations import build_model, build_parameters, line_of, model_and_parameters
 from .nodes import (Bool, Custom, Either, Float, Int, List, Map, Optional, PathNode, Str, fail,
-                    where)
+                    node_for_annotation, node_for_default, where)
 from .yaml_safe import quote
 
-__all__ = ["run_schema", "check_output_folder", "sampler_keys", "optimizer_keys", "SET_BY_THE_RUN", "CONSTRAINTS",
+__all__ = ["run_schema", "check_output_folder", "writable_folder_problem", "sampler_keys", "optimizer_keys", "SET_BY_THE_RUN", "CONSTRAINTS",
            "PATHS", "build_model", "build_parameters"]
 
 #: keyword arguments the run passes itself (seed, progress bars, the chain file, --fresh)
@@ -89,26 +90,13 @@ CONSTRAINTS = {
 }
 
 
-def _by_default(value):
-    """A node from a default value's type (a float default accepts an int)."""
-    if isinstance(value, bool):
-        return Bool()
-    if isinstance(value, int):
-        return Int(0)
-    if isinstance(value, float):
-        return Float()
-    if isinstance(value, str):
-        return Str()
-    return None
-
-
 def _keyword_schema(fn, name) -> dict:
     sig = inspect.signature(fn)
     fields = {}
     for p in sig.parameters.values():
         if p.name in SET_BY_THE_RUN[name] or p.kind is not p.KEYWORD_ONLY:
             continue
-        node = CONSTRAINTS[name].get(p.name) or _by_default(p.default)
+        node = CONSTRAINTS[name].get(p.name) or node_for_default(p.default)
         if node is not None:
             fields[p.name] = (node, p.default)
     return fields
@@ -126,22 +114,6 @@ def optimizer_keys() -> dict:
     return _keyword_schema(find_map, "find_map")
 
 
-def _annotation_node(annotation, default):
-    text = str(annotation).replace("typing.", "")
-    if text == "bool":
-        return Bool()
-    if text == "int":
-        return Int()
-    if text == "float":
-        return Float()
-    if text == "str":
-        return Str()
-    if text.startswith("tuple"):
-        inner = Str() if "str" in text else Float()
-        return List(inner)
-    return _by_default(default)
-
-
 @cache
 def likelihood_keys() -> dict:
     from ..fit import LikelihoodOptions
@@ -149,7 +121,7 @@ def likelihood_keys() -> dict:
     out = {}
     for f in dataclasses.fields(LikelihoodOptions):
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        node = CONSTRAINTS["LikelihoodOptions"].get(f.name) or _annotation_node(f.type, default)
+        node = CONSTRAINTS["LikelihoodOptions"].get(f.name) or node_for_annotation(f.type, default)
         out[f.name] = (node, list(default) if isinstance(default, tuple) else default)
     return out
 
@@ -161,7 +133,7 @@ def _build_likelihood(out, raw, path, ctx):
     try:
         LikelihoodOptions(**given)
     except PbrdfError as e:
-        raise ConfigError(f"{where(ctx, _line(raw, next(iter(raw), None)))}: {path}: {e}") from e
+        raise ConfigError(f"{where(ctx, line_of(raw, next(iter(raw), None)))}: {path}: {e}") from e
 
 
 def _sampler_after(out, raw, path, ctx):
@@ -170,130 +142,13 @@ def _sampler_after(out, raw, path, ctx):
     keys = sampler_keys()
     got = {k: out.get(k, keys[k][1]) for k in ("moves", "adapt_steps", "max_steps")}
     if MOVES[got["moves"]].adaptive and not 0 < got["adapt_steps"] < got["max_steps"]:
-        fail(ctx, _line(raw, "adapt_steps") or _line(raw, "moves"), f"{path}.adapt_steps",
+        fail(ctx, line_of(raw, "adapt_steps") or line_of(raw, "moves"), f"{path}.adapt_steps",
              f"= {got['adapt_steps']!r}: moves {got['moves']!r} needs a pilot of at least 1 step "
              f"and fewer than max_steps = {got['max_steps']}")
 
 
-def _line(mapping, key):
-    return getattr(mapping, "lines", {}).get(key)
-
-
-# ---------------------------------------------------------------------------- model, parameters
-def _preset_option_nodes(preset_name) -> dict:
-    from ..models import PRESETS
-
-    preset = PRESETS[preset_name]
-    return {f.name: _annotation_node(f.type, getattr(preset, f.name))
-            for f in dataclasses.fields(preset) if f.name not in ("name", "doc")}
-
-
-def build_model(spec, path, ctx, line):
-    """The :class:`~pbrdf_fit.models.Model` of ``{preset, options}`` (a ConfigError naming the key)."""
-    from ..models import PRESETS, model
-
-    spec = Map({"preset": (Str(lambda: list(PRESETS), what="preset"), None), "options": (Custom(_plain_map), {})},
-               required=frozenset({"preset"})).check(spec, path, ctx, line)
-    nodes = _preset_option_nodes(spec["preset"])
-    opt_lines = getattr(spec["options"], "lines", {})
-    for k, v in spec["options"].items():
-        if k in nodes and nodes[k] is not None:
-            nodes[k].check(v, f"{path}.options.{k}", ctx, opt_lines.get(k, line))
-    try:
-        m = model(spec["preset"], **spec["options"])
-    except PbrdfError as e:
-        raise ConfigError(f"{where(ctx, line)}: {path}: {e}") from e
-    except TypeError as e:       # an option value of the wrong shape deep in a term
-        raise ConfigError(f"{where(ctx, line)}: {path}.options: {quote(str(e))[1:-1]}") from e
-    return spec, m
-
-
-def _plain_map(value, path, ctx, line):
-    if not isinstance(value, dict):
-        fail(ctx, line, path, f"= {quote(value)} is a {type(value).__name__}; expected a mapping")
-    return value
-
-
-def _declaration_node(kind_cls):
-    fields = {"prior": (Str(), None), "shared": (Bool(), False)}
-    for f in dataclasses.fields(kind_cls):
-        node = _annotation_node(f.type, None)
-        if isinstance(node, Float):
-            node = Float(allow_inf=True)
-        default = f.default if f.default is not dataclasses.MISSING else None
-        fields[f.name] = (node, default)
-    return fields
-
-
-def build_parameters(decls, model, path, ctx, line):
-    """``{name: FitParameter}`` for every model parameter (checked against the model's domain)."""
-    from ..fit.parameters import parameter_from_dict
-    from ..fit.priors import PRIORS
-
-    decls = _plain_map(decls, path, ctx, line)
-    lines = getattr(decls, "lines", {})
-    names = list(model.parameter_names)
-    missing = [p for p in names if p not in decls]
-    unknown = [p for p in decls if p not in names]
-    if missing or unknown:
-        hint = ""
-        for u in unknown:
-            import difflib
-            close = difflib.get_close_matches(str(u), missing or names, n=1)
-            hint += f"; {u!r}: did you mean {close[0]!r}?" if close else ""
-        raise ConfigError(f"{where(ctx, line)}: {path}: model {model.name!r} has parameters "
-                          f"{names}; missing {missing}, unknown {[str(u) for u in unknown]}{hint}")
-    out, plain = {}, {}
-    for name in names:
-        spec, ln, p = decls[name], lines.get(name, line), f"{path}.{name}"
-        if not isinstance(spec, dict):
-            fail(ctx, ln, p, f"= {quote(spec)} is a {type(spec).__name__}; expected a mapping "
-                             "{fixed: value} or {prior: kind, ...}")
-        if "fixed" in spec:
-            fields = {"fixed": (Float(), None), "shared": (Bool(), False)}
-        else:
-            if "prior" not in spec:
-                fail(ctx, ln, p, f"= {quote(spec)} has neither 'fixed' nor 'prior'; allowed "
-                                 f"{{fixed: value}} or {{prior: kind, ...}} with kind one of "
-                                 f"{', '.join(PRIORS)}")
-            Str(lambda: list(PRIORS), what="prior kind").check(spec["prior"], f"{p}.prior", ctx,
-                                            _line(spec, "prior") or ln)
-            fields = _declaration_node(PRIORS[spec["prior"]])
-        checked = Map(fields).check(spec, p, ctx, ln)
-        given = {k: v for k, v in checked.items() if k in spec}
-        try:
-            fp = parameter_from_dict(name, given)
-        except PbrdfError as e:
-            raise ConfigError(f"{where(ctx, ln)}: {p}: {e}") from e
-        _in_domain(model.parameters[name], given, p, ctx, spec, ln)
-        out[name], plain[name] = fp, given
-    return plain, out
-
-
-def _in_domain(ps, given, path, ctx, spec, line):
-    """Explicit prior bounds outside the model's domain are errors (no silent clipping)."""
-    lo, hi = given.get("lower"), given.get("upper")
-    if lo is not None and lo < ps.lower:
-        fail(ctx, _line(spec, "lower") or line, f"{path}.lower",
-             f"= {lo!r} is below the physical domain {ps.domain_text()} of {ps.name!r}; allowed "
-             f">= {ps.lower:g} (it would be clipped silently)")
-    if hi is not None and hi > ps.upper:
-        fail(ctx, _line(spec, "upper") or line, f"{path}.upper",
-             f"= {hi!r} is above the physical domain {ps.domain_text()} of {ps.name!r}; allowed "
-             f"<= {ps.upper:g} (it would be clipped silently)")
-
-
-def _model_and_parameters(out, raw, path, ctx):
-    """``model`` and ``parameters`` together (the declarations must cover the model)."""
-    prefix = f"{path}." if path else ""
-    spec, m = build_model(raw.get("model"), prefix + "model", ctx, _line(raw, "model"))
-    out["model"] = {"preset": spec["preset"], "options": dict(spec["options"])}
-    out["parameters"], _ = build_parameters(raw.get("parameters"), m, prefix + "parameters", ctx,
-                                            _line(raw, "parameters"))
-
-
-def _model_block(value, path, ctx, line):
-    return value            # checked with the parameters by _model_and_parameters
+def _as_given(value, path, ctx, line):
+    return value            # checked with the parameters by model_and_parameters
 
 
 # ---------------------------------------------------------------------------- names, output, scenes
@@ -302,8 +157,21 @@ def _safe_name(value):
 
 
 def check_output_folder(value, path, ctx, line):
-    """An output folder path: absolute, usable, not a file, inside a writable folder."""
+    """An output folder path: absolute, usable, not a file (whether it is writable is checked by
+    the run's pre-flight, :func:`writable_folder_problem`: a finished run folder on read-only
+    media still re-loads)."""
     return _output(value, path, ctx, line)
+
+
+def writable_folder_problem(folder) -> str | None:
+    """Why ``folder`` (existing or to be created) cannot be written, or None."""
+    p = Path(folder)
+    parent = p
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        return f"{str(parent)!r} is not a writable folder"
+    return None
 
 
 def _output(value, path, ctx, line):
@@ -316,20 +184,15 @@ def _output(value, path, ctx, line):
     p = p if p.is_absolute() else ctx.base / p
     try:
         p = p.resolve()
-        if p.exists() and not p.is_dir():
-            fail(ctx, line, path, f"= {quote(str(p))} exists and is not a folder; allowed a folder "
-                                  "(new or existing)")
-        parent = p
-        while not parent.exists():
-            parent = parent.parent
-        writable = parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)
         if any(len(part.encode()) > 255 for part in p.parts):
             raise OSError(36, "a folder name is longer than 255 bytes")
+        exists_not_dir = p.exists() and not p.is_dir()
     except (OSError, RuntimeError) as e:
         fail(ctx, line, path, f"= {quote(value)} is not a usable folder path "
                               f"({quote(getattr(e, 'strerror', None) or str(e))[1:-1]})")
-    if not writable:
-        fail(ctx, line, path, f"= {quote(str(p))}: {quote(str(parent))} is not a writable folder")
+    if exists_not_dir:
+        fail(ctx, line, path, f"= {quote(str(p))} exists and is not a folder; allowed a folder "
+                              "(new or existing)")
     return str(p)
 
 
@@ -367,8 +230,8 @@ def _candidates(value, path, ctx, line):
         fail(ctx, line, path, f"= {quote(value)} has type {type(value).__name__}; expected a list "
                               "of candidates {name, model, parameters}")
     node = Map({"name": (Str(nonempty=True, validate=_safe_name), None),
-                "model": (Custom(_model_block), None), "parameters": (Custom(_model_block), None)},
-               required=frozenset({"name", "model", "parameters"}), after=_model_and_parameters)
+                "model": (Custom(_as_given), None), "parameters": (Custom(_as_given), None)},
+               required=frozenset({"name", "model", "parameters"}), after=model_and_parameters)
     out, seen = [], set()
     for i, c in enumerate(value):
         got = node.check(c, f"{path}[{i}]", ctx, line)
@@ -394,18 +257,18 @@ def _column_map(value, path, ctx, line):
 def _top_after(out, raw, path, ctx):
     if "output" not in raw:                       # the default, relative to the run file too
         out["output"] = _output(out["output"], "output", ctx, None)
-    _model_and_parameters(out, raw, path, ctx)
+    model_and_parameters(out, raw, path, ctx)
     if out["fit"]["sampler"] is True:
         out["fit"]["sampler"] = {}
     sp = out["spectral"]
     if sp["approach"] in ("II", "III", "recommend") and not out["data"]["dhr"].get("path"):
-        raise ConfigError(f"{where(ctx, _line(raw, 'spectral'))}: spectral.approach = "
+        raise ConfigError(f"{where(ctx, line_of(raw, 'spectral'))}: spectral.approach = "
                           f"{sp['approach']!r} needs data.dhr.path (a sphere spectrum); use "
                           "approach: I without one")
     held = set(out["data"]["held_out"])
     both = [g for g in out["data"]["goniometer"] if g in held]
     if both:
-        raise ConfigError(f"{where(ctx, _line(raw, 'data'))}: data.held_out: {quote(both[0])} is "
+        raise ConfigError(f"{where(ctx, line_of(raw, 'data'))}: data.held_out: {quote(both[0])} is "
                           "also in data.goniometer; held-out data must not be fitted")
 
 
@@ -453,8 +316,8 @@ def run_schema() -> Map:
         "output": (Custom(_output, "a folder"), "output"),
         "seed": (Int(0, 2**63 - 1), 0),
         "data": (data, None),
-        "model": (Custom(_model_block), None),
-        "parameters": (Custom(_model_block), None),
+        "model": (Custom(_as_given), None),
+        "parameters": (Custom(_as_given), None),
         "fit": (fit, {}),
         "spectral": (Map({"approach": (Str(lambda: ["recommend", *APPROACHES]), "recommend"),
                           "negative_gain": (Str(NEGATIVE_GAIN), "clamp")}), {}),
