@@ -14,8 +14,9 @@ from __future__ import annotations
 import dataclasses
 import difflib
 
+from .._io_util import MAX_NAME
 from ..errors import ConfigError, PbrdfError
-from .nodes import Bool, Custom, Float, Map, Str, fail, node_for_annotation, where
+from .nodes import Bool, Custom, Float, List, Map, Str, fail, node_for_annotation, where
 from .yaml_safe import quote
 
 __all__ = ["build_model", "build_parameters", "model_and_parameters", "line_of"]
@@ -26,12 +27,33 @@ def line_of(mapping, key):
     return getattr(mapping, "lines", {}).get(key)
 
 
+def _registries() -> dict:
+    """Option -> the registry its names come from (checked even where the preset would not use
+    the option, e.g. a distribution with ``specular: false``: a typo is never ignored)."""
+    from ..models.terms import BULK_TERMS, BULK_VARIANTS
+    from ..physics.facets import DISTRIBUTIONS
+    from ..physics.shadowing import SHADOWING
+
+    return {"distribution": DISTRIBUTIONS, "shadowing": SHADOWING, "bulk": BULK_TERMS,
+            "bulk_variant": BULK_VARIANTS}
+
+
 def _preset_option_nodes(preset_name) -> dict:
     from ..models import PRESETS
 
     preset = PRESETS[preset_name]
-    return {f.name: node_for_annotation(f.type, getattr(preset, f.name))
-            for f in dataclasses.fields(preset) if f.name not in ("name", "doc")}
+    regs = _registries()
+    nodes = {}
+    for f in dataclasses.fields(preset):
+        if f.name in ("name", "doc"):
+            continue
+        node = node_for_annotation(f.type, getattr(preset, f.name))
+        reg = regs.get(f.name)
+        if reg is not None:
+            choice = Str(lambda reg=reg: list(reg), what=reg.kind)
+            node = List(choice) if isinstance(node, List) else choice
+        nodes[f.name] = node
+    return nodes
 
 
 def build_model(spec, path, ctx, line):
@@ -43,8 +65,14 @@ def build_model(spec, path, ctx, line):
     nodes = _preset_option_nodes(spec["preset"])
     opt_lines = getattr(spec["options"], "lines", {})
     for k, v in spec["options"].items():
+        where_k = f"{path}.options.{k}"
+        for s in (v if isinstance(v, list) else [v]):
+            if isinstance(s, str) and len(s) > MAX_NAME:
+                fail(ctx, opt_lines.get(k, line), where_k, f"= {quote(s)} is {len(s)} characters "
+                                                          f"long; option values are names of at "
+                                                          f"most {MAX_NAME}")
         if k in nodes and nodes[k] is not None:
-            nodes[k].check(v, f"{path}.options.{k}", ctx, opt_lines.get(k, line))
+            nodes[k].check(v, where_k, ctx, opt_lines.get(k, line))
     try:
         m = model(spec["preset"], **spec["options"])
     except PbrdfError as e:
