@@ -34,13 +34,8 @@ import yaml
 
 from .._io_util import unsafe_name_reason
 from ..errors import ConfigError
+from ..io._text import quote
 from ..registry import Registry
-
-
-def quote(value, limit=200) -> str:
-    """``repr(value)`` cut to about ``limit`` characters for an error message."""
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[:limit]}... (cut; {len(text)} characters)"
 
 __all__ = ["SceneSpec", "Kind", "KINDS", "EFFECT_NAMES", "POLARIZATIONS", "scene_spec_from_dict",
            "load_scene_spec"]
