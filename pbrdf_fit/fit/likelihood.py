@@ -124,11 +124,32 @@ def bound_slots(theta_grid_deg) -> dict:
             "active": jnp.asarray((np.arange(m) < t.size).astype(np.float64))}
 
 
+def _grouped_geometry(data: FitData) -> dict:
+    """The rows laid out per wavelength, (n_λ, R) with R the most rows of any wavelength (padding
+    repeats that wavelength's first row), and ``row_pos``: each row's flat index into it. For
+    models whose terms cost much per parameter value (:attr:`Model.parameter_heavy`): they are
+    then evaluated with one parameter set per wavelength, not one per row."""
+    wl = np.asarray(data.wl_index)
+    nl = len(data.wavelengths)
+    counts = np.bincount(wl, minlength=nl)
+    R = max(int(counts.max()), 1)
+    pos = np.zeros(wl.size, dtype=np.int64)
+    out = {k: np.zeros((nl, R)) for k in ("g_theta_i", "g_theta_r", "g_phi")}
+    for j in range(nl):
+        rows = np.flatnonzero(wl == j)
+        pos[rows] = j * R + np.arange(rows.size)
+        for k, src in (("g_theta_i", data.theta_i), ("g_theta_r", data.theta_r), ("g_phi", data.phi)):
+            v = np.asarray(src, float)[rows]
+            out[k][j] = np.concatenate([v, np.full(R - rows.size, v[0] if rows.size else 0.0)])
+    return {**{k: jnp.asarray(v) for k, v in out.items()}, "row_pos": jnp.asarray(pos)}
+
+
 def data_arrays(data: FitData) -> dict:
     """The JAX pytree of data arrays that every pure function of an :class:`Objective` takes."""
     a = {k: jnp.asarray(getattr(data, k)) for k in
          ("theta_i", "theta_r", "phi", "wl_index", "f00", "f00_sigma", "m", "m_sigma")}
     a["m_mask"] = jnp.asarray(data.m_mask, dtype=jnp.float64)
+    a.update(_grouped_geometry(data))
     if data.dhr is not None:
         a["dhr"], a["dhr_sigma"] = jnp.asarray(data.dhr), jnp.asarray(data.dhr_sigma)
         a["dhr_theta_i"] = jnp.asarray(data.dhr_theta_i)
@@ -163,10 +184,9 @@ class Objective:
 
     # ------------------------------------------------------------------ pure functions
     def _pointwise(self, u, a):
-        o, model = self.options, self.model
+        o = self.options
         p = self.space.params(u)
-        prow = {k: v[a["wl_index"]] for k, v in p.items()}
-        comps = model.components(prow, a["theta_i"], a["theta_r"], a["phi"])
+        comps = self._components(p, a)
         f = comps[(0, 0)]
         d, s = a["f00"], a["f00_sigma"]
         if o.f00_residual == "log":
@@ -188,6 +208,16 @@ class Objective:
             out["dhr"] = _logdensity((r0 - a["dhr"]) / a["dhr_sigma"], jnp.log(a["dhr_sigma"]), o)
         return out
 
+    def _components(self, p, a):
+        """Model Mueller components at every data row, from per-wavelength parameters ``p``."""
+        if not getattr(self.model, "parameter_heavy", False):
+            prow = {k: v[a["wl_index"]] for k, v in p.items()}
+            return self.model.components(prow, a["theta_i"], a["theta_r"], a["phi"])
+        pw = {k: jnp.asarray(v)[:, None] for k, v in p.items()}
+        comps = self.model.components(pw, a["g_theta_i"], a["g_theta_r"], a["g_phi"])
+        shape = a["g_theta_i"].shape
+        return {key: jnp.broadcast_to(v, shape).reshape(-1)[a["row_pos"]] for key, v in comps.items()}
+
     def _dhr_model(self, p, a):
         return first_row_fixed(self.model, p, a["dhr_theta_i"], self.options.dhr_rule,
                                self.options.dhr_order)[..., 0]
@@ -195,8 +225,7 @@ class Objective:
     def _predict(self, u, a):
         """Model F00 (n,) and normalized elements (n, ne) at the data geometries."""
         p = self.space.params(u)
-        prow = {k: v[a["wl_index"]] for k, v in p.items()}
-        comps = self.model.components(prow, a["theta_i"], a["theta_r"], a["phi"])
+        comps = self._components(p, a)
         f = comps[(0, 0)]
         fsafe = safe_denominator(f)
         ij = self.data.element_index()

@@ -73,6 +73,11 @@ class Model:
         return out
 
     @property
+    def parameter_heavy(self) -> bool:
+        """Whether a term costs much per parameter value (:attr:`Term.parameter_heavy`)."""
+        return any(getattr(t, "parameter_heavy", False) for t in self.terms)
+
+    @property
     def parameter_names(self) -> tuple[str, ...]:
         return tuple(self.parameters)
 

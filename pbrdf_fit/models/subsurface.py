@@ -316,6 +316,7 @@ class SubsurfaceHG(Term):
 
     order: int = ALBEDO_ORDER
     name: str = "subsurface_hg"
+    parameter_heavy = True
 
     @property
     def params(self):

@@ -59,6 +59,10 @@ class Term:
     """Base class: a term has ``name``, ``params`` (tuple of ParamSpec) and ``components``."""
 
     name: str = ""
+    #: True where evaluating the term costs much per parameter value (tables solved from the
+    #: parameters, e.g. the HG half-space's albedos): fits then evaluate it with one parameter set
+    #: per wavelength instead of one per data row
+    parameter_heavy = False
 
     @property
     def params(self) -> tuple[ParamSpec, ...]:
