@@ -40,7 +40,7 @@ from .._version import __version__
 from ..errors import DataError, ExportRefused
 
 __all__ = ["export_material", "read_material", "read_params", "read_ems", "METHOD_OF_APPROACH",
-           "mat_text", "params_text", "ems_text", "ems_weights"]
+           "mat_text", "params_text", "ems_text", "ems_weights", "refuse_unless_forced"]
 
 METHOD_OF_APPROACH = {"I": 0, "II": 1, "III": 2}
 EMS_ANGLES = np.arange(91.0)
@@ -92,13 +92,7 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
     """
     _check_name(name)
     folder = Path(folder)
-    failures = [r for r in report.results if not r.passed]
-    if failures and not force:
-        lines = "; ".join(f"{r.name}: worst {r.worst_value:.4g} at θ = {r.worst_theta_deg}, "
-                          f"λ = {r.worst_wavelength_um}" for r in failures)
-        raise ExportRefused(f"material {name!r} fails its suitability tests ({lines}); export "
-                            "refused. Fix the fit, choose another interpolation approach, or pass "
-                            "force=True to export it with the failures recorded in the files")
+    failures = refuse_unless_forced(name, report, force)
     version = version or __version__
     ref = material.reference_wavelengths
     wl = np.asarray(wavelengths if wavelengths is not None else
@@ -126,6 +120,19 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
         paths[suffix] = folder / f"{name}{suffix}"
         write_text_atomic(paths[suffix], text)
     return paths
+
+
+def refuse_unless_forced(name, report, force):
+    """The failed results of ``report``; raises :class:`ExportRefused` if any and not ``force``
+    (every export format refuses the same way)."""
+    failures = [r for r in report.results if not r.passed]
+    if failures and not force:
+        lines = "; ".join(f"{r.name}: worst {r.worst_value:.4g} at θ = {r.worst_theta_deg}, "
+                          f"λ = {r.worst_wavelength_um}" for r in failures)
+        raise ExportRefused(f"material {name!r} fails its suitability tests ({lines}); export "
+                            "refused. Fix the fit, choose another interpolation approach, or pass "
+                            "force=True to export it with the failures recorded in the files")
+    return failures
 
 
 def ems_weights(e0):
