@@ -1,0 +1,278 @@
+"""Mitsuba 3 export (issue #22): the frame conversion, the tensor file, refusal and atomic writes,
+and — where the ``mitsuba`` package imports — Mitsuba's own ``measured_polarized`` evaluation of
+the written file against ``pf.mueller_brdf`` at random direction pairs, and Mitsuba's own
+``conductor`` as the oracle for the Stokes frames and the circular sign."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+import pbrdf_fit as pf
+from pbrdf_fit.checks import suitability as suit
+from pbrdf_fit.errors import ExportRefused
+from pbrdf_fit.io import material_mitsuba as mm
+from pbrdf_fit.spectral import interpolate
+
+# a glossy dielectric paint with V-groove shadowing: polarizing specular lobe + Lambertian
+MODEL = pf.model("priest_germer_shadowed")
+REF = np.array([0.45, 0.65])
+PARAMS = {"n": np.array([1.5, 1.45]), "k": np.array([0.0, 0.0]), "sigma": np.array([0.2, 0.25]),
+          "rho_L": np.array([0.3, 0.4])}
+GRID = mm.MitsubaGrid(73, 46, 91)          # the default grid: its measured error is what we test
+SMALL = mm.MitsubaGrid(13, 9, 11)
+
+
+def _material():
+    return interpolate(MODEL, REF, PARAMS, "I")
+
+
+def _report(passed=True):
+    return suit.SuitabilityReport([suit.CheckResult("T2 interpolated DHR", passed,
+                                                    0.93 if passed else 1.07, 85.0, 0.45, 1e-6,
+                                                    "r0 + |r| <= 1")])
+
+
+# ---------------------------------------------------------------------------- conversion
+def test_rusinkiewicz_round_trip(rng):
+    pd = rng.uniform(-np.pi, np.pi, 500)
+    th = rng.uniform(1e-3, np.pi / 2 - 1e-3, 500)
+    td = rng.uniform(1e-3, np.pi / 2 - 1e-3, 500)
+    i, o, u = mm.rusinkiewicz_directions(pd, th, td)
+    np.testing.assert_allclose(np.linalg.norm(i, axis=-1), 1.0, atol=1e-14)
+    np.testing.assert_allclose(u, (i - o) / np.linalg.norm(i - o, axis=-1, keepdims=True), atol=1e-12)
+    back = mm.rusinkiewicz(i, o)
+    np.testing.assert_allclose(back[0], pd, atol=1e-9)
+    np.testing.assert_allclose(back[1], th, atol=1e-9)
+    np.testing.assert_allclose(back[2], td, atol=1e-9)
+
+
+def test_scatmech_angles_follow_design_section_3(rng):
+    ti, tr = rng.uniform(0.05, 1.5, 200), rng.uniform(0.05, 1.5, 200)
+    phi, rot = rng.uniform(-np.pi, np.pi, 200), rng.uniform(-np.pi, np.pi, 200)
+    k_i = np.stack([np.sin(ti), 0 * ti, -np.cos(ti)], -1)            # DESIGN §3
+    k_r = np.stack([np.sin(tr) * np.cos(phi), np.sin(tr) * np.sin(phi), np.cos(tr)], -1)
+    c, s = np.cos(rot)[:, None], np.sin(rot)[:, None]              # any rotation about z
+
+    def turn(v):
+        return np.stack([c[:, 0] * v[:, 0] - s[:, 0] * v[:, 1], s[:, 0] * v[:, 0] + c[:, 0] * v[:, 1],
+                         v[:, 2]], -1)
+    i, o = turn(-k_i), turn(k_r)
+    a, b, p, s_i, s_r = mm.scatmech_angles(i, o)
+    np.testing.assert_allclose(a, ti, atol=1e-12)
+    np.testing.assert_allclose(b, tr, atol=1e-12)
+    np.testing.assert_allclose(np.cos(p - phi), 1.0, atol=1e-12)
+    z = np.array([0.0, 0.0, 1.0])
+    for s_, k in ((s_i, -i), (s_r, o)):                          # s = unit(z × k)
+        want = np.cross(z, k)
+        np.testing.assert_allclose(s_, want / np.linalg.norm(want, axis=-1, keepdims=True), atol=1e-12)
+
+
+def test_table_frames_are_s_p_in_the_plane_of_incidence(rng):
+    """In the specular plane (φ = 0 and φ = π) Mitsuba's table frames are SCATMECH's (s, p)
+    bases (up to the sign of the axis, which a Stokes rotation by π ignores), so the
+    conversion is the identity there and only D flips the circular sign."""
+    ti, tr = rng.uniform(0.05, 1.5, 100), rng.uniform(0.05, 1.5, 100)
+    phi = np.where(rng.uniform(size=100) < 0.5, 0.0, np.pi)
+    i = np.stack([-np.sin(ti), 0 * ti, np.cos(ti)], -1)
+    o = np.stack([np.sin(tr) * np.cos(phi), np.sin(tr) * np.sin(phi), np.cos(tr)], -1)
+    xo, xi = mm.table_frames(i, o)
+    F = rng.normal(size=(100, 4, 4))
+    np.testing.assert_allclose(mm.to_mitsuba_frames(F, i, o, xo, xi, circular=False), F, atol=1e-12)
+    np.testing.assert_allclose(mm.to_mitsuba_frames(F, i, o, xo, xi), mm.D_CIRCULAR @ F @ mm.D_CIRCULAR,
+                               atol=1e-12)
+
+
+def test_frame_conversion_round_trips_and_keeps_invariants(rng):
+    i, o = mm.random_pairs(300, rng)
+    xo, xi = mm.table_frames(i, o)
+    F = np.asarray(pf.mueller_brdf(MODEL, {k: v[0] for k, v in PARAMS.items()},
+                                   *mm.scatmech_angles(i, o)[:3], wavelength=0.45))
+    T = mm.to_mitsuba_frames(F, i, o, xo, xi)
+    np.testing.assert_allclose(mm.from_mitsuba_frames(T, i, o, xo, xi), F, rtol=1e-12, atol=1e-14)
+    # a rotation of either Stokes basis keeps F00, the DoLP of the output for unpolarized input
+    # and the diattenuation
+    for f in (lambda M: M[:, 0, 0], _dolp_unpolarized, _diattenuation):
+        np.testing.assert_allclose(f(T), f(F), rtol=1e-10, atol=1e-14)
+
+
+def _dolp_unpolarized(M):
+    return np.hypot(M[..., 1, 0], M[..., 2, 0]) / M[..., 0, 0]
+
+
+def _diattenuation(M):
+    return np.sqrt(np.sum(M[..., 0, 1:] ** 2, -1)) / M[..., 0, 0]
+
+
+# ---------------------------------------------------------------------------- file
+def test_wavelength_nodes():
+    np.testing.assert_array_equal(mm.wavelength_nodes([0.45, 0.65]), [450, 500, 550, 600, 650])
+    np.testing.assert_array_equal(mm.wavelength_nodes([0.45, 0.6328, 1.06]), [450, 633, 846, 953, 1060])
+    nodes = mm.wavelength_nodes([0.4505, 0.5, 0.55, 0.6, 0.65, 0.7, 0.7495])
+    assert nodes.dtype == np.uint16 and nodes.size == 5 and nodes[0] == 451 and nodes[-1] == 749
+    with pytest.raises(pf.DataError, match="too narrow"):
+        mm.wavelength_nodes([0.5, 0.502])
+
+
+def test_tensor_file_round_trip_and_layout(tmp_path):
+    fields = mm.tabulate(_material(), SMALL)
+    assert fields["M"].shape == (13, 9, 11, 5, 4, 4) and fields["M"].dtype == np.float32
+    assert fields["phi_d"].shape == (1, 13) and fields["wvls"].dtype == np.uint16
+    assert np.all(np.isfinite(fields["M"]))          # no NaN nodes (below-horizon nodes clamped)
+    path = mm.write_tensor_file(tmp_path / "x.pbsdf", fields)
+    raw = path.read_bytes()
+    assert raw[:12] == b"tensor_file\0" and raw[12:14] == b"\x01\x00"
+    back = mm.read_tensor_file(path)
+    assert set(back) == set(fields)
+    for k, v in fields.items():
+        np.testing.assert_array_equal(back[k], v)
+
+
+def test_failing_material_is_refused_unless_forced(tmp_path):
+    mat = _material()
+    with pytest.raises(ExportRefused, match=r"fails its suitability tests \(T2 interpolated DHR: worst 1.07"):
+        mm.export_mitsuba(tmp_path, "bad", mat, _report(False), grid=SMALL, n_check=200)
+    assert not list(tmp_path.iterdir())
+    paths = mm.export_mitsuba(tmp_path, "bad", mat, _report(False), grid=SMALL, n_check=200, force=True)
+    side = json.loads(paths[".pbsdf.json"].read_text())
+    assert side["forced"] and side["failures"] == ["T2 interpolated DHR"]
+    assert side["wavelengths_nm"] == [450, 500, 550, 600, 650]
+    err = side["tabulation_error"]
+    assert err["n_points"] == 200 and err["max_relative_f00"] > 0 and err["max_abs_normalized"] > 0
+
+
+def test_interrupted_export_leaves_no_partial_file(tmp_path, monkeypatch):
+    real = os.replace
+
+    def dying_replace(src, dst):
+        if str(dst).endswith(".pbsdf"):
+            raise KeyboardInterrupt
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", dying_replace)
+    with pytest.raises(KeyboardInterrupt):
+        mm.export_mitsuba(tmp_path, "paint", _material(), _report(), grid=SMALL, n_check=100)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paint.pbsdf.json"]
+
+
+# ---------------------------------------------------------------------------- Mitsuba itself
+@pytest.fixture(scope="module")
+def mi():
+    try:
+        import mitsuba
+    except ImportError as e:          # pragma: no cover - depends on the optional extra
+        pytest.skip(f"mitsuba is not installed (pip install '.[mitsuba]'): {e}")
+    try:
+        mitsuba.set_variant("scalar_spectral_polarized")     # never an LLVM variant (crashes here)
+    except (ImportError, AttributeError) as e:              # pragma: no cover
+        pytest.skip(f"mitsuba has no scalar_spectral_polarized variant: {e}")
+    return mitsuba
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("mitsuba")
+    paths = mm.export_mitsuba(folder, "paint", _material(), _report(), grid=GRID, n_check=20000)
+    return paths, json.loads(paths[".pbsdf.json"].read_text())
+
+
+def _mitsuba_eval(mi, bsdf, i, o, lam_nm):
+    """Mitsuba's eval (4 wavelengths per call) → (n, 4, 4, 4) [pair, λ, row, col]; light arrives
+    along −i (Mitsuba's ``wo``), leaves along o (``si.wi``); eval includes cos θ(wo)."""
+    ctx = mi.BSDFContext()
+    out = np.empty((len(i), 4, 4, 4))
+    for n in range(len(i)):
+        si = mi.SurfaceInteraction3f()
+        si.p = [0, 0, 0]
+        si.sh_frame = mi.Frame3f([0, 0, 1])
+        si.wi = mi.Vector3f(*o[n])
+        si.wavelengths = [float(x) for x in lam_nm[n]]
+        v = bsdf.eval(ctx, si, mi.Vector3f(*i[n]))
+        out[n] = [[[v[r, c][k] for c in range(4)] for r in range(4)] for k in range(4)]
+    return out
+
+
+def _stokes_bases(mi, i, o):
+    """Mitsuba's implicit Stokes x-axes of the beams along −i and o (``mueller::stokes_basis``)."""
+    xo = np.array([list(mi.coordinate_system(mi.Vector3f(*(-v)))[0]) for v in i])
+    xi = np.array([list(mi.coordinate_system(mi.Vector3f(*v))[0]) for v in o])
+    return xo, xi
+
+
+def _compare(mi, exported, max_theta_deg, n, seed):
+    paths, side = exported
+    bsdf = mi.load_dict({"type": "measured_polarized", "filename": str(paths[".pbsdf"])})
+    rng = np.random.default_rng(seed)
+    i, o = mm.random_pairs(n, rng, np.radians(max_theta_deg))
+    lam = rng.uniform(450.0, 650.0, (n, 4))
+    got = _mitsuba_eval(mi, bsdf, i, o, lam)                         # (n, 4λ, 4, 4)
+    xo, xi = _stokes_bases(mi, i, o)
+    ti, tr, ph, _, _ = mm.scatmech_angles(i, o)
+    fields = mm.read_tensor_file(paths[".pbsdf"])
+    tx_o, tx_i = mm.table_frames(i, o)
+    res = {"rel_f00": [], "dolp": [], "diatt": [], "emulation": [], "normalized": []}
+    for k in range(4):
+        F = _material().mueller(ti, tr, ph, lam[:, k] / 1000.0)    # ours at that λ (SCATMECH frames)
+        want = mm.to_mitsuba_frames(F, i, o, xo, xi) * i[:, 2, None, None]   # × cos θ(wo)
+        emul = mm.to_mitsuba_frames(mm.from_mitsuba_frames(mm.lookup(fields, i, o, lam[:, k]), i, o,
+                                                           tx_o, tx_i), i, o, xo, xi) * i[:, 2, None, None]
+        g = got[:, k]
+        res["emulation"].append(np.abs(g - emul).max(axis=(1, 2)) / emul[:, 0, 0])
+        res["rel_f00"].append(np.abs(g[:, 0, 0] - want[:, 0, 0]) / want[:, 0, 0])
+        res["dolp"].append(np.abs(_dolp_unpolarized(g) - _dolp_unpolarized(want)))
+        res["diatt"].append(np.abs(_diattenuation(g) - _diattenuation(want)))
+        res["normalized"].append(np.abs(g / g[:, :1, :1] - want / want[:, :1, :1]).max(axis=(1, 2)))
+    return {k: np.concatenate(v) for k, v in res.items()}, side
+
+
+def test_mitsuba_evaluates_the_file_as_we_tabulated_it(mi, exported):
+    """≥ 500 random pairs inside 80° (× 4 wavelengths): Mitsuba's eval equals our emulation of its
+    lookup (float32 storage), F00·cos θo agrees with pf.mueller_brdf within the tabulation error
+    recorded in the sidecar for that domain, and the invariants agree to 0.01."""
+    res, side = _compare(mi, exported, 80.0, 500, seed=7)
+    rec = side["tabulation_error_theta_le_80deg"]
+    assert res["emulation"].max() < 2e-5, res["emulation"].max()
+    assert res["rel_f00"].max() <= rec["max_relative_f00"], (res["rel_f00"].max(), rec)
+    assert res["normalized"].max() <= rec["max_abs_normalized"], (res["normalized"].max(), rec)
+    assert res["dolp"].max() < 0.01, res["dolp"].max()
+    assert res["diatt"].max() < 0.01, res["diatt"].max()
+
+
+def test_mitsuba_whole_hemisphere_within_the_recorded_error(mi, exported):
+    """The same over the whole hemisphere (to the horizon), against the whole-hemisphere record;
+    the invariants to 0.01 are not met to the horizon (see the sidecar): checked on 99% here."""
+    res, side = _compare(mi, exported, 90.0, 500, seed=8)
+    rec = side["tabulation_error"]
+    assert res["emulation"].max() < 2e-5
+    assert res["rel_f00"].max() <= rec["max_relative_f00"], (res["rel_f00"].max(), rec)
+    assert np.quantile(res["dolp"], 0.99) < 0.01 and np.quantile(res["diatt"], 0.99) < 0.01
+
+
+def test_mitsuba_conductor_fixes_frames_and_circular_sign(mi, rng):
+    """Mitsuba's own smooth conductor at N = 1.2 + 6.9i against our Fresnel matrix converted by
+    to_mitsuba_frames into Mitsuba's implicit Stokes bases: equal with the circular flip D
+    (m23/m32 opposite to SCATMECH's for a metal), unequal without it."""
+    from pbrdf_fit.physics.fresnel import complex_index, reflection_mueller
+
+    bsdf = mi.load_dict({"type": "conductor", "eta": 1.2, "k": 6.9})
+    n = 50
+    mu = rng.uniform(0.05, 0.99, n)
+    a = rng.uniform(-np.pi, np.pi, n)
+    o = np.stack([np.sqrt(1 - mu * mu) * np.cos(a), np.sqrt(1 - mu * mu) * np.sin(a), mu], -1)
+    i = o * np.array([-1.0, -1.0, 1.0])                          # the mirror direction (light)
+    xo, xi = _stokes_bases(mi, i, o)
+    M = np.asarray(reflection_mueller(complex_index(1.2, 6.9), mu))
+    ctx = mi.BSDFContext()
+    got = np.empty((n, 4, 4))
+    for m in range(n):
+        si = mi.SurfaceInteraction3f()
+        si.p = [0, 0, 0]
+        si.sh_frame = mi.Frame3f([0, 0, 1])
+        si.wi = mi.Vector3f(*o[m])
+        si.wavelengths = [550.0] * 4
+        bs, w = bsdf.sample(ctx, si, 0.5, mi.Point2f(0.5, 0.5))
+        np.testing.assert_allclose(list(bs.wo), i[m], atol=1e-5)
+        got[m] = [[w[r, c][0] for c in range(4)] for r in range(4)]
+    np.testing.assert_allclose(got, mm.to_mitsuba_frames(M, i, o, xo, xi), atol=2e-5)
+    assert np.abs(got - mm.to_mitsuba_frames(M, i, o, xo, xi, circular=False)).max() > 0.1
