@@ -121,7 +121,7 @@ def _cmd_report(args) -> int:
 def _cmd_export(args) -> int:
     from .run import export_from_folder
 
-    paths = export_from_folder(args.run, out=args.out, force=args.force)
+    paths = export_from_folder(args.run, out=args.out, force=args.force, formats=args.format)
     print("pbrdf-fit export: wrote " + ", ".join(str(p) for p in paths.values()))
     return 0
 
@@ -203,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", default=None, help="folder (default: the run folder)")
     e.add_argument("--force", action="store_true", help="export a material that fails its tests "
                    "(recorded as forced in the files)")
+    e.add_argument("--format", action="append", choices=["dirsig", "mitsuba"], default=None,
+                   help="dirsig (.mat/.params/.ems/.json) or mitsuba (measured_polarized .pbsdf + "
+                   ".pbsdf.json); repeat for both (default: the run file's export.formats, else dirsig)")
     b = sub.add_parser("batch", help="fit a catalogue of materials on Dask (local cluster or --scheduler)")
     b.add_argument("inputs", nargs="+", help="a catalogue file (YAML with 'materials:') or run files")
     b.add_argument("--out", default=None, help="output folder (default: the catalogue's 'output', "

@@ -21,7 +21,7 @@ A run file (see ``configs/*.yaml`` and ``pbrdf-fit init``)::
       sampler: {max_steps: 2000}           # or false: MAP only
       n_check_draws: 10
     spectral: {approach: recommend, negative_gain: clamp}
-    export: {enabled: true, force: false, material_id: 1}
+    export: {enabled: true, force: false, material_id: 1, formats: [dirsig]}   # or [dirsig, mitsuba]
     report: {enabled: true}                # <output>/report.html
     scenes: []                             # scene specs (pbrdf_fit.scene), rendered into the report
 
@@ -72,7 +72,8 @@ SCHEMA = {
         "n_check_draws": (int, 10),
     }, {}),
     "spectral": ({"approach": (str, "recommend"), "negative_gain": (str, "clamp")}, {}),
-    "export": ({"enabled": (bool, True), "force": (bool, False), "material_id": (int, 1)}, {}),
+    "export": ({"enabled": (bool, True), "force": (bool, False), "material_id": (int, 1),
+                "formats": (list, ["dirsig"])}, {}),
     "report": ({"enabled": (bool, True)}, {}),
     "scenes": (list, []),
 }

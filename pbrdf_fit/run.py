@@ -35,7 +35,8 @@ from .errors import ConfigError, ExportRefused
 from .fit.verdict import verdict as run_verdict
 from .io.run_data import load_run_data
 
-__all__ = ["run", "preflight", "RunPlan", "SpectralChoice", "StepTimer", "export_from_folder"]
+__all__ = ["run", "preflight", "RunPlan", "SpectralChoice", "StepTimer", "export_from_folder",
+           "EXPORT_FORMATS", "export_formats"]
 
 
 class StepTimer:
@@ -92,7 +93,21 @@ def preflight(cfg) -> RunPlan:
         raise ConfigError(f"parameters: model {m['preset']!r} has parameters {sorted(names)}; "
                           f"missing {missing}, unknown {unknown}")
     parameters = {k: parameter_from_dict(k, v) for k, v in cfg["parameters"].items()}
+    export_formats(cfg["export"].get("formats", ["dirsig"]), where="export.formats")
     return RunPlan(model, parameters, _scene_specs(cfg))
+
+
+EXPORT_FORMATS = ("dirsig", "mitsuba")
+
+
+def export_formats(formats, where="--format"):
+    """The validated tuple of export format names (``EXPORT_FORMATS``), unique, non-empty."""
+    formats = [formats] if isinstance(formats, str) else list(formats)
+    bad = [f for f in formats if f not in EXPORT_FORMATS]
+    if bad or not formats or len(set(formats)) != len(formats):
+        raise ConfigError(f"{where}: {formats!r} must be a non-empty list of distinct names from "
+                          f"{list(EXPORT_FORMATS)}" + (f"; unknown {bad}" if bad else ""))
+    return tuple(formats)
 
 
 def _scene_specs(cfg):
@@ -168,15 +183,25 @@ def _render_scenes(specs, material, out, echo, progress=False):
     return scenes
 
 
-def _export(cfg, out, material, report, res, sd, force, verdict=None):
+def _export(cfg, out, material, report, res, sd, force, verdict=None, formats=None):
     from .io.material_dirsig import export_material
 
-    return export_material(out, cfg["name"], material, report, model_spec=res.model_spec,
-                           material_id=cfg["export"]["material_id"], force=force,
-                           posterior=res.convergence,
-                           provenance=[*cfg["data"]["goniometer"],
-                                       *([cfg["data"]["dhr"]["path"]] if sd is not None else [])],
-                           draws=res.draw_checks, verdict=verdict)
+    formats = export_formats(formats if formats is not None else
+                             cfg["export"].get("formats", ["dirsig"]))
+    paths = {}
+    if "dirsig" in formats:
+        paths.update(export_material(
+            out, cfg["name"], material, report, model_spec=res.model_spec,
+            material_id=cfg["export"]["material_id"], force=force, posterior=res.convergence,
+            provenance=[*cfg["data"]["goniometer"],
+                        *([cfg["data"]["dhr"]["path"]] if sd is not None else [])],
+            draws=res.draw_checks, verdict=verdict))
+    if "mitsuba" in formats:
+        from .io.material_mitsuba import export_mitsuba
+
+        paths.update(export_mitsuba(out, cfg["name"], material, report, force=force,
+                                    model_spec=res.model_spec))
+    return paths
 
 
 def _export_step(cfg, out, material, report, res, sd, verdict):
@@ -202,15 +227,16 @@ def _report_step(cfg, tables, sd, res, material, summary, scenes, out, progress)
     return {"path": str(path), "failed_figures": info["failed"], "figure_s": info["seconds"]}
 
 
-def export_from_folder(folder, out=None, force=False) -> dict:
+def export_from_folder(folder, out=None, force=False, formats=None) -> dict:
     """Export the material of a finished run folder again (e.g. ``force`` after a failed test, or
-    into another folder); the tests recorded by the run decide, nothing is re-fitted."""
+    into another folder, or ``formats=["mitsuba"]``; default: the run file's ``export.formats``,
+    else DIRSIG); the tests recorded by the run decide, nothing is re-fitted."""
     from .report import ReportInputs
 
     inputs = ReportInputs.from_run_folder(folder)
     tests = SuitabilityReport.from_dict(inputs.summary["suitability"])
     return _export(inputs.cfg, Path(out) if out else Path(folder), inputs.material, tests,
-                   inputs.result, inputs.dhr, force, run_verdict(tests, inputs.result))
+                   inputs.result, inputs.dhr, force, run_verdict(tests, inputs.result), formats)
 
 
 def _table(summary) -> str:
