@@ -115,6 +115,18 @@ def test_wavelength_nodes():
         mm.wavelength_nodes([0.5, 0.502])
 
 
+def test_adapted_wavelength_nodes_follow_the_kinks_of_approach_i():
+    """Approach I is piecewise linear in λ with kinks at the references: the greedy choice puts
+    nodes there, and the λ error of the table vanishes at those geometries."""
+    model = pf.model("priest_germer", specular=False, bulk=("lambertian",))
+    mat = interpolate(model, np.array([0.45, 0.5, 0.6, 1.0]),
+                      {"rho_L": np.array([0.2, 0.7, 0.1, 0.5])}, "I")
+    nodes = mm.adapted_wavelength_nodes(mat)
+    assert {450, 500, 600, 1000} <= set(nodes.tolist()) and nodes.size == 5
+    err = mm.tabulation_error(mat, mm.tabulate(mat, SMALL), n=500)
+    assert err["max_relative_f00"] < 1e-6 and err["max_abs_normalized"] == 0.0, err
+
+
 def test_tensor_file_round_trip_and_layout(tmp_path):
     fields = mm.tabulate(_material(), SMALL)
     assert fields["M"].shape == (13, 9, 11, 5, 4, 4) and fields["M"].dtype == np.float32
@@ -137,7 +149,8 @@ def test_failing_material_is_refused_unless_forced(tmp_path):
     paths = mm.export_mitsuba(tmp_path, "bad", mat, _report(False), grid=SMALL, n_check=200, force=True)
     side = json.loads(paths[".pbsdf.json"].read_text())
     assert side["forced"] and side["failures"] == ["T2 interpolated DHR"]
-    assert side["wavelengths_nm"] == [450, 500, 550, 600, 650]
+    wl = side["wavelengths_nm"]
+    assert len(wl) == 5 and wl[0] == 450 and wl[-1] == 650 and np.all(np.diff(wl) > 0)
     err = side["tabulation_error"]
     assert err["n_points"] == 200 and err["max_relative_f00"] > 0 and err["max_abs_normalized"] > 0
 

@@ -40,7 +40,8 @@ from .._version import __version__
 from ..errors import DataError, ExportRefused
 
 __all__ = ["export_material", "read_material", "read_params", "read_ems", "METHOD_OF_APPROACH",
-           "mat_text", "params_text", "ems_text", "ems_weights", "refuse_unless_forced"]
+           "mat_text", "params_text", "ems_text", "ems_weights", "refuse_unless_forced",
+           "check_name"]
 
 METHOD_OF_APPROACH = {"I": 0, "II": 1, "III": 2}
 EMS_ANGLES = np.arange(91.0)
@@ -56,7 +57,7 @@ def _sha256(path):
     return h.hexdigest()
 
 
-def _check_name(name):
+def check_name(name):
     if not name or any(c in name for c in '/\\{}"\n') or name.strip() != name:
         raise DataError(f"material name {name!r} must be non-empty and contain no / \\ {{ }} \" or "
                         "line breaks")
@@ -90,7 +91,7 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
     wavelengths : array, optional
         Grid of the emissivity tables (default: the gain grid or 64 points over the references).
     """
-    _check_name(name)
+    check_name(name)
     folder = Path(folder)
     failures = refuse_unless_forced(name, report, force)
     version = version or __version__

@@ -8,7 +8,8 @@ constructor and ``eval``; ``src/core/tensor.cpp``; ``include/mitsuba/core/distr_
   header ``tensor_file\\0``, version bytes (1, 0), a uint32 field count, then per field its name
   (uint16 length + UTF-8), uint16 ndim, uint8 dtype code, uint64 data offset and ndim uint64 sizes;
   the data follow, 8-byte aligned, little-endian, C order (:func:`write_tensor_file`).
-* Fields: ``phi_d``, ``theta_d``, ``theta_h`` — float32, shape (1, n), radians, increasing (any
+* Fields (the five wavelength nodes: the ends of the material's range and three chosen where
+  linear interpolation in λ is worst, :func:`adapted_wavelength_nodes`): ``phi_d``, ``theta_d``, ``theta_h`` — float32, shape (1, n), radians, increasing (any
   spacing: the plugin's ``Marginal2D`` finds the interval and interpolates linearly, clamping
   outside the range); ``wvls`` — uint16, nm, and **exactly 5 of them** (the constructor copies
   ``wvls[0..4]`` into a fixed ``float[5]``); ``M`` — float32, shape
@@ -63,12 +64,13 @@ from .._io_util import atomic_path, write_text_atomic
 from .._json import jsonable
 from .._version import __version__
 from ..errors import DataError
-from .material_dirsig import _check_name, refuse_unless_forced
+from .material_dirsig import check_name, refuse_unless_forced
 
 __all__ = ["MitsubaGrid", "export_mitsuba", "write_tensor_file", "read_tensor_file",
            "rusinkiewicz", "rusinkiewicz_directions", "table_frames", "scatmech_angles",
            "to_mitsuba_frames", "from_mitsuba_frames", "tabulate", "lookup", "tabulation_error",
-           "wavelength_nodes", "D_CIRCULAR", "N_WAVELENGTHS"]
+           "wavelength_nodes", "adapted_wavelength_nodes", "random_pairs", "D_CIRCULAR",
+           "N_WAVELENGTHS"]
 
 N_WAVELENGTHS = 5                       # fixed by measured_polarized.cpp (float wavelengths[5])
 D_CIRCULAR = np.diag([1.0, 1.0, 1.0, -1.0])
@@ -218,6 +220,30 @@ def wavelength_nodes(reference_wavelengths):
     return np.asarray(nodes, dtype=np.uint16)
 
 
+def adapted_wavelength_nodes(material, n_lambda=241, n_pairs=64, seed=0):
+    """Five integer-nm nodes chosen for ``material``: the ends of its range, then greedily the
+    wavelength where linear interpolation between the nodes chosen so far is worst (relative
+    F00 at ``n_pairs`` random direction pairs). A gain curve with structure between the
+    reference wavelengths (approaches II/III) is then followed where it matters most; what five
+    nodes cannot follow is in the measured tabulation error."""
+    ref = np.asarray(material.reference_wavelengths, np.float64) * 1000.0
+    wavelength_nodes(material.reference_wavelengths)               # range check
+    lo, hi = np.ceil(ref[0] - 1e-9), np.floor(ref[-1] + 1e-9)
+    cand = np.unique(np.round(np.concatenate([np.linspace(lo, hi, n_lambda),
+                                              np.clip(ref, lo, hi)])).astype(int))
+    i, o = random_pairs(n_pairs, np.random.default_rng(seed), np.radians(80.0))
+    ti, tr, ph, _, _ = scatmech_angles(i, o)
+    f = np.stack([_material_mueller(material, ti, tr, ph, lam / 1000.0)[:, 0, 0] for lam in cand])
+    chosen = [0, cand.size - 1]
+    while len(chosen) < N_WAVELENGTHS:
+        idx = sorted(chosen)
+        approx = np.stack([np.interp(cand, cand[idx], f[idx, j]) for j in range(n_pairs)], -1)
+        err = np.max(np.abs(approx - f) / np.maximum(np.abs(f), 1e-300), axis=1)
+        err[idx] = -1.0
+        chosen.append(int(np.argmax(err)))
+    return cand[sorted(chosen)].astype(np.uint16)
+
+
 def _material_mueller(material, theta_i, theta_r, phi, lam_um):
     lam = np.full(np.shape(theta_i), lam_um, dtype=np.float64) if np.ndim(lam_um) == 0 else lam_um
     return np.asarray(material.mueller(np.ravel(theta_i), np.ravel(theta_r), np.ravel(phi),
@@ -227,7 +253,7 @@ def _material_mueller(material, theta_i, theta_r, phi, lam_um):
 def tabulate(material, grid=MitsubaGrid(), wavelengths_nm=None):
     """The tensor fields of ``material`` on ``grid`` (float32 M in Mitsuba's frames)."""
     phi_d, theta_d, theta_h = grid.axes()
-    wl = (wavelength_nodes(material.reference_wavelengths) if wavelengths_nm is None
+    wl = (adapted_wavelength_nodes(material) if wavelengths_nm is None
           else np.asarray(wavelengths_nm, np.uint16))
     P, D_, H = np.meshgrid(phi_d, theta_d, theta_h, indexing="ij")
     i, o, u = rusinkiewicz_directions(P, H, D_)
@@ -370,7 +396,7 @@ def export_mitsuba(folder, name, material, report, *, grid=MitsubaGrid(), force=
     (:class:`~pbrdf_fit.errors.ExportRefused`) unless ``force``; the sidecar records a forced
     export. Both files are written atomically, the sidecar first.
     """
-    _check_name(name)
+    check_name(name)
     failures = refuse_unless_forced(name, report, force)
     fields = tabulate(material, grid)
     err = tabulation_error(material, fields, n=n_check, seed=seed)
