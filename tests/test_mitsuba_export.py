@@ -289,3 +289,90 @@ def test_mitsuba_conductor_fixes_frames_and_circular_sign(mi, rng):
         got[m] = [[w[r, c][0] for c in range(4)] for r in range(4)]
     np.testing.assert_allclose(got, mm.to_mitsuba_frames(M, i, o, xo, xi), atol=2e-5)
     assert np.abs(got - mm.to_mitsuba_frames(M, i, o, xo, xi, circular=False)).max() > 0.1
+
+
+# ---------------------------------------------------------------------------- scenes in Mitsuba
+def _mitsuba_sphere_s0(mi, pbsdf, alpha, img, zenith_deg, lam_nm, spp, seed):
+    """S0 samples (n_sphere_px, spp, 4λ) of a unit sphere with the exported material under a
+    uniform environment of radiance 1 (a flat spectrum), one orthographic ray per pixel centre
+    exactly as pbrdf_fit.scene.geometry.trace casts it, traced by Mitsuba's path integrator (the
+    S0 that its ``stokes`` integrator wraps; rotating the Stokes frame leaves S0 unchanged)."""
+    from pbrdf_fit.scene.geometry import H_CAMERA, camera_direction
+
+    scene = mi.load_dict({
+        "type": "scene", "integrator": {"type": "path", "max_depth": 8},
+        "env": {"type": "constant", "radiance": {"type": "uniform", "value": 1.0}},
+        "ball": {"type": "sphere", "center": [0, 0, 1], "radius": 1.0,
+                 "bsdf": {"type": "measured_polarized", "filename": str(pbsdf),
+                          "alpha_sample": alpha}}})
+    integ = scene.integrator()
+    size = img.region.shape[0]
+    c = camera_direction(zenith_deg)
+    up = np.cross(c, H_CAMERA)
+    u = (np.arange(size) + 0.5) / size * 2 - 1
+    x, y = np.meshgrid(u * 1.05, np.sin(np.radians(zenith_deg)) - u * 1.05)   # kind 'sphere'
+    o = (x[..., None] * H_CAMERA + y[..., None] * up + 10.0 * c).reshape(-1, 3)
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(seed)
+    px = np.flatnonzero(img.region.ravel() == 2)
+    out = np.empty((px.size, spp, 4))
+    for j, p in enumerate(px):
+        ray = mi.Ray3f(mi.Point3f(*o[p]), mi.Vector3f(*(-c)), 0.0, [float(v) for v in lam_nm])
+        for s in range(spp):
+            v = integ.sample(scene, sampler, ray)[0]
+            out[j, s] = [v[0, 0][k] for k in range(4)]
+    return out
+
+
+def _our_sphere(material, lam_nm, size, zenith_deg):
+    from pbrdf_fit.scene import render, scene_spec_from_dict
+
+    spec = scene_spec_from_dict({"name": "vdhr", "kind": "sphere", "effects": ["sky"],
+                                 "polarization": "s0", "wavelengths_um": sorted({v / 1000 for v in lam_nm}),
+                                 "size": size, "view_zenith_deg": zenith_deg})
+    return render(material, spec)
+
+
+@pytest.mark.slow
+def test_virtual_dhr_sphere_in_mitsuba_matches_ours_within_noise(mi, exported):
+    """A unit sphere under a uniform sky (kind 'sphere': convex, so every point sees radiance 1
+    over its whole hemisphere in both renderers), 24 px, 4 wavelengths: Mitsuba's S0 against
+    pbrdf_fit.scene's virtual DHR pixel by pixel, σ from the samples of two seeds; the two seeds'
+    difference checks that σ. Target (issue #22): |z| < 3 on ≥ 99% of sphere pixels."""
+    lam = [460.0, 520.0, 580.0, 640.0]
+    img = _our_sphere(_material(), lam, 24, 60.0)
+    a = _mitsuba_sphere_s0(mi, exported[0][".pbsdf"], 0.3, img, 60.0, lam, 64, seed=1)
+    b = _mitsuba_sphere_s0(mi, exported[0][".pbsdf"], 0.3, img, 60.0, lam, 64, seed=2)
+    both = np.concatenate([a, b], axis=1)
+    mean, se = both.mean(1), both.std(1, ddof=1) / np.sqrt(both.shape[1])
+    ours = img.stokes[:, 0].reshape(4, -1).T[img.region.ravel() == 2]
+    z = (mean - ours) / se
+    two = (a.mean(1) - b.mean(1)) / np.hypot(a.std(1, ddof=1) / 8, b.std(1, ddof=1) / 8)
+    assert 0.8 < two.std() < 1.25, two.std()                      # σ is the actual noise
+    assert np.mean(np.abs(z) < 3) >= 0.99, (np.mean(np.abs(z) < 3), np.abs(z).max())
+    assert abs(z.mean()) < 0.2, z.mean()                          # no overall bias
+
+
+@pytest.mark.slow
+def test_unphysical_control_shows_its_above_one_region_in_both(mi, tmp_path):
+    """DESIGN §7's glossy paint (n = 1.5, σ = 0.05, ρL = 0.55, G = 1), forced through the export:
+    pbrdf_fit.scene puts its virtual DHR above 1 beyond θv ≈ 84°; Mitsuba's S0, binned by θv,
+    is above 1 there by more than 3σ and below 1 by more than 3σ where ours is well below 1."""
+    model = pf.model("priest_germer", bulk=("lambertian",))
+    mat = interpolate(model, REF, {"n": np.full(2, 1.5), "k": np.zeros(2), "sigma": np.full(2, 0.05),
+                                   "rho_L": np.full(2, 0.55)}, "I")
+    with pytest.raises(ExportRefused):
+        mm.export_mitsuba(tmp_path, "paint7", mat, _report(False), grid=SMALL, n_check=100)
+    paths = mm.export_mitsuba(tmp_path, "paint7", mat, _report(False), grid=GRID, n_check=500,
+                              force=True)
+    img = _our_sphere(mat, [550.0] * 4, 48, 60.0)
+    s = _mitsuba_sphere_s0(mi, paths[".pbsdf"], 0.07, img, 60.0, [550.0] * 4, 48, seed=3)[..., 0]
+    sel = img.region.ravel() == 2
+    ours, tv = img.stokes[0, 0].ravel()[sel], img.theta_v_deg.ravel()[sel]
+    above = img.above_one[0].ravel()[sel]
+    assert above.sum() >= 10 and tv[above].min() > 80.0          # ours: the grazing ring
+    mean, var = s.mean(1), s.var(1, ddof=1) / s.shape[1]
+    for k, want_above in ((above, True), (tv < 75.0, False)):
+        m, se = mean[k].mean(), np.sqrt(var[k].sum()) / k.sum()
+        assert (m - 3 * se > 1.0) if want_above else (m + 3 * se < 1.0), (want_above, m, se)
+        assert (ours[k].mean() > 1.0) == want_above
