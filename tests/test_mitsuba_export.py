@@ -169,6 +169,22 @@ def test_interrupted_export_leaves_no_partial_file(tmp_path, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["paint.pbsdf.json"]
 
 
+def test_export_format_names_are_validated_and_the_cli_takes_them():
+    from pbrdf_fit.cli import build_parser
+    from pbrdf_fit.errors import ConfigError
+    from pbrdf_fit.run import export_formats
+
+    assert export_formats(["dirsig", "mitsuba"]) == ("dirsig", "mitsuba")
+    assert export_formats("mitsuba") == ("mitsuba",)
+    with pytest.raises(ConfigError, match=r"export.formats: .*unknown \['pbrt'\]"):
+        export_formats(["dirsig", "pbrt"], where="export.formats")
+    with pytest.raises(ConfigError, match="distinct"):
+        export_formats(["dirsig", "dirsig"])
+    args = build_parser().parse_args(["export", "RUN", "--format", "mitsuba", "--format", "dirsig"])
+    assert args.format == ["mitsuba", "dirsig"]
+    assert build_parser().parse_args(["export", "RUN"]).format is None
+
+
 # ---------------------------------------------------------------------------- Mitsuba itself
 @pytest.fixture(scope="module")
 def mi():

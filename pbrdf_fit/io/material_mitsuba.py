@@ -38,12 +38,15 @@ Our Mueller BRDF F(θi, θr, φ) (DESIGN §3: k_i = (sin θi, 0, −cos θi), φ
 Stokes in (s_i, p_i) to Stokes in (s_r, p_r). A node (φd, θd, θh) gives the directions i, o; then
 θi = θ(i), θr = θ(o), φ = az(o) − az(i) − π, and the tabulated matrix is
 T = D · R(s_r → xi) · F · R(s_i → xo)ᵀ · D (R: Mitsuba's ``rotator`` of the signed angle about the
-beam; :func:`to_mitsuba_frames`). Beams along z use SCATMECH's limit bases (s along the azimuth of
-the beam's own azimuth, as :mod:`pbrdf_fit.physics.geometry`), so θ = 0 nodes are finite.
+beam; :func:`to_mitsuba_frames`). Beams along z use SCATMECH's limit bases
+(s = (−sin a, cos a, 0) with a the beam's azimuth, as :mod:`pbrdf_fit.physics.geometry`), so θ = 0
+nodes are finite.
 
 Nodes below the horizon (the KAIST files put NaN there) hold the value at the same azimuths with
-the polar angles clamped to 89.9°, so that queries just above the horizon interpolate towards a
-finite neighbour instead of a NaN that would zero them.
+the polar angles clamped to 89.9° (``fill_theta``), so that queries just above the horizon
+interpolate towards a finite neighbour instead of a NaN that would zero them. For models that
+grow without bound at grazing (G = 1) this fill dominates the error within a degree or two of the
+horizon; the whole-hemisphere record shows it, the record inside 80° does not.
 
 The tabulation error is measured, not assumed: at random (ωi, ωo, λ) the table is looked up the
 way Mitsuba does (:func:`lookup`, checked against Mitsuba itself in the tests), converted back to
@@ -250,8 +253,9 @@ def _material_mueller(material, theta_i, theta_r, phi, lam_um):
                                        np.ravel(lam)), dtype=np.float64)
 
 
-def tabulate(material, grid=MitsubaGrid(), wavelengths_nm=None):
-    """The tensor fields of ``material`` on ``grid`` (float32 M in Mitsuba's frames)."""
+def tabulate(material, grid=MitsubaGrid(), wavelengths_nm=None, fill_theta=_HORIZON):
+    """The tensor fields of ``material`` on ``grid`` (float32 M in Mitsuba's frames); nodes
+    below the horizon hold the value with the polar angles clamped to ``fill_theta``."""
     phi_d, theta_d, theta_h = grid.axes()
     wl = (adapted_wavelength_nodes(material) if wavelengths_nm is None
           else np.asarray(wavelengths_nm, np.uint16))
@@ -260,7 +264,7 @@ def tabulate(material, grid=MitsubaGrid(), wavelengths_nm=None):
     # at θd = 90° the two beams are antiparallel and the table frames are 0/0: their limit
     xo, xi = table_frames(*rusinkiewicz_directions(P, H, np.minimum(D_, np.pi / 2 - 1e-6)))
     # below the horizon: the same azimuths with the polar angles clamped (see module docstring)
-    ic, oc = _clamp_polar(i), _clamp_polar(o)
+    ic, oc = _clamp_polar(i, fill_theta), _clamp_polar(o, fill_theta)
     ti, tr, ph, _, _ = scatmech_angles(ic, oc)
     M = np.empty(P.shape + (wl.size, 4, 4), np.float32)
     for k, lam in enumerate(wl):
@@ -270,8 +274,8 @@ def tabulate(material, grid=MitsubaGrid(), wavelengths_nm=None):
             "theta_h": theta_h[None].astype(np.float32), "wvls": wl, "M": M}
 
 
-def _clamp_polar(v):
-    th = np.minimum(np.arccos(np.clip(v[..., 2], -1, 1)), _HORIZON)
+def _clamp_polar(v, limit):
+    th = np.minimum(np.arccos(np.clip(v[..., 2], -1, 1)), limit)
     a = np.arctan2(v[..., 1], v[..., 0])
     return np.stack([np.sin(th) * np.cos(a), np.sin(th) * np.sin(a), np.cos(th)], -1)
 
