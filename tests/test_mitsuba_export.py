@@ -392,3 +392,52 @@ def test_unphysical_control_shows_its_above_one_region_in_both(mi, tmp_path):
         m, se = mean[k].mean(), np.sqrt(var[k].sum()) / k.sum()
         assert (m - 3 * se > 1.0) if want_above else (m + 3 * se < 1.0), (want_above, m, se)
         assert (ours[k].mean() > 1.0) == want_above
+
+
+@pytest.mark.slow
+def test_mirror_sphere_in_mitsuba_measures_the_self_image_that_ours_leaves_out(mi, exported):
+    """The paper's scene: the sphere on a perfect mirror (Mitsuba: a conductor 'none' plane) under
+    the uniform sky, 32 px, 128 spp, direct and mirror-image pixels as pbrdf_fit.scene.geometry
+    traces them. pbrdf_fit.scene's mirror_sphere gives every sphere point radiance 1 from its
+    whole hemisphere; a point facing the mirror also sees the sphere's own image there (radiance
+    ≈ DHR < 1), which Mitsuba's path tracer includes. Measured (seed 5): where the normal points
+    up (n_z > 0.3) all pixels agree within 3σ (ratio 1.001); facing the mirror (n_z < −0.5)
+    Mitsuba is 16–18% darker (aggregate z ≈ −7 direct, −18 mirror image)."""
+    from pbrdf_fit.scene import render, scene_spec_from_dict
+    from pbrdf_fit.scene.geometry import H_CAMERA, camera_direction, trace
+
+    size, zen, spp = 32, 60.0, 128
+    img = render(_material(), scene_spec_from_dict({
+        "name": "m", "kind": "mirror_sphere", "effects": ["sky"], "polarization": "s0",
+        "wavelengths_um": [0.55], "size": size, "view_zenith_deg": zen}))
+    scene = mi.load_dict({
+        "type": "scene", "integrator": {"type": "path", "max_depth": 16},
+        "env": {"type": "constant", "radiance": {"type": "uniform", "value": 1.0}},
+        "ground": {"type": "rectangle", "to_world": mi.ScalarTransform4f().scale([1000, 1000, 1]),
+                   "bsdf": {"type": "conductor", "material": "none"}},
+        "ball": {"type": "sphere", "center": [0, 0, 1], "radius": 1.0,
+                 "bsdf": {"type": "measured_polarized", "filename": str(exported[0][".pbsdf"]),
+                          "alpha_sample": 0.3}}})
+    integ = scene.integrator()
+    c = camera_direction(zen)
+    up = np.cross(c, H_CAMERA)
+    half = 1.05 * (1 + np.sin(np.radians(zen)))                 # trace(): mirror framing
+    u = (np.arange(size) + 0.5) / size * 2 - 1
+    x, y = np.meshgrid(u * half, -u * half)
+    o = (x[..., None] * H_CAMERA + y[..., None] * up + 10.0 * c).reshape(-1, 3)
+    g = trace(size, zen, True)
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(5)
+    out = np.empty((g.index.size, spp))
+    for j, p in enumerate(g.index):
+        ray = mi.Ray3f(mi.Point3f(*o[p]), mi.Vector3f(*(-c)), 0.0, [550.0] * 4)
+        for s in range(spp):
+            out[j, s] = integ.sample(scene, sampler, ray)[0][0, 0][0]
+    mean, se = out.mean(1), out.std(1, ddof=1) / np.sqrt(spp)
+    ours = img.stokes[0, 0].ravel()[g.index]
+    z = (mean - ours) / se
+    upper = g.normal[:, 2] > 0.3
+    assert np.mean(np.abs(z[upper]) < 3) >= 0.99, np.mean(np.abs(z[upper]) < 3)
+    facing = g.normal[:, 2] < -0.5
+    agg = (mean[facing].mean() - ours[facing].mean()) / (np.sqrt(np.sum(se[facing] ** 2)) / facing.sum())
+    assert agg < -5.0 and mean[facing].mean() / ours[facing].mean() < 0.9, (agg, facing.sum())
