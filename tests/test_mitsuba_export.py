@@ -308,7 +308,7 @@ def test_mitsuba_conductor_fixes_frames_and_circular_sign(mi, rng):
 
 
 # ---------------------------------------------------------------------------- scenes in Mitsuba
-def _mitsuba_sphere_s0(mi, pbsdf, alpha, img, zenith_deg, lam_nm, spp, seed):
+def _mitsuba_sphere_s0(mi, pbsdf, alpha, img, zenith_deg, lam_nm, spp, seed, pixels=None):
     """S0 samples (n_sphere_px, spp, 4λ) of a unit sphere with the exported material under a
     uniform environment of radiance 1 (a flat spectrum), one orthographic ray per pixel centre
     exactly as pbrdf_fit.scene.geometry.trace casts it, traced by Mitsuba's path integrator (the
@@ -330,7 +330,7 @@ def _mitsuba_sphere_s0(mi, pbsdf, alpha, img, zenith_deg, lam_nm, spp, seed):
     o = (x[..., None] * H_CAMERA + y[..., None] * up + 10.0 * c).reshape(-1, 3)
     sampler = mi.load_dict({"type": "independent"})
     sampler.seed(seed)
-    px = np.flatnonzero(img.region.ravel() == 2)
+    px = np.flatnonzero(img.region.ravel() == 2) if pixels is None else pixels
     out = np.empty((px.size, spp, 4))
     for j, p in enumerate(px):
         ray = mi.Ray3f(mi.Point3f(*o[p]), mi.Vector3f(*(-c)), 0.0, [float(v) for v in lam_nm])
@@ -382,16 +382,19 @@ def test_unphysical_control_shows_its_above_one_region_in_both(mi, tmp_path):
     paths = mm.export_mitsuba(tmp_path, "paint7", mat, _report(False), grid=GRID, n_check=500,
                               force=True)
     img = _our_sphere(mat, [550.0] * 4, 48, 60.0)
-    s = _mitsuba_sphere_s0(mi, paths[".pbsdf"], 0.07, img, 60.0, [550.0] * 4, 48, seed=3)[..., 0]
     sel = img.region.ravel() == 2
-    ours, tv = img.stokes[0, 0].ravel()[sel], img.theta_v_deg.ravel()[sel]
-    above = img.above_one[0].ravel()[sel]
+    ours, tv = img.stokes[0, 0].ravel(), img.theta_v_deg.ravel()
+    above = img.above_one[0].ravel() & sel
     assert above.sum() >= 10 and tv[above].min() > 80.0          # ours: the grazing ring
-    mean, var = s.mean(1), s.var(1, ddof=1) / s.shape[1]
-    for k, want_above in ((above, True), (tv < 75.0, False)):
-        m, se = mean[k].mean(), np.sqrt(var[k].sum()) / k.sum()
+    below = sel & (tv < 75.0)
+    for k, want_above, spp in ((above, True, 512), (below, False, 16)):
+        s = _mitsuba_sphere_s0(mi, paths[".pbsdf"], 0.07, img, 60.0, [550.0] * 4, spp, seed=3,
+                               pixels=np.flatnonzero(k))[..., 0]
+        m, se = s.mean(), np.sqrt(np.sum(s.var(1, ddof=1) / spp)) / k.sum()
         assert (m - 3 * se > 1.0) if want_above else (m + 3 * se < 1.0), (want_above, m, se)
         assert (ours[k].mean() > 1.0) == want_above
+        if want_above:                                   # and the two renderers agree there
+            assert abs(m - ours[k].mean()) < 3 * se + 0.02, (m, ours[k].mean(), se)
 
 
 @pytest.mark.slow

@@ -43,10 +43,15 @@ beam; :func:`to_mitsuba_frames`). Beams along z use SCATMECH's limit bases
 nodes are finite.
 
 Nodes below the horizon (the KAIST files put NaN there) hold the value at the same azimuths with
-the polar angles clamped to 89.9° (``fill_theta``), so that queries just above the horizon
+the polar angles clamped to 87° (``fill_theta``), so that queries just above the horizon
 interpolate towards a finite neighbour instead of a NaN that would zero them. For models that
 grow without bound at grazing (G = 1) this fill dominates the error within a degree or two of the
-horizon; the whole-hemisphere record shows it, the record inside 80° does not.
+horizon; the whole-hemisphere record shows it, the record inside 80° does not. Measured on
+DESIGN §7's paint (G = 1, σ = 0.05), default grid: clamping to 89.9° gave the table a DHR(85°)
+of 1.29 (exact 1.064) and a whole-hemisphere worst relative F00 error of 6e4; 87° gives 1.082
+and 1.8e2 (inside 80° both 0.061). The trade-off is material-dependent: on the V-groove
+shadowed paint of the tests 87° raises the whole-hemisphere 99th-percentile relative F00 error
+from 1.6% to 2.8% (worst 12 → 24; inside 80° unchanged, 0.036). ``fill_theta`` is an argument.
 
 The tabulation error is measured, not assumed: at random (ωi, ωo, λ) the table is looked up the
 way Mitsuba does (:func:`lookup`, checked against Mitsuba itself in the tests), converted back to
@@ -77,7 +82,7 @@ __all__ = ["MitsubaGrid", "export_mitsuba", "write_tensor_file", "read_tensor_fi
 
 N_WAVELENGTHS = 5                       # fixed by measured_polarized.cpp (float wavelengths[5])
 D_CIRCULAR = np.diag([1.0, 1.0, 1.0, -1.0])
-_HORIZON = np.radians(89.9)
+_FILL_THETA = np.radians(87.0)   # below-horizon nodes: see the module docstring
 _DTYPES = {np.dtype(np.uint8): 1, np.dtype(np.int8): 2, np.dtype(np.uint16): 3,
            np.dtype(np.int16): 4, np.dtype(np.uint32): 5, np.dtype(np.int32): 6,
            np.dtype(np.uint64): 7, np.dtype(np.int64): 8, np.dtype(np.float16): 9,
@@ -253,7 +258,7 @@ def _material_mueller(material, theta_i, theta_r, phi, lam_um):
                                        np.ravel(lam)), dtype=np.float64)
 
 
-def tabulate(material, grid=MitsubaGrid(), wavelengths_nm=None, fill_theta=_HORIZON):
+def tabulate(material, grid=MitsubaGrid(), wavelengths_nm=None, fill_theta=_FILL_THETA):
     """The tensor fields of ``material`` on ``grid`` (float32 M in Mitsuba's frames); nodes
     below the horizon hold the value with the polar angles clamped to ``fill_theta``."""
     phi_d, theta_d, theta_h = grid.axes()
@@ -390,7 +395,7 @@ def read_tensor_file(path):
 
 
 def export_mitsuba(folder, name, material, report, *, grid=MitsubaGrid(), force=False,
-                   model_spec=None, n_check=4000, seed=0, version=None):
+                   model_spec=None, n_check=4000, seed=0, version=None, fill_theta=_FILL_THETA):
     """Write ``NAME.pbsdf`` (Mitsuba ``measured_polarized`` tensor file) and its sidecar
     ``NAME.pbsdf.json`` (grid, wavelengths, frames, measured tabulation error, suitability).
 
@@ -402,7 +407,7 @@ def export_mitsuba(folder, name, material, report, *, grid=MitsubaGrid(), force=
     """
     check_name(name)
     failures = refuse_unless_forced(name, report, force)
-    fields = tabulate(material, grid)
+    fields = tabulate(material, grid, fill_theta=fill_theta)
     err = tabulation_error(material, fields, n=n_check, seed=seed)
     err_80 = tabulation_error(material, fields, n=n_check, seed=seed + 1,
                               max_theta=np.radians(80.0))
@@ -412,6 +417,7 @@ def export_mitsuba(folder, name, material, report, *, grid=MitsubaGrid(), force=
         "name": name, "toolkit_version": version or __version__, "format": "mitsuba3 measured_polarized",
         "file": f"{name}.pbsdf", "model": model_spec, "grid": asdict(grid),
         "theta_h_spacing": "(pi/2) u^2, u uniform", "wavelengths_nm": wl,
+        "below_horizon_fill_theta_deg": float(np.degrees(fill_theta)),
         "reference_wavelengths_um": ref.tolist(),
         "outside_wavelength_range": f"Mitsuba holds the end values outside [{wl[0]}, {wl[-1]}] nm "
                                     "(no refusal there): restrict the sensor's band to it",
