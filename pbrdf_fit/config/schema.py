@@ -45,6 +45,12 @@ SET_BY_THE_RUN = {"sample_posterior": ("objective", "u_map", "seed", "progress",
 PATHS = {"output", "data.goniometer", "data.column_map", "data.dhr.path", "data.held_out"}
 
 
+
+def _export_formats():
+    from ..io import EXPORT_FORMATS
+
+    return EXPORT_FORMATS
+
 def _moves():
     from ..fit.moves import MOVES
     return list(MOVES)
@@ -322,7 +328,9 @@ def run_schema() -> Map:
         "spectral": (Map({"approach": (Str(lambda: ["recommend", *APPROACHES]), "recommend"),
                           "negative_gain": (Str(NEGATIVE_GAIN), "clamp")}), {}),
         "export": (Map({"enabled": (Bool(), True), "force": (Bool(), False),
-                        "material_id": (Int(0), 1)}), {}),
+                        "material_id": (Int(0), 1),
+                        "formats": (List(Str(_export_formats), min_len=1, unique=True),
+                                    ["dirsig"])}), {}),
         "report": (Map({"enabled": (Bool(), True)}), {}),
         "scenes": (Custom(_scenes, "a list of scenes"), []),
         "compare": (Custom(_candidates, "a list of candidates"), []),

@@ -47,7 +47,7 @@ from ._text import quote
 
 __all__ = ["export_material", "read_material", "read_params", "read_ems", "METHOD_OF_APPROACH",
            "mat_text", "params_text", "ems_text", "ems_weights", "text_sha256", "file_sha256",
-           "CHECKSUMMED", "EMS_THETA"]
+           "CHECKSUMMED", "EMS_THETA", "refuse_unless_forced", "check_name"]
 
 #: the files whose SHA-256 the sidecar records (``files``), by suffix
 CHECKSUMMED = (".mat", ".params", ".ems")
@@ -67,7 +67,8 @@ def _sha256(path):
     return h.hexdigest()
 
 
-def _check_name(name):
+def check_name(name):
+    """A material name must be a plain file name (it becomes ``NAME.mat`` and the others)."""
     why = unsafe_name_reason(name)
     if why:
         raise DataError(f"material name {quote(name)} {why}")
@@ -111,15 +112,9 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
     wavelengths : array, optional
         Grid of the emissivity tables (default: the gain grid or 64 points over the references).
     """
-    _check_name(name)
+    check_name(name)
     folder = Path(folder)
-    failures = [r for r in report.results if not r.passed]
-    if failures and not force:
-        lines = "; ".join(f"{r.name}: worst {r.worst_value:.4g} at θ = {r.worst_theta_deg}, "
-                          f"λ = {r.worst_wavelength_um}" for r in failures)
-        raise ExportRefused(f"material {name!r} fails its suitability tests ({lines}); export "
-                            "refused. Fix the fit, choose another interpolation approach, or pass "
-                            "force=True to export it with the failures recorded in the files")
+    failures = refuse_unless_forced(name, report, force)
     version = version or __version__
     ref = material.reference_wavelengths
     wl = np.asarray(wavelengths if wavelengths is not None else
@@ -149,6 +144,19 @@ def export_material(folder, name, material, report, *, model_spec, material_id=1
         paths[suffix] = folder / f"{name}{suffix}"
         write_text_atomic(paths[suffix], text)
     return paths
+
+
+def refuse_unless_forced(name, report, force):
+    """The failed results of ``report``; raises :class:`ExportRefused` if any and not ``force``
+    (every export format refuses the same way)."""
+    failures = [r for r in report.results if not r.passed]
+    if failures and not force:
+        lines = "; ".join(f"{r.name}: worst {r.worst_value:.4g} at θ = {r.worst_theta_deg}, "
+                          f"λ = {r.worst_wavelength_um}" for r in failures)
+        raise ExportRefused(f"material {name!r} fails its suitability tests ({lines}); export "
+                            "refused. Fix the fit, choose another interpolation approach, or pass "
+                            "force=True to export it with the failures recorded in the files")
+    return failures
 
 
 def ems_weights(e0):
