@@ -14,19 +14,13 @@ from pbrdf_fit.config import load_config
 from pbrdf_fit.config.schema import SET_BY_THE_RUN, likelihood_keys, optimizer_keys, sampler_keys
 from pbrdf_fit.errors import ConfigError
 
+from config_fuzz_cases import fast_raw  # fast_diffuse.yaml, absolute paths, output in out
 from conftest import ROOT
 
 FAST = ROOT / "configs" / "fast_diffuse.yaml"
 GONIO = str(ROOT / "data" / "white_paint" / "goniometer_scalar.csv")
 
 
-def fast_raw(out):
-    """fast_diffuse.yaml with absolute paths and the output in ``out``."""
-    raw = yaml.safe_load(FAST.read_text())
-    raw["data"]["goniometer"] = [str((FAST.parent / g).resolve()) for g in raw["data"]["goniometer"]]
-    raw["data"]["dhr"]["path"] = str((FAST.parent / raw["data"]["dhr"]["path"]).resolve())
-    raw["output"] = str(out)
-    return raw
 
 
 def _set(raw, dotted, value):
