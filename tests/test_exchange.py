@@ -23,6 +23,7 @@ PRIORS = {"n": {"prior": "uniform", "lower": 1.2, "upper": 2.0},
           "sigma": {"prior": "log_uniform", "lower": 0.01, "upper": 0.5},
           "rho_L": {"prior": "uniform", "lower": 0.0, "upper": 1.0}}
 COARSE = (0.0, 40.0, 60.0)     # every angle where the truth is physical
+OLD_DEFAULT_GRID = (0.0, 40.0, 60.0, 75.0, 84.0, 88.0, 89.9)   # the default before 70° was added
 
 
 def _paint_table():
@@ -103,9 +104,10 @@ def test_peaked_bound_breaks_between_default_angles_and_the_exchange_fixes_it():
 
 @pytest.mark.slow
 def test_ptfe_polarized_bulk_passes_t2_t3_at_every_angle(shared_data):
-    """NIST PTFE at 0.532 µm, ggx_smith + polarized_bulk, wide priors (issue #19): on the default
-    grid the constraint is never active and the MAP breaks the bound near 69° (T2 1.0007, T3 DoLP
-    1.08 measured); with the exchange loop the accurate T2 and T3 pass."""
+    """NIST PTFE at 0.532 µm, ggx_smith + polarized_bulk, wide priors (issue #19): on the former
+    default grid (no 70°) the MAP breaks the bound near 69° (issue: T2 1.0007, T3 DoLP 1.08); the
+    exchange loop started from that grid adds the angle and the accurate T2 and T3 pass. (The
+    default grid now includes 70°, which alone happens to suffice here: T2 0.99928 at 68.6°.)"""
     table = pf.load_goniometer(shared_data / "nist_ptfe_mueller_brdf" / "PTFE.data.csv")
     priors = {"n": {"prior": "uniform", "lower": 1.0001, "upper": 2.5},
               "k": {"prior": "uniform", "lower": 0.0, "upper": 0.5},
@@ -113,7 +115,7 @@ def test_ptfe_polarized_bulk_passes_t2_t3_at_every_angle(shared_data):
               "rho_B": {"prior": "uniform", "lower": 0.0, "upper": 0.999}}
     kw = dict(model_options={"bulk": ("polarized_bulk",)}, wavelengths=[0.532], sampler=False,
               progress=False, optimizer={"n_starts": 2})
-    lik = {"dhr": "none", "use_elements": True}
+    lik = {"dhr": "none", "use_elements": True, "theta_grid_deg": OLD_DEFAULT_GRID}
     fixed = fit(table, "ggx_smith", priors, likelihood={**lik, "continuum": False}, **kw)
     res = fit(table, "ggx_smith", priors, likelihood=lik, **kw)
     assert not fixed.suitability.passed, fixed.suitability.summary()
