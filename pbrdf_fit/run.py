@@ -114,6 +114,7 @@ def check_run(config) -> RunInputs:
         if problem:
             raise ConfigError(f"output = {cfg['output']!r}: {problem}")
         _check_walkers(cfg, plan, tables)
+        _check_spectral(cfg, tables)
         _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
     except ConfigError as e:
         raise ConfigError(f"{config}: {e}" if is_file else str(e)) from e
@@ -135,6 +136,21 @@ def _check_walkers(cfg, plan, tables):
         raise ConfigError(f"fit.sampler.nwalkers = {sampler['nwalkers']}: emcee needs at least "
                           f"2·ndim = {2 * ndim} walkers for this fit ({ndim} free coordinates "
                           f"over {len(wl)} wavelength(s)); allowed >= {2 * ndim}")
+
+
+def _check_spectral(cfg, tables):
+    """Approaches II and III solve gains over a wavelength range: one fit wavelength cannot."""
+    from .fit.data import fit_data
+    from .spectral.interpolation import APPROACHES
+
+    approach = cfg["spectral"]["approach"]
+    if approach == "recommend" or not APPROACHES[approach].needs_gain:
+        return
+    wl = fit_data(tables, cfg["data"]["wavelengths"]).wavelengths
+    if len(wl) < 2:
+        raise ConfigError(f"spectral.approach = {approach!r} needs at least 2 fit wavelengths (its "
+                          f"gains are solved over a range); the fit has {len(wl)} "
+                          f"({', '.join(f'{w:g}' for w in wl)} µm); allowed: 'I' or 'recommend'")
 
 
 def preflight(cfg) -> RunPlan:

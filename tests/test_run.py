@@ -114,6 +114,36 @@ def test_validate_command(capsys):
         load_config(ROOT / "configs" / "missing.yaml")
 
 
+def _absolute(raw):
+    """``raw`` with its data paths made absolute (so it can be written anywhere)."""
+    data = raw["data"]
+    return {**raw, "data": {**data, "goniometer": [str((FAST.parent / g).resolve()) for g in data["goniometer"]],
+                            "dhr": {**data["dhr"], "path": str((FAST.parent / data["dhr"]["path"]).resolve())}}}
+
+
+def test_a_single_fit_wavelength_runs_with_approach_I_and_says_why(tmp_path, capsys):
+    """One laser line: II and III (gains over a range) are not defined, so `recommend` takes I and
+    says why; asking for II explicitly is a configuration error (exit 2), caught by `validate`."""
+    raw = _absolute(_raw(output=str(tmp_path / "out")))
+    raw["data"]["wavelengths"] = [0.325]
+    raw["fit"]["sampler"] = False
+    raw["scenes"], raw["report"] = [], {"enabled": False}
+    summary = run(raw, progress=False, echo=lambda *a: None)
+    assert summary["exit_code"] == 0 and summary["approach"] == "I"
+    assert any("single fit wavelength" in r for r in summary["recommendation"]["reasons"])
+    assert summary["sphere_agreement"]["n"] == 1
+    assert (tmp_path / "out" / "fast_diffuse.mat").is_file()
+    raw["spectral"] = {"approach": "II"}
+    raw["output"] = str(tmp_path / "out2")
+    cfg = tmp_path / "two.yaml"
+    cfg.write_text(yaml.safe_dump(raw))
+    capsys.readouterr()
+    assert main(["validate", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert "spectral.approach = 'II' needs at least 2 fit wavelengths" in err and "0.325" in err, err
+    assert not (tmp_path / "out2").exists()
+
+
 def test_interrupted_run_leaves_no_material_and_resumes(tmp_path):
     """Ctrl-C during sampling: exit 130, no material file; the same command again reuses the MAP
     and continues the chain from its last saved step."""
@@ -127,10 +157,7 @@ def test_interrupted_run_leaves_no_material_and_resumes(tmp_path):
     raw = _raw(output=str(tmp_path / "out"))
     raw["fit"]["sampler"] = {"max_steps": 100000, "check_every": 10**9, "nwalkers": 12}
     raw["report"] = {"enabled": False}          # not what this test is about
-    raw = {**raw, "data": {**raw["data"], "goniometer": [str((FAST.parent / g).resolve())
-                                                         for g in raw["data"]["goniometer"]],
-                           "dhr": {**raw["data"]["dhr"],
-                                   "path": str((FAST.parent / raw["data"]["dhr"]["path"]).resolve())}}}
+    raw = _absolute(raw)
     cfg = tmp_path / "long.yaml"
     cfg.write_text(yaml.safe_dump(raw))
     chain = tmp_path / "out" / "chain.h5"

@@ -40,6 +40,14 @@ def check_material(material, dhr=None, theta_deg=None, wavelengths=None, tol=1e-
             raise ModelError("sphere agreement needs the spectrum's incidence angle")
         lam = dhr.wavelength_um
         lam = lam[(lam >= ref[0]) & (lam <= ref[-1])]
+        if lam.size == 0:
+            # one reference wavelength (or a range between two sphere samples): compare at the
+            # references themselves, where the sphere is interpolated linearly
+            lam = ref[(ref >= dhr.wavelength_um[0]) & (ref <= dhr.wavelength_um[-1])]
+        if lam.size == 0:
+            raise ModelError(f"the sphere spectrum [{dhr.wavelength_um[0]:g}, "
+                             f"{dhr.wavelength_um[-1]:g}] µm does not reach the material's "
+                             f"wavelengths {ref.tolist()} µm; no sphere agreement can be computed")
         rl, _ = material.first_row([theta_lab], lam, rtol=rtol)
         model = rl[0, :, 0]
         lab = np.asarray(dhr.at(lam))
@@ -55,8 +63,15 @@ def check_material(material, dhr=None, theta_deg=None, wavelengths=None, tol=1e-
 def recommend(model, reference_wavelengths, reference_params, dhr, theta_lab_deg=None,
               theta_deg=None, approaches=("I", "II", "III"), negative_gain="clamp",
               rtol=1e-6) -> dict:
-    """Evaluate each approach and recommend one (see the module docstring for the rule)."""
+    """Evaluate each approach and recommend one (see the module docstring for the rule).
+
+    With a single reference wavelength only approach I is defined (II and III solve gains over a
+    range of wavelengths), so it is the only candidate and the reasons say so.
+    """
     rows = {}
+    single = np.size(reference_wavelengths) == 1
+    if single:
+        approaches = ("I",)
     for name in approaches:
         APPROACHES.get_checked(name)
         mat = interpolate(model, reference_wavelengths, reference_params, name, dhr=dhr,
@@ -83,6 +98,10 @@ def recommend(model, reference_wavelengths, reference_params, dhr, theta_lab_deg
         state = "passes T2/T3" if rows[n]["ok"] else "fails: " + "; ".join(rows[n]["failures"])
         reasons.append(f"{n}: {state}; sphere χ²/n = {a['chi2_per_point']:.3g} "
                        f"(max |Δ| {a['max_abs_diff']:.3g} at {a['worst_wavelength_um']:g} µm)")
+    if single:
+        reasons.append("II, III: not defined for a single fit wavelength "
+                       f"({float(np.ravel(reference_wavelengths)[0]):g} µm); their gains are solved "
+                       "over a wavelength range")
     why = (f"{choice} is recommended: " + ("it passes T2 and T3" if rows[choice]["ok"] else
            "no approach passes T2 and T3; it fails least badly") +
            " and agrees with the sphere best (χ²/n within 1 of the best, simplest first).")
