@@ -73,6 +73,9 @@ def test_unknown_preset_lists_valid_names():
     (dict(colour="red"), "unknown option(s) ['colour']"),
     (dict(distribution="cauchy", shadowing="smith_correlated"), "closed-form Smith"),
     (dict(bulk=("polarized_bulk",), bulk_variant="mitsuba"), "unknown polarized bulk variant"),
+    # checked where the facet term is off too: a typo must not wait until specular is turned on
+    (dict(specular=False, bulk=("lambertian",), distribution="gausian"), "Did you mean 'gaussian'"),
+    (dict(specular=False, bulk=("lambertian",), shadowing="smith"), "unknown shadowing function"),
 ])
 def test_unknown_options(opts, fragment):
     with pytest.raises(pf.ModelError) as e:

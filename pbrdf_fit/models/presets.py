@@ -27,7 +27,9 @@ from dataclasses import dataclass, field, replace
 from ..errors import ModelError
 from ..registry import Registry
 from .pbrdf import Model
-from .terms import BULK_TERMS, PolarizedBulk, Specular
+from ..physics.facets import DISTRIBUTIONS
+from ..physics.shadowing import SHADOWING
+from .terms import BULK_TERMS, BULK_VARIANTS, PolarizedBulk, Specular
 
 __all__ = ["Preset", "PRESETS", "model", "from_spec"]
 
@@ -64,6 +66,10 @@ class Preset:
         for flag in ("polarized", "specular"):
             if not isinstance(getattr(cfg, flag), bool):
                 raise ModelError(f"option {flag!r} = {getattr(cfg, flag)!r}; allowed: True or False")
+        # checked even where the facet term is off (specular=False), so a typo never slips by
+        DISTRIBUTIONS.get_checked(cfg.distribution)
+        SHADOWING.get_checked(cfg.shadowing)
+        BULK_VARIANTS.get_checked(cfg.bulk_variant)
         if not cfg.specular and not cfg.bulk:
             raise ModelError("specular=False needs at least one bulk term, e.g. bulk=('lambertian',)")
         if cfg.beard_maxwell:
