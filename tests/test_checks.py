@@ -7,6 +7,8 @@ import pytest
 import pbrdf_fit as pf
 from pbrdf_fit.checks import (run_suitability, t0_index_plausibility, t1_reference_dhr,
                               t2_interpolated_dhr, t3_emission_polarization)
+from pbrdf_fit.checks.suitability import REPORT_RTOL, bound_error, decided, t2_scores
+from pbrdf_fit.hemisphere.emissivity import polarized_bound
 
 # a coarser θ grid than the default keeps the suite fast; refinement still locates the worst angle
 THETA = np.concatenate([np.arange(0.0, 85.0, 5.0), [85.0, 88.0, 89.0, 89.5, 89.9]])
@@ -93,3 +95,53 @@ def test_report_serialises():
     import json
 
     json.dumps(d)  # plain JSON types only
+
+
+def _grid(model, params, settle=None, theta=THETA):
+    th = np.radians(theta)
+    return pf.hemispherical_reflectance(model, params, th, 0.6, rtol=1e-7, settle=settle)
+
+
+DESIGN_EXAMPLE = (pf.model("priest_germer", bulk=("lambertian",)), dict(n=1.5, k=0.0, sigma=0.05))
+UP_TO_80 = np.arange(0.0, 80.5, 2.0)     # the example is unshadowed: valid up to 80° (DESIGN §7)
+
+
+def _marginal_params():
+    """The DESIGN §7 example with ρL set so that the grid's worst r_0 + |r⃗| is 1 + 3e-6 (the
+    Lambertian adds ρL to r_0 only): a verdict that only an accurate integral decides."""
+    m, p = DESIGN_EXAMPLE
+    spec = _grid(m, {**p, "rho_L": 0.0}, theta=UP_TO_80)
+    return {**p, "rho_L": 1.0 + 3e-6 - float(np.max(polarized_bound(np.asarray(spec.value))))}
+
+
+@pytest.mark.parametrize("case", ["failing", "physical", "marginal"])
+def test_decisions_to_certainty_never_flip_a_verdict(case):
+    """A point stops refining once its T2/T3 verdict cannot flip: compared with the accurate
+    integral (rtol 1e-7) at every grid angle, the verdict is the same, the accurate bound lies
+    within the decided run's own error bound, points far from the decision are still known to
+    REPORT_RTOL, and the marginal point (score 3e-6 against tol 1e-6) is refined until decided."""
+    tol = 1e-6
+    model, params, theta = {
+        "failing": (pf.model("priest_germer_shadowed", rho_s="free"),
+                    dict(n=1.5, k=0.0, sigma=0.1, rho_s=1.3, rho_L=0.85), THETA),
+        "physical": (pf.model("beckmann_smith", bulk=("polarized_bulk",)),
+                     dict(n=1.35, k=0.0, alpha=0.3, rho_B=0.99), THETA),
+        "marginal": (DESIGN_EXAMPLE[0], _marginal_params(), UP_TO_80),
+    }[case]
+    fast, accurate = _grid(model, params, decided(tol), theta), _grid(model, params, theta=theta)
+    r_f, r_a = np.asarray(fast.value), np.asarray(accurate.value)
+    eb = bound_error(np.asarray(fast.error))
+    s_f, s_a = t2_scores(r_f), t2_scores(r_a)
+    np.testing.assert_array_equal(s_f > tol, s_a > tol)                        # no verdict flips
+    assert np.all(np.abs(polarized_bound(r_f) - polarized_bound(r_a)) <= eb + 1e-12)
+    assert np.all(np.abs(s_f - tol) > 2.0 * eb)                                # each one decided
+    assert np.all(eb <= REPORT_RTOL * np.abs(polarized_bound(r_f)) + 1e-12)
+    assert fast.order <= accurate.order
+    if case == "marginal":
+        i = int(np.argmax(s_a))
+        assert s_a[i] == pytest.approx(3e-6, abs=1e-9) and eb[i] < 1e-6
+        r = t2_interpolated_dhr(model, params, [0.6], theta_deg=theta, refine=False)
+        assert not r.passed and r.worst_value == pytest.approx(1.0 + 3e-6, abs=1e-9)
+        assert r.details["decided_to_certainty"]["report_rtol"] == REPORT_RTOL
+    if case == "failing":   # settled early: cheaper than the accurate integral
+        assert fast.order < accurate.order

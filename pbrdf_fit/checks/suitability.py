@@ -25,7 +25,8 @@ from ..hemisphere.emissivity import dolp, emissivity_from_first_row, polarized_b
 __all__ = ["CheckResult", "SuitabilityReport", "t0_index_plausibility", "t1_reference_dhr",
            "t2_interpolated_dhr", "t3_emission_polarization", "t2_score", "t3_score", "t2_scores",
            "t0_index_range",
-           "run_suitability", "worst_bound", "DEFAULT_THETA_DEG"]
+           "run_suitability", "worst_bound", "DEFAULT_THETA_DEG", "decided", "bound_error",
+           "DECISION_MARGIN", "REPORT_RTOL"]
 
 DEFAULT_THETA_DEG = np.concatenate([np.arange(0.0, 89.0, 1.0), [89.0, 89.5, 89.9]])
 
@@ -188,13 +189,44 @@ def _per_wavelength(params, wl):
     return out
 
 
-def _first_row_grid(model, params, wavelengths, theta_deg, rtol, order=None):
-    """r (n_θ, n_λ, 4) and its error on the θ × λ grid (``order`` fixes the quadrature order)."""
+# Decisions computed to certainty (issue: accuracy that matches its use). A grid point stops
+# refining once its T2/T3 verdict cannot flip, |score − tol| > DECISION_MARGIN · e (e the error
+# bound of r_0 + |r⃗|), and its bound is known to REPORT_RTOL (so a worst case is reported to
+# that relative accuracy); points near the decision keep climbing to the requested rtol.
+DECISION_MARGIN = 2.0
+REPORT_RTOL = 1e-3
+
+
+def bound_error(err):
+    """Error bound of r_0 + |r⃗| (and of the T2 score) from element errors (..., 4):
+    |Δ(r_0 + |r⃗|)| ≤ |Δr_0| + |Δr⃗|."""
+    err = np.asarray(err)
+    return err[..., 0] + np.sqrt(np.sum(err[..., 1:] ** 2, axis=-1))
+
+
+def decided(tol, margin=DECISION_MARGIN, report_rtol=REPORT_RTOL):
+    """``settle(r, err)`` for :func:`~pbrdf_fit.hemisphere.dhr.hemispherical_reflectance`: True
+    where the T2 score (which also decides T3: DoLP ≤ 1 ⟺ r_0 + |r⃗| ≤ 1, and e0 > 0 follows) is
+    farther than ``margin`` error bounds from ``tol`` and the bound is known to ``report_rtol``."""
+    def settle(r, err):
+        eb = bound_error(err)
+        far = np.abs(t2_scores(r) - tol) > margin * eb
+        return far & (eb <= report_rtol * np.maximum(np.abs(polarized_bound(r)), 1e-300))
+    return settle
+
+
+def _first_row_grid(model, params, wavelengths, theta_deg, rtol, order=None, decide_tol=None):
+    """r (n_θ, n_λ, 4) and its error on the θ × λ grid (``order`` fixes the quadrature order;
+    ``decide_tol``: stop refining points whose T2/T3 verdict at that tolerance is decided)."""
     wl = np.atleast_1d(np.asarray(wavelengths, float))
     th = np.radians(np.asarray(theta_deg, float))
     p = {k: np.asarray(v, float)[None, ...] if np.ndim(v) else v
          for k, v in _per_wavelength(params, wl).items()}
-    res = hemispherical_reflectance(model, p, th[:, None], wl[None, :], rtol=rtol, order=order)
+    settle = None if decide_tol is None else decided(decide_tol)
+    res = hemispherical_reflectance(model, p, th[:, None], wl[None, :], rtol=rtol, order=order,
+                                    settle=settle)
+    res.decision = None if decide_tol is None else {
+        "margin": DECISION_MARGIN, "report_rtol": REPORT_RTOL, "tolerance": float(decide_tol)}
     shape = (th.size, wl.size, 4)
     return (np.broadcast_to(np.asarray(res.value), shape), np.broadcast_to(np.asarray(res.error), shape),
             res)
@@ -250,9 +282,11 @@ def t2_score(r, err, theta_deg, wavelengths, tol=1e-6, refined=None, integration
     value = -worst_score if negative else worst_score + 1.0
     return CheckResult(
         "T2 interpolated DHR", bool(worst_score <= tol), float(value), worst_theta, float(wl[il]),
-        float(tol), "0 ≤ r_0 and r_0 + |r⃗| ≤ 1 + tol", integration_error=float(np.max(err)),
+        float(tol), "0 ≤ r_0 and r_0 + |r⃗| ≤ 1 + tol",
+        integration_error=float(bound_error(err)[it, il]),
         details={"max_dhr": float(np.max(r[..., 0])), "min_dhr": float(np.min(r[..., 0])),
-                 "max_polarized_bound": float(np.max(polarized_bound(r))), **(integration or {})})
+                 "max_polarized_bound": float(np.max(polarized_bound(r))),
+                 "max_integration_error": float(np.max(err)), **(integration or {})})
 
 
 def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-6,
@@ -264,7 +298,7 @@ def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rt
     """
     theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
     wl = np.atleast_1d(np.asarray(wavelengths, float))
-    r, err, res = grid or _first_row_grid(model, params, wl, theta_deg, rtol)
+    r, err, res = grid or _first_row_grid(model, params, wl, theta_deg, rtol, decide_tol=tol)
     refined = None
     if refine:
         it, il = np.unravel_index(int(np.argmax(t2_scores(r))), r.shape[:2])
@@ -274,7 +308,10 @@ def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rt
 
 
 def _integration(res):
-    return {"rule": res.rule, "order": res.order, "converged": bool(res.converged)}
+    out = {"rule": res.rule, "order": res.order, "converged": bool(res.converged)}
+    if getattr(res, "decision", None):
+        out["decided_to_certainty"] = res.decision
+    return out
 
 
 # -- T3 ------------------------------------------------------------------------------------------
@@ -290,7 +327,8 @@ def t3_score(r, err, theta_deg, wavelengths, tol=1e-6, refined=None, integration
     wl = np.atleast_1d(np.asarray(wavelengths, float))
     e = np.asarray(emissivity_from_first_row(np.asarray(r)))
     d = dolp(e)
-    max_err = float(np.max(np.asarray(err)))
+    err = np.broadcast_to(np.asarray(err), np.shape(r))
+    max_err = float(np.max(err))
     bad_e0 = e[..., 0] <= 0
     if np.any(bad_e0):
         # the most negative e0 is the worst case
@@ -298,11 +336,14 @@ def t3_score(r, err, theta_deg, wavelengths, tol=1e-6, refined=None, integration
         return CheckResult(
             "T3 emission polarization", False, float(e[idx][0]), float(theta_deg[idx[0]]),
             float(wl[idx[1]]), float(tol), "e0 > 0 (here e0 ≤ 0: emission undefined)",
-            integration_error=max_err,
+            integration_error=float(err[idx][0]),
             details={"failure": "e0 <= 0", "n_points_e0_nonpositive": int(bad_e0.sum()),
                      "max_dolp_where_defined": float(np.max(np.where(bad_e0, 0.0, d)))})
     it, il = np.unravel_index(int(np.argmax(d)), d.shape)
     worst_theta, worst = float(theta_deg[it]), float(d[it, il])
+    # |ΔDoLP| ≤ (|Δr⃗| + DoLP |Δr_0|) / e0 at the worst grid point
+    ew = err[it, il]
+    worst_err = float((np.sqrt(np.sum(ew[1:] ** 2)) + d[it, il] * ew[0]) / e[it, il, 0])
     if refined is not None and refined[1] > worst:
         worst_theta, worst = float(refined[0]), float(refined[1])
     if not math.isfinite(worst):
@@ -311,9 +352,9 @@ def t3_score(r, err, theta_deg, wavelengths, tol=1e-6, refined=None, integration
                            integration_error=max_err)
     return CheckResult(
         "T3 emission polarization", bool(worst <= 1.0 + tol), worst, worst_theta, float(wl[il]),
-        float(tol), "DoLP(e) ≤ 1 + tol with e0 > 0", integration_error=max_err,
-        details={"min_e0": float(np.min(e[..., 0])), **{k: v for k, v in (integration or {}).items()
-                                                         if k != "converged"}})
+        float(tol), "DoLP(e) ≤ 1 + tol with e0 > 0", integration_error=worst_err,
+        details={"min_e0": float(np.min(e[..., 0])), "max_integration_error": max_err,
+                 **{k: v for k, v in (integration or {}).items() if k != "converged"}})
 
 
 def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-6, rtol=1e-6,
@@ -324,7 +365,7 @@ def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-
     """
     theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
     wl = np.atleast_1d(np.asarray(wavelengths, float))
-    r, err, res = grid or _first_row_grid(model, params, wl, theta_deg, rtol)
+    r, err, res = grid or _first_row_grid(model, params, wl, theta_deg, rtol, decide_tol=tol)
     refined = None
     e0 = np.asarray(emissivity_from_first_row(r))[..., 0]
     if refine and not np.any(e0 <= 0):
@@ -375,7 +416,7 @@ def run_suitability(model, params, wavelengths, *, theta_lab_deg=8.0, dhr_lab=No
         results.append(t1_reference_dhr(model, params, wl, dhr_lab, dhr_lab_sigma, theta_lab_deg,
                                         rtol=rtol))
     theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
-    grid = _first_row_grid(model, params, wl, theta_deg, rtol)  # shared by T2 and T3
+    grid = _first_row_grid(model, params, wl, theta_deg, rtol, decide_tol=tol)  # T2 and T3 share it
     results.append(t2_interpolated_dhr(model, params, wl, theta_deg, tol, rtol, grid=grid))
     results.append(t3_emission_polarization(model, params, wl, theta_deg, tol, rtol, grid=grid))
     return SuitabilityReport(results)

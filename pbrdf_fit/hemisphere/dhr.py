@@ -21,7 +21,7 @@ from ..errors import ModelError
 from ..models.pbrdf import Model, validate_angles, validate_params
 from .closed_forms import CLOSED_FORMS
 from .subsurface_rule import FIXED_ORDER, SUBSURFACE_ORDERS, TERM_RULES, term_rule_jit
-from .quadrature import RULES, integrate_fixed
+from .quadrature import RULES, integrate_fixed, integrate_tiled
 
 __all__ = ["Integral", "hemispherical_reflectance", "numeric_terms", "first_row_fixed"]
 
@@ -102,7 +102,8 @@ def _rule_for(rule, terms):
 
 
 def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rtol=1e-6,
-                              atol=1e-12, rule="auto", order=None, max_order=None) -> Integral:
+                              atol=1e-12, rule="auto", order=None, max_order=None,
+                              settle=None) -> Integral:
     """First row r_j(θi) = ∫ F_0j cos θr dΩr, shape ``(..., 4)``; DHR = r_0.
 
     Parameters
@@ -122,6 +123,11 @@ def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rt
     max_order : int, optional
         Highest order to try (default: the rule's ladder top). If the tolerance is not met there,
         the result carries the achieved error and ``converged = False``.
+    settle : callable, optional
+        ``settle(r, err) → bool (m,)`` on flat rows ``(m, 4)`` and their errors: points it
+        declares decided stop climbing the ladder before they meet ``rtol`` (a decision computed
+        to certainty, e.g. T2/T3 whose verdict cannot flip). Each point climbs on its own either
+        way: a point that meets its tolerance keeps its value and leaves the batch.
 
     Returns
     -------
@@ -139,7 +145,7 @@ def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rt
     t0 = time.perf_counter()
     flat_ti, flat_p, size = _bucket(ti, p, shape)
     value, error, rule_name, hi, ok = _adaptive(model, flat_p, flat_ti, rtol, atol, rule, order,
-                                                max_order)
+                                                max_order, settle)
 
     def unflat(a):
         return jnp.reshape(a[:size], shape + (4,))
@@ -168,7 +174,7 @@ def _bucket(ti, p, shape):
     return flat(ti), flat_p, size
 
 
-def _adaptive(model, p, ti, rtol, atol, rule, order, max_order):
+def _adaptive(model, p, ti, rtol, atol, rule, order, max_order, settle=None):
     exact = 0.0
     for t in model.terms:
         if t.name in CLOSED_FORMS:
@@ -184,23 +190,55 @@ def _adaptive(model, p, ti, rtol, atol, rule, order, max_order):
     if order is not None:
         if int(order) < 2:
             raise ModelError(f"order = {order!r}; allowed: an integer ≥ 2")
-        pairs = [(max(int(order) // 2, 1), int(order))]
-    else:
-        top = max_order or ladder[-1]
-        seq = [o for o in ladder if o <= top]
-        if len(seq) < 2:
-            raise ModelError(f"max_order = {max_order!r} leaves fewer than two orders of the "
-                             f"ladder {list(ladder)}")
-        pairs = list(zip(seq[:-1], seq[1:]))
-    prev_order, prev = None, None
-    for lo, hi in pairs:
-        if prev_order != lo:
-            prev = integrate_fixed(model, p, ti, rule_name, lo, terms)
-        cur = integrate_fixed(model, p, ti, rule_name, hi, terms)
-        err = jnp.abs(cur - prev)
-        tol = rtol * jnp.abs(cur[..., :1] + closed[..., :1]) + atol
-        ok = bool(jnp.all(err <= tol))
-        prev_order, prev = hi, cur
-        if ok:
+        lo, hi = max(int(order) // 2, 1), int(order)
+        cur = integrate_tiled(model, p, ti, rule_name, hi, terms)
+        err = jnp.abs(cur - integrate_tiled(model, p, ti, rule_name, lo, terms))
+        ok = bool(jnp.all(err <= rtol * jnp.abs(cur[..., :1] + closed[..., :1]) + atol))
+        return closed + cur, err + semi_err, rule_name, hi, ok and semi_ok
+    top = max_order or ladder[-1]
+    seq = [o for o in ladder if o <= top]
+    if len(seq) < 2:
+        raise ModelError(f"max_order = {max_order!r} leaves fewer than two orders of the "
+                         f"ladder {list(ladder)}")
+    value, error, hi, active = _ladder(model, p, ti, closed, semi_err, rtol, atol, rule_name,
+                                       terms, seq, settle)
+    return closed + value, error + semi_err, rule_name, hi, active.size == 0 and semi_ok
+
+
+def _ladder(model, p, ti, closed, semi_err, rtol, atol, rule_name, terms, seq, settle):
+    """Climb ``seq`` point by point: after each order, the points whose error meets
+    rtol · |r_0| + atol (or that ``settle`` declares decided) keep their value and leave the
+    batch; the rest go on to the next order, re-bucketed (so the kernels compiled for the first
+    bucket serve them). Returns (value, error, highest order used, indices still unconverged)."""
+    n = int(ti.shape[0])
+    value, error = np.zeros((n, 4)), np.zeros((n, 4))
+    active = np.arange(n)
+    closed_np, semi_np = np.asarray(closed), np.asarray(semi_err)
+    prev, used = None, seq[0]
+    for lo, hi in zip(seq[:-1], seq[1:]):
+        sub_ti, sub_p, m = _gather(ti, p, active, n)
+        if prev is None:
+            prev = np.asarray(integrate_tiled(model, sub_p, sub_ti, rule_name, lo, terms))[:m]
+        cur = np.asarray(integrate_tiled(model, sub_p, sub_ti, rule_name, hi, terms))[:m]
+        err = np.abs(cur - prev)
+        total = cur + closed_np[active]
+        done = np.all(err <= rtol * np.abs(total[:, :1]) + atol, axis=-1)
+        if settle is not None:
+            done |= np.asarray(settle(total, err + semi_np[active]), bool)
+        value[active], error[active], used = cur, err, hi
+        active, prev = active[~done], cur[~done]
+        if active.size == 0:
             break
-    return closed + cur, err + semi_err, rule_name, hi, ok and semi_ok
+    return jnp.asarray(value), jnp.asarray(error), used, active
+
+
+def _gather(ti, p, idx, n):
+    """The batch restricted to ``idx``, padded (last element repeated) to a power-of-two bucket
+    ≥ :data:`MIN_BUCKET`; returns (θi, params, number of real points)."""
+    m = int(idx.size)
+    if m == n:
+        return ti, p, m
+    bucket = max(MIN_BUCKET, 1 << (m - 1).bit_length())
+    take = np.concatenate([idx, np.full(bucket - m, idx[-1])])
+    return (jnp.asarray(ti)[take],
+            {k: (v if jnp.ndim(v) == 0 else jnp.asarray(v)[take]) for k, v in p.items()}, m)

@@ -1,8 +1,10 @@
 """Quadrature rules for the first row r_j(θi) = ∫ F_0j(θi → ωr) cos θr dΩr (DESIGN §5).
 
-Every rule is a pure function ``rule(model, params, theta_i, order, terms) → r (..., 4)`` with a
-static ``order`` (so it jits and differentiates); :func:`integrate` turns it into value + error by
-comparing ``order`` with ``2 · order``. Registered (``RULES``):
+Every rule is a pure function ``rule(model, params, theta_i, nodes, terms) → r (..., 4)`` of two
+1-D node sets that its ``order`` fixes (:meth:`Rule.at_order`, static ``order``: it jits and
+differentiates); the adaptive driver (:func:`pbrdf_fit.hemisphere.dhr.hemispherical_reflectance`)
+compares ``order`` with ``2 · order`` and runs every order through one tile kernel whose nodes are
+data (:func:`integrate_tiled`). Registered (``RULES``):
 
 ``gauss_legendre``  product rule: Gauss–Legendre in μ = cos θr on [0, μi] and [μi, 1]
     (μi = cos θi, the specular row) with ``order`` nodes each, and the trapezoid rule in φ with
@@ -32,7 +34,8 @@ from ..physics.facets import distribution as get_distribution
 from ..physics.geometry import safe_sqrt
 from ..registry import Registry
 
-__all__ = ["Rule", "RULES", "first_row", "integrate_fixed", "node_count", "MAX_NODES_PER_CHUNK",
+__all__ = ["Rule", "RULES", "first_row", "integrate_fixed", "integrate_tiled", "node_count",
+           "MAX_NODES_PER_CHUNK", "TILE",
            "gauss_legendre_01", "periodic_nodes", "expand_params"]
 
 
@@ -77,9 +80,13 @@ def expand_params(params, k):
     return {name: jnp.asarray(v)[(...,) + (None,) * k] for name, v in params.items()}
 
 
-def _rule_gauss_legendre(model, params, theta_i, order, terms):
-    x, w = gauss_legendre_01(order)
-    phi, wphi = periodic_nodes(2 * order)
+def _gauss_legendre_nodes(model, order):
+    """(μ nodes on [0, 1] of each segment, φ nodes on [0, 2π)) of the product rule."""
+    return gauss_legendre_01(order), periodic_nodes(2 * order)
+
+
+def _rule_gauss_legendre(model, params, theta_i, nodes, terms):
+    (x, w), (phi, wphi) = nodes
     ti = jnp.asarray(theta_i)[..., None, None]
     mu_i = jnp.cos(ti)
     # μ nodes on [0, μi] and [μi, 1]
@@ -122,7 +129,7 @@ def _safe_arccos(c):
                      jnp.where(c >= 1.0, 0.0, math.pi))
 
 
-def _phi_panels(ti, s, m, kinked):
+def _phi_panels(ti, s, nodes, kinked):
     """Azimuthal nodes and weights on [0, π] for facet slopes s (…, n_s, 1), mirrored (×2).
 
     The scattered direction leaves the surface iff cos φh < c_h = cot θi cot 2θh, so the valid arc
@@ -132,8 +139,7 @@ def _phi_panels(ti, s, m, kinked):
     smooth on every panel. Isotropy makes F_00, F_01 even in φ, so [0, π] doubled gives r_0, r_1;
     F_02, F_03 are odd and r_2 = r_3 = 0.
     """
-    x, w = gauss_legendre_01(m)
-    X, W = jnp.asarray(x), jnp.asarray(w)
+    X, W = (jnp.asarray(a) for a in nodes)
     sin_i = jnp.sin(ti)
     tiny = sin_i < 1e-12
     cot_i = jnp.cos(ti) / jnp.where(tiny, 1.0, sin_i)
@@ -179,7 +185,14 @@ def _radial_breaks(ti, kinked, cusp):
     return [jnp.zeros_like(ti)] + [inner[..., j] for j in range(len(pts))] + [th2]
 
 
-def _rule_half_vector(model, params, theta_i, order, terms):
+def _half_vector_nodes(model, order):
+    """(τ nodes of each band, φh nodes of each panel): Gauss–Legendre on [0, 1], ``order`` in τ
+    and 2 × ``order`` in φh (``order`` per panel for the V-groove's 4 panels)."""
+    kinked = model.term("specular").shadowing == "torrance_sparrow"
+    return gauss_legendre_01(order), gauss_legendre_01(order if kinked else 2 * order)
+
+
+def _rule_half_vector(model, params, theta_i, nodes, terms):
     """Specular term in half-vector space, horizon and V-groove kinks handled analytically.
 
     The facet-slope range s = tan θh ∈ [0, tan θh2], θh2 = π/4 + θi/2 (beyond it no facet
@@ -193,13 +206,12 @@ def _rule_half_vector(model, params, theta_i, order, terms):
     dist = get_distribution(spec.distribution)
     kinked = spec.shadowing == "torrance_sparrow"
     cusp = spec.shadowing == "maxwell_beard"
-    x, wx = gauss_legendre_01(order)
+    (x, wx), phi_nodes = nodes
     p = expand_params(params, 2)
     scale = dist.slope_scale(p[dist.roughness.name])
     ti = jnp.asarray(theta_i)[..., None, None]
     X, WX = jnp.asarray(x)[:, None], jnp.asarray(wx)[:, None]
     breaks = [jnp.tan(b) for b in _radial_breaks(ti, kinked, cusp)]
-    m_phi = order if kinked else 2 * order
     out = 0.0
     for band, (sa, sb) in enumerate(zip(breaks[:-1], breaks[1:])):
         tau_b = (sb - sa) / (scale + sb - sa)
@@ -210,7 +222,7 @@ def _rule_half_vector(model, params, theta_i, order, terms):
             dtau = tau_b * 6.0 * X * (1.0 - X) * WX
         sn = sa + scale * tau / (1.0 - tau)
         ds = scale / (1.0 - tau) ** 2 * dtau
-        ph, wph = _phi_panels(ti, sn, m_phi, kinked)
+        ph, wph = _phi_panels(ti, sn, phi_nodes, kinked)
         tr, phr, w = _hv_weights(ti, sn, ds, ph, wph)
         row = first_row(model, p, ti, tr, phr, ("specular",))
         row = [row[0], row[1], None, None]  # r_2 = r_3 = 0 by isotropy (see _phi_panels)
@@ -220,22 +232,33 @@ def _rule_half_vector(model, params, theta_i, order, terms):
 
 @dataclass(frozen=True)
 class Rule:
-    """A quadrature rule: ``fn(model, params, theta_i, order, terms)``, which terms it handles
-    (None: any), its order ladder and a description."""
+    """A quadrature rule: ``fn(model, params, theta_i, nodes, terms)`` on two 1-D node sets
+    ``nodes = ((x_a, w_a), (x_b, w_b))`` that ``nodes_at(model, order)`` builds, which terms it
+    handles (None: any), its order ladder and a description.
+
+    The rule is a sum over the product of the two node sets (each node's contribution carries its
+    weights), so the sum over any partition of the sets into tiles is the same integral: the
+    adaptive driver (:func:`integrate_tiled`) runs every order through one compiled tile kernel.
+    """
 
     name: str
     fn: Callable
+    nodes_at: Callable
     terms: tuple[str, ...] | None
     orders: tuple[int, ...]
     doc: str
 
+    def at_order(self, model, params, theta_i, order, terms):
+        """The rule at one ``order`` (pure; jittable with ``order`` static)."""
+        return self.fn(model, params, theta_i, self.nodes_at(model, order), terms)
+
 
 RULES: Registry[Rule] = Registry("quadrature rule")
 RULES.register("gauss_legendre", Rule(
-    "gauss_legendre", _rule_gauss_legendre, None, (8, 16, 32, 64, 128, 256),
+    "gauss_legendre", _rule_gauss_legendre, _gauss_legendre_nodes, None, (8, 16, 32, 64, 128, 256),
     "product Gauss–Legendre (cos θr, split at the specular row) × trapezoid (φ)"))
 RULES.register("half_vector", Rule(
-    "half_vector", _rule_half_vector, ("specular",), (8, 16, 32, 64, 128, 256),
+    "half_vector", _rule_half_vector, _half_vector_nodes, ("specular",), (8, 16, 32, 64, 128, 256),
     "specular term in half-vector space (dΩr = 4 cos β dΩh), nodes scaled to the lobe"))
 
 
@@ -257,7 +280,7 @@ def node_count(model, rule: str, order: int) -> int:
 
 @partial(jax.jit, static_argnums=(0, 1, 4, 5))
 def _integrate_jit(model, rule_name, params, theta_i, order, terms):
-    return RULES[rule_name].fn(model, params, theta_i, order, terms)
+    return RULES[rule_name].at_order(model, params, theta_i, order, terms)
 
 
 @partial(jax.jit, static_argnums=(0, 1, 4, 5, 6))
@@ -269,7 +292,7 @@ def _integrate_chunked_jit(model, rule_name, params, theta_i, order, terms, chun
 
     def one(args):
         ti, arr = args
-        return RULES[rule_name].fn(model, {**scalars, **arr}, ti, order, terms)
+        return RULES[rule_name].at_order(model, {**scalars, **arr}, ti, order, terms)
 
     out = jax.lax.map(one, (theta_i.reshape(k, chunk),
                             {name: v.reshape(k, chunk) for name, v in arrays.items()}))
@@ -299,3 +322,57 @@ def integrate_fixed(model, params, theta_i, rule: str, order: int, terms: tuple[
     p = {k: (padded(jnp.asarray(v)) if jnp.ndim(v) == 1 else v) for k, v in params.items()}
     out = _integrate_chunked_jit(model, rule, p, padded(ti), order, terms, chunk)
     return out[:n]
+
+
+# -- every order through one kernel ---------------------------------------------------------------
+TILE = 16   # nodes per axis of one tile (a set shorter than a tile is padded with zero weights)
+
+
+def _tiles(x, w, tile=TILE):
+    """A 1-D node set cut into rows of ``tile`` nodes; the last row padded with zero-weight nodes
+    at x = 0.5 (interior, so the integrand is finite there and contributes exactly 0)."""
+    x, w = np.asarray(x, np.float64), np.asarray(w, np.float64)
+    n = -(-x.size // tile) * tile
+    xp, wp = np.full(n, 0.5), np.zeros(n)
+    xp[:x.size], wp[:w.size] = x, w
+    return xp.reshape(-1, tile), wp.reshape(-1, tile)
+
+
+@partial(jax.jit, static_argnums=(0, 1, 8))
+def _tile_jit(model, rule_name, params, theta_i, xa, wa, xb, wb, terms):
+    return RULES[rule_name].fn(model, params, theta_i, ((xa, wa), (xb, wb)), terms)
+
+
+def integrate_tiled(model, params, theta_i, rule: str, order: int, terms: tuple[str, ...]):
+    """:func:`integrate_fixed` through one compiled kernel for every order (not traceable).
+
+    The two node sets of ``rule`` at ``order`` are cut into tiles of :data:`TILE` × :data:`TILE`
+    nodes; one jitted kernel, whose nodes are data, sums each tile, so climbing the order ladder
+    compiles nothing new (DESIGN §9; issue: compile once). A 1-D batch (parameters scalar or of
+    its length) is cut into power-of-two chunks of at most ``MAX_NODES_PER_CHUNK`` evaluations per
+    tile. Not differentiable through ``order``; the fit's traced bound uses
+    :func:`integrate_fixed`.
+    """
+    rr = RULES[rule]
+    ti = jnp.asarray(theta_i)
+    terms = tuple(terms)
+    if ti.ndim != 1 or any(jnp.ndim(v) not in (0, 1) or (jnp.ndim(v) == 1 and jnp.shape(v) != ti.shape)
+                           for v in params.values()):
+        return integrate_fixed(model, params, ti, rule, order, terms)
+    (xa, wa), (xb, wb) = rr.nodes_at(model, int(order))
+    ta, tb = _tiles(xa, wa), _tiles(xb, wb)
+    n = ti.shape[0]
+    per_tile = max(1, node_count(model, rule, TILE) if terms != ("lambertian",) else 1)
+    chunk = max(1, MAX_NODES_PER_CHUNK // per_tile)
+    chunk = min(n, 1 << (chunk.bit_length() - 1))
+    parts = []
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        sl = slice(start, stop)
+        p = {k: (v[sl] if jnp.ndim(v) == 1 else v) for k, v in params.items()}
+        acc = 0.0
+        for xa_t, wa_t in zip(*ta):
+            for xb_t, wb_t in zip(*tb):
+                acc = acc + _tile_jit(model, rule, p, ti[sl], xa_t, wa_t, xb_t, wb_t, terms)
+        parts.append(acc)
+    return parts[0] if len(parts) == 1 else jnp.concatenate(parts, 0)
