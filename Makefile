@@ -38,6 +38,7 @@ bench: $(TSTAMP)
 	$(BIN)/python benchmarks/scaling.py
 	$(BIN)/python benchmarks/loaders.py
 	$(BIN)/python benchmarks/scene.py
+	$(BIN)/python benchmarks/calibration.py
 	$(BIN)/python benchmarks/stability_sweep.py
 	$(BIN)/python benchmarks/batch.py
 	$(BIN)/python benchmarks/fit.py

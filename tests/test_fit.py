@@ -65,20 +65,7 @@ def test_inject_recover_map_within_two_sigma(case, truth, priors):
         assert abs(x_map[i] - truth[e.param]) < 2 * sd[i], (e.label, x_map[i], truth[e.param], sd[i])
 
 
-def test_credible_intervals_are_calibrated_over_50_datasets():
-    """90% central credible intervals cover the truth for 80-97% of (dataset, parameter) pairs."""
-    rng = np.random.default_rng(2026)
-    obj, model = _objective(PAINT, PAINT_TRUTH, PAINT_PRIORS, rng)
-    hits = []
-    for k in range(50):
-        table = synthetic_table(model, PAINT_TRUTH, 0.6328, rng, elements=ELEMENTS)
-        o = obj.with_data(fit_data(table))
-        _, X = _posterior(o, seed=k, steps=800)
-        lo, hi = np.quantile(X, [0.05, 0.95], axis=0)
-        truth = np.array([PAINT_TRUTH[e.param] for e in o.space.entries])
-        hits.extend((lo <= truth) & (truth <= hi))
-    coverage = np.mean(hits)
-    assert 0.80 <= coverage <= 0.97, coverage
+# the calibration of credible intervals over 50 data sets is benchmarks/calibration.py (minutes)
 
 
 def test_zero_likelihood_returns_the_prior():
