@@ -26,7 +26,10 @@ QUICK = {"report": {"enabled": False}, "scenes": [],
          "fit": {"sampler": {"max_steps": 60, "check_every": 30, "nwalkers": 12}, "n_check_draws": 1}}
 
 
-def _catalogue(folder: Path, n=6, broken=False, output="out") -> Path:
+N = 4   # materials per catalogue: enough for both workers to run several tasks, few enough to be quick
+
+
+def _catalogue(folder: Path, n=N, broken=False, output="out") -> Path:
     mats = [{"config": str(FAST), "name": f"m{i}", "overrides": {"seed": i}} for i in range(1, n + 1)]
     mats[-1]["overrides"]["parameters"] = {"rho_L": {"prior": "uniform", "lower": 0.05, "upper": 0.95}}
     if broken:   # a valid run file that fails at run time: scene 'bogus' lies outside the data
@@ -43,7 +46,7 @@ def _quiet(*a):
 
 @pytest.fixture(scope="module")
 def batches(tmp_path_factory):
-    """The same catalogue (6 materials + 1 broken) run serially and on 2 Dask workers."""
+    """The same catalogue (N materials + 1 broken) run serially and on 2 Dask workers."""
     folder = tmp_path_factory.mktemp("batch")
     path = _catalogue(folder, broken=True)
     serial = run_batch(load_catalogue(path, output=folder / "serial"), serial=True, progress=False,
@@ -61,15 +64,15 @@ def test_two_workers_reproduce_the_serial_run(batches):
     _, _, serial, parallel = batches
     assert parallel["engine"]["workers"] == 2 and not parallel["engine"]["serial"]
     s, p = _by_name(serial), _by_name(parallel)
-    assert set(s) == set(p) == {f"m{i}" for i in range(1, 7)} | {"broken"}
-    for name in (f"m{i}" for i in range(1, 7)):
+    assert set(s) == set(p) == {f"m{i}" for i in range(1, N + 1)} | {"broken"}
+    for name in (f"m{i}" for i in range(1, N + 1)):
         assert s[name]["status"] == p[name]["status"] == "done"
         assert s[name]["key"] == p[name]["key"]
         assert s[name]["map_params"] == p[name]["map_params"], name          # same seeds: identical
         assert s[name]["worst"] == p[name]["worst"], name
         assert s[name]["draw_pass_fraction"] == p[name]["draw_pass_fraction"]
     # the seeds differ between materials, so identical results would mean the overrides were lost
-    assert s["m1"]["map_params"] != s["m6"]["map_params"]
+    assert s["m1"]["map_params"] != s[f"m{N}"]["map_params"]
     pids = {r["pid"] for r in p.values() if r["status"] == "done"}
     assert len(pids) == 2 and os.getpid() not in pids                       # both workers ran tasks
 
@@ -80,12 +83,12 @@ def test_failing_material_is_reported_and_does_not_stop_the_others(batches):
     assert rec["status"] == "failed" and "bogus" in rec["error"] and "ConfigError" in rec["error"]
     assert json.loads((Path(rec["folder"]) / FAILED).read_text())["error"] == rec["error"]
     assert not (Path(rec["folder"]) / DONE).exists()
-    assert parallel["counts"] == {"done": 6, "cached": 0, "failed": 1, "passed": 6}
+    assert parallel["counts"] == {"done": N, "cached": 0, "failed": 1, "passed": N}
     csv = (folder / "dask" / "catalogue.csv").read_text().splitlines()
-    assert len(csv) == 8 and csv[0].startswith("material,status,verdict")
+    assert len(csv) == N + 2 and csv[0].startswith("material,status,verdict")
     assert any(line.startswith("broken,failed,") and "bogus" in line for line in csv)
     html = (folder / "dask" / "catalogue.html").read_text()
-    assert html.count('<tr class="done">') == 6 and html.count('<tr class="failed">') == 1
+    assert html.count('<tr class="done">') == N and html.count('<tr class="failed">') == 1
 
 
 def test_rerun_skips_finished_and_retries_failed(batches):
@@ -95,7 +98,7 @@ def test_rerun_skips_finished_and_retries_failed(batches):
     again = run_batch(load_catalogue(path, output=folder / "dask"), serial=True, progress=False,
                       echo=_quiet, cache_dir=CACHE)
     st = {r["name"]: r["status"] for r in again["materials"]}
-    assert st == {**{f"m{i}": "cached" for i in range(1, 7)}, "broken": "failed"}
+    assert st == {**{f"m{i}": "cached" for i in range(1, N + 1)}, "broken": "failed"}
     assert _by_name(again)["broken"]["timings"]["task_s"] > 0                # it was retried
     assert {k: (p.stat().st_mtime_ns, p.read_bytes()) for k, p in done_files.items()} == before
 
@@ -162,7 +165,7 @@ def test_killed_worker_task_is_retried_and_nothing_is_lost(tmp_path):
         th.join(timeout=600)
     assert killed, "no task was seen running"
     summary = box["summary"]
-    assert summary["counts"] == {"done": 6, "cached": 0, "failed": 0, "passed": 6}
+    assert summary["counts"] == {"done": N, "cached": 0, "failed": 0, "passed": N}
     for m in cat.materials:
         rec = json.loads((m.folder / DONE).read_text())
         assert rec["key"] == m.key and rec["status"] == "done"

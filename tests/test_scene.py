@@ -2,7 +2,7 @@
 validation, files.
 
 Speed: every table uses TABLE_NODES ≤ 128 θ nodes and a fixed quadrature ORDER, so each model
-compiles its integral once (one 128-wide batch bucket) and direct comparisons at ≤ 128 angles reuse
+compiles its integral once per batch bucket (16 or 128 wide) and direct comparisons at ≤ 128 angles reuse
 that compilation.
 """
 

@@ -155,16 +155,25 @@ def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rt
     return res
 
 
-MIN_BUCKET = 128  # one bucket for single angles, local refinements and 1-λ grids: compile once
+MIN_BUCKET = 16   # the smallest batch: a lab angle, a few points still climbing the ladder
+BUCKET_STEP = 8   # batch sizes 16, 128, 1024, …: few compilations, at most 8× padding
+
+
+def bucket_size(size: int) -> int:
+    """The batch size that ``size`` points are padded to: MIN_BUCKET · BUCKET_STEPᵏ ≥ size."""
+    b = MIN_BUCKET
+    while b < size:
+        b *= BUCKET_STEP
+    return b
 
 
 def _bucket(ti, p, shape):
-    """Flatten the batch and pad it to a power-of-two bucket (≥ MIN_BUCKET) so that repeated calls
-    with different batch sizes reuse compiled kernels (DESIGN §9: static shapes): the suitability
-    tests' single lab angle, 41-point local refinements and 92-angle grids share one compilation
-    per order. Scalar parameters stay scalars; padding repeats the last element."""
+    """Flatten the batch and pad it to a :func:`bucket_size` so that repeated calls with
+    different batch sizes reuse compiled kernels (DESIGN §9: static shapes): single lab angles
+    share one compilation, 41-point local refinements and 92-angle grids another. Scalar
+    parameters stay scalars; padding repeats the last element."""
     size = int(np.prod(shape)) if shape else 1
-    bucket = max(MIN_BUCKET, 1 << (size - 1).bit_length())
+    bucket = bucket_size(size)
 
     def flat(a):
         a = jnp.reshape(jnp.broadcast_to(a, shape), (size,))
@@ -233,12 +242,12 @@ def _ladder(model, p, ti, closed, semi_err, rtol, atol, rule_name, terms, seq, s
 
 
 def _gather(ti, p, idx, n):
-    """The batch restricted to ``idx``, padded (last element repeated) to a power-of-two bucket
-    ≥ :data:`MIN_BUCKET`; returns (θi, params, number of real points)."""
+    """The batch restricted to ``idx``, padded (last element repeated) to a :func:`bucket_size`;
+    returns (θi, params, number of real points)."""
     m = int(idx.size)
     if m == n:
         return ti, p, m
-    bucket = max(MIN_BUCKET, 1 << (m - 1).bit_length())
+    bucket = bucket_size(m)
     take = np.concatenate([idx, np.full(bucket - m, idx[-1])])
     return (jnp.asarray(ti)[take],
             {k: (v if jnp.ndim(v) == 0 else jnp.asarray(v)[take]) for k, v in p.items()}, m)
