@@ -1,6 +1,6 @@
 """JAX configuration helpers. Nothing here runs at import time."""
 
-__all__ = ["enable_x64", "enable_compile_cache"]
+__all__ = ["enable_x64", "enable_compile_cache", "compile_stats"]
 
 
 def enable_x64() -> None:
@@ -43,3 +43,36 @@ def enable_compile_cache(path=None, min_compile_seconds=0.5) -> str:
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_seconds))
     return str(path)
+
+
+# running totals of JAX compilation in this process, fed by jax.monitoring (registered on first use)
+_STATS = {"compiles": 0, "compile_s": 0.0, "cache_hits": 0, "trace_s": 0.0}
+_LISTENING = []
+
+
+def _on_duration(event, seconds, **_):
+    if event == "/jax/core/compile/backend_compile_duration":
+        _STATS["compiles"] += 1
+        _STATS["compile_s"] += float(seconds)
+    elif event in ("/jax/core/compile/jaxpr_trace_duration",
+                   "/jax/core/compile/jaxpr_to_mlir_module_duration"):
+        _STATS["trace_s"] += float(seconds)
+
+
+def _on_event(event, **_):
+    if event == "/jax/compilation_cache/cache_hits":
+        _STATS["cache_hits"] += 1
+
+
+def compile_stats() -> dict:
+    """Totals since the first call: XLA compilations (``compiles``, ``compile_s``), kernels
+    loaded from the persistent cache instead (``cache_hits``) and tracing/lowering time
+    (``trace_s``). The first call registers the :mod:`jax.monitoring` listeners; differences of
+    two calls count what happened between them."""
+    if not _LISTENING:
+        import jax.monitoring
+
+        jax.monitoring.register_event_duration_secs_listener(_on_duration)
+        jax.monitoring.register_event_listener(_on_event)
+        _LISTENING.append(True)
+    return dict(_STATS)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ._io_util import folder_lock, remove_partial_files, write_text_atomic
+from ._jax import compile_stats
 from ._json import jsonable
 from .checks.suitability import SuitabilityReport
 from .config import dump_config, load_config, resolve
@@ -49,22 +50,41 @@ __all__ = ["run", "check_run", "RunInputs", "preflight", "RunPlan", "SpectralCho
 
 
 class StepTimer:
-    """Wall time of named steps: ``with timer("fit"): ...`` records ``fit_s``."""
+    """Wall time of named steps: ``with timer("fit"): ...`` records ``fit_s``, and the JAX
+    compilations each step caused (:func:`~pbrdf_fit._jax.compile_stats`) in ``compilation``."""
 
     def __init__(self):
         self.t0 = time.perf_counter()
         self.seconds: dict[str, float] = {}
+        self.start = compile_stats()
+        self.compilation: dict[str, dict] = {}
 
     @contextlib.contextmanager
     def __call__(self, name):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), compile_stats()
         try:
             yield
         finally:
             self.seconds[f"{name}_s"] = time.perf_counter() - t
+            self.compilation[name] = _delta(compile_stats(), c)
 
     def total(self) -> float:
         return time.perf_counter() - self.t0
+
+    def compile_record(self) -> dict:
+        """Per step and in all: compilations, their seconds, persistent-cache hits, tracing."""
+        return {"total": _delta(compile_stats(), self.start), "steps": dict(self.compilation),
+                "persistent_cache": _cache_dir()}
+
+
+def _delta(now, before):
+    return {k: now[k] - before[k] for k in now}
+
+
+def _cache_dir():
+    import jax
+
+    return jax.config.jax_compilation_cache_dir or None
 
 
 @dataclass(frozen=True)
@@ -355,6 +375,10 @@ def _table(summary) -> str:
     t = summary["timings"]
     steps = [(k[:-2], v) for k, v in t.items() if k.endswith("_s") and isinstance(v, (int, float))]
     lines.append("time (s): " + ", ".join(f"{k} {v:.1f}" for k, v in steps))
+    c = (summary.get("compilation") or {}).get("total")
+    if c:
+        lines.append(f"JAX: {c['compiles']} compilations ({c['compile_s']:.1f} s), "
+                     f"{c['cache_hits']} loaded from the persistent cache")
     files = list((summary.get("exported") or {}).values())
     if summary.get("report"):
         files.append(summary["report"]["path"])
@@ -461,6 +485,7 @@ def _steps(cfg, plan, tables, sd, out, timer, progress, echo) -> dict:
                                              scenes, out, progress)
         summary["timings"].update(report_s=timer.seconds["report_s"], total_s=timer.total())
         echo(f"[{cfg['name']}] report: {summary['report']['path']}")
+    summary["compilation"] = timer.compile_record()
     write_text_atomic(out / "summary.json", json.dumps(jsonable(summary), indent=1) + "\n")
     echo(report.summary())
     echo(_table(summary))

@@ -32,6 +32,9 @@ def test_run_end_to_end_and_again_from_the_resolved_config(tmp_path, fast_run):
         assert (out / name).is_file(), name
     assert not list(out.glob("*.tmp*")) and not list(out.glob(".*"))
     assert s1["exit_code"] == 0 and s1["passed"] and s1["approach"] in ("I", "II", "III")
+    comp = s1["compilation"]                     # every JAX compilation counted, per step
+    assert {"load", "fit", "spectral"} <= set(comp["steps"])
+    assert comp["total"]["compiles"] >= sum(st["compiles"] for st in comp["steps"].values()) >= 0
     again = load_config(out / "resolved_config.yaml")
     again["output"] = str(tmp_path / "b")
     s2 = run(again, progress=False, echo=lambda *a: None)
@@ -40,6 +43,21 @@ def test_run_end_to_end_and_again_from_the_resolved_config(tmp_path, fast_run):
     j2 = json.loads((tmp_path / "b" / "fast_diffuse.json").read_text())
     assert j1["interpolation"] == j2["interpolation"]
     assert "restored" not in s2.get("map_termination", "")  # a new folder: nothing to restore
+
+
+def test_compile_stats_count_each_new_compilation():
+    import jax
+    import jax.numpy as jnp
+
+    from pbrdf_fit._jax import compile_stats
+
+    x = jnp.arange(7.0).block_until_ready()      # (creating the input compiles too)
+    before = compile_stats()
+    jax.jit(lambda x: x * 3.0 + 1.0)(x).block_until_ready()
+    mid = compile_stats()
+    assert mid["compiles"] == before["compiles"] + 1 and mid["compile_s"] > before["compile_s"]
+    jax.jit(lambda x: x * 3.0 + 1.0)  # defined, never called: nothing compiles
+    assert compile_stats()["compiles"] == mid["compiles"]
 
 
 def test_export_and_check_verbs_on_a_finished_run(tmp_path, fast_run, capsys):
