@@ -27,7 +27,8 @@ demo: $(STAMP)
 
 test: $(TSTAMP)
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	@# one pytest worker per core (pytest-xdist), whole files per worker (module fixtures run once)
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 bench: $(TSTAMP)
 	@# every benchmark, then reports/performance.md from their JSON (1.5-2 h on 2 cores)

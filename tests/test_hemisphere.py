@@ -135,27 +135,11 @@ def test_batched_over_theta_wavelength_and_parameters():
     th = np.radians([0.0, 45.0, 80.0])[:, None]
     wl = np.array([0.4, 0.6])[None, :]
     p = dict(n=np.array([1.4, 1.6]), k=0.0, sigma=0.2, rho_L=0.3)
-    r, err = pf.hemispherical_reflectance(m, p, th, wl, rtol=1e-11)
+    # one fixed order for both: batching must not change the arithmetic (agreement to round-off)
+    r, err = pf.hemispherical_reflectance(m, p, th, wl, order=64)
     assert np.shape(r) == (3, 2, 4) and np.shape(err) == (3, 2, 4)
-    r1, _ = pf.hemispherical_reflectance(m, dict(p, n=1.6), th[2, 0], rtol=1e-11)
-    assert abs(float(np.asarray(r)[2, 1, 0]) - float(np.asarray(r1)[0])) < 1e-9
-
-
-def test_gradients_of_dhr_are_finite_and_match_differences():
-    m = pf.model("priest_germer_shadowed", bulk=("lambertian", "volume"))
-    th = jnp.radians(jnp.array([0.0, 60.0, 89.0]))
-
-    def f(sigma, n):
-        p = dict(n=n, k=jnp.asarray(0.0), sigma=sigma, rho_L=jnp.asarray(0.3),
-                 rho_V=jnp.asarray(0.01))
-        return jnp.sum(first_row_fixed(m, p, th, order=48)[..., 0])
-
-    g = jax.grad(f, argnums=(0, 1))(jnp.asarray(0.1), jnp.asarray(1.5))
-    assert all(np.isfinite(float(x)) for x in g)
-    h = 1e-6
-    fd = (float(f(jnp.asarray(0.1 + h), jnp.asarray(1.5))) -
-          float(f(jnp.asarray(0.1 - h), jnp.asarray(1.5)))) / (2 * h)
-    assert abs(float(g[0]) - fd) < 1e-5 * max(1.0, abs(fd))
+    r1, _ = pf.hemispherical_reflectance(m, dict(p, n=1.6), th[2, 0], order=64)
+    assert abs(float(np.asarray(r)[2, 1, 0]) - float(np.asarray(r1)[0])) < 1e-13
 
 
 def test_polarized_bound_formula():
@@ -189,5 +173,12 @@ def test_dhr_gradients_finite_for_every_preset(preset):
     def f(p):
         return jnp.sum(first_row_fixed(m, p, th, order=8)[..., :2])
 
-    g = jax.grad(f)({k: jnp.asarray(v) for k, v in params_for(m).items()})
+    p0 = {k: jnp.asarray(v) for k, v in params_for(m).items()}
+    g = jax.grad(f)(p0)
     assert all(np.isfinite(float(v)) for v in g.values()), g
+    # and they are the derivatives: central differences of the same rule (interior parameters)
+    h = 1e-6
+    for k in ("n", "sigma", "alpha", "g"):
+        if k in p0:
+            fd = (float(f({**p0, k: p0[k] + h})) - float(f({**p0, k: p0[k] - h}))) / (2 * h)
+            assert abs(float(g[k]) - fd) < 1e-5 * max(1.0, abs(fd)), (k, float(g[k]), fd)
