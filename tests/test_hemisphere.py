@@ -182,3 +182,26 @@ def test_dhr_gradients_finite_for_every_preset(preset):
         if k in p0:
             fd = (float(f({**p0, k: p0[k] + h})) - float(f({**p0, k: p0[k] - h}))) / (2 * h)
             assert abs(float(g[k]) - fd) < 1e-5 * max(1.0, abs(fd)), (k, float(g[k]), fd)
+
+
+@pytest.mark.parametrize("preset,params", [
+    ("priest_germer_shadowed", dict(n=1.5, k=0.0, sigma=0.1, rho_L=0.3)),   # V-groove: 4 φ panels
+    ("ggx_smith", dict(n=1.2, k=7.0, alpha=0.3)),
+])
+def test_every_order_runs_through_one_compiled_tile_kernel(preset, params):
+    """The adaptive driver's tiles (nodes as data) give the fixed-order rule to round-off, and
+    climbing the order ladder compiles nothing after the first order (issue: compile once)."""
+    from pbrdf_fit._jax import compile_stats
+    from pbrdf_fit.hemisphere.quadrature import integrate_fixed, integrate_tiled
+
+    m = pf.model(preset)
+    ti = jnp.radians(jnp.linspace(0.0, 89.9, 16))
+    p = {k: jnp.asarray(v) for k, v in params.items() if k != "rho_L"}
+    integrate_tiled(m, p, ti, "half_vector", 8, ("specular",)).block_until_ready()
+    before = compile_stats()
+    tiled = {o: np.asarray(integrate_tiled(m, p, ti, "half_vector", o, ("specular",)))
+             for o in (16, 32, 64)}
+    assert compile_stats()["compiles"] == before["compiles"]
+    for o, t in tiled.items():
+        ref = np.asarray(integrate_fixed(m, p, ti, "half_vector", o, ("specular",)))
+        np.testing.assert_allclose(t, ref, rtol=1e-13, atol=1e-15)

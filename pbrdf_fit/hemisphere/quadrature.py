@@ -338,9 +338,10 @@ def _tiles(x, w, tile=TILE):
     return xp.reshape(-1, tile), wp.reshape(-1, tile)
 
 
-@partial(jax.jit, static_argnums=(0, 1, 8))
-def _tile_jit(model, rule_name, params, theta_i, xa, wa, xb, wb, terms):
-    return RULES[rule_name].fn(model, params, theta_i, ((xa, wa), (xb, wb)), terms)
+@partial(jax.jit, static_argnums=(0, 1, 9))
+def _tile_jit(model, rule_name, acc, params, theta_i, xa, wa, xb, wb, terms):
+    """``acc`` plus one tile's sum (the accumulation inside the kernel: no other op compiles)."""
+    return acc + RULES[rule_name].fn(model, params, theta_i, ((xa, wa), (xb, wb)), terms)
 
 
 def integrate_tiled(model, params, theta_i, rule: str, order: int, terms: tuple[str, ...]):
@@ -370,9 +371,9 @@ def integrate_tiled(model, params, theta_i, rule: str, order: int, terms: tuple[
         stop = min(start + chunk, n)
         sl = slice(start, stop)
         p = {k: (v[sl] if jnp.ndim(v) == 1 else v) for k, v in params.items()}
-        acc = 0.0
+        acc = np.zeros((stop - start, 4))
         for xa_t, wa_t in zip(*ta):
             for xb_t, wb_t in zip(*tb):
-                acc = acc + _tile_jit(model, rule, p, ti[sl], xa_t, wa_t, xb_t, wb_t, terms)
+                acc = _tile_jit(model, rule, acc, p, ti[sl], xa_t, wa_t, xb_t, wb_t, terms)
         parts.append(acc)
     return parts[0] if len(parts) == 1 else jnp.concatenate(parts, 0)
