@@ -135,10 +135,13 @@ def main(argv=None):
     random = pf.load_goniometer(NIST / "PTFE.data.random.csv")
     doc = {"machine": f"{platform.node()} {platform.machine()} ({platform.processor() or 'cpu'})",
            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "cases": []}
+    if OUT.is_file():      # cases of earlier runs stay unless this run redoes them
+        doc["cases"] = json.loads(OUT.read_text())["cases"]
     for name in args.models.split(","):
         for wl in (float(x) for x in args.lines.split(",")):
             case = run_case(name, wl, table, random)
-            doc["cases"].append(case)
+            doc["cases"] = [c for c in doc["cases"]
+                            if (c["model"], c["wavelength_um"]) != (name, wl)] + [case]
             print(json.dumps({k: case[k] for k in ("model", "wavelength_um", "rms_log_f00_held_out",
                                                    "rms_elements_held_out", "T2", "T3",
                                                    "indices_in_literature_range", "seconds")}),

@@ -300,3 +300,26 @@ def test_polarization_structure_matches_scatmech_live(rng):
     ref = sc.scatmech_brdf(case, g)
     F = np.asarray(pf.mueller_brdf(BULK, dict(n_b=1.5, omega_b=0.9, g_hg=0.5), *g.T))
     np.testing.assert_allclose(_normalized(F), _normalized(ref), atol=1e-9)
+
+
+def test_fit_computes_escape_integrals_once_per_distinct_angle():
+    """The likelihood evaluates the term's per-direction factor at the data's distinct angles and
+    gathers it per row: the prediction equals the plain model evaluation at every row."""
+    from fit_cases import synthetic_table
+    from pbrdf_fit.fit import prepare
+
+    m = pf.model("ggx_smith", bulk=("subsurface_hg",))
+    truth = dict(n=1.35, k=0.0, alpha=0.3, n_b=1.4, omega_b=0.97, g_hg=0.5)
+    geo = np.array([(ti, tr, ph) for ti in (10.0, 40.0, 70.0) for tr in (0.0, 20.0, 40.0, 60.0, 80.0)
+                    for ph in (0.0, 90.0, 180.0)])
+    table = synthetic_table(m, truth, 0.532, np.random.default_rng(1), geo=geo, rel=0.01)
+    priors = {k: {"prior": "uniform", "lower": lo, "upper": hi} for k, (lo, hi) in
+              dict(n=(1.0001, 2.5), k=(0.0, 0.5), alpha=(0.01, 2.0), n_b=(1.0001, 2.5),
+                   omega_b=(0.0, 1.0), g_hg=(-0.95, 0.95)).items()}
+    obj = prepare(table, m, priors, likelihood={"dhr": "none", "bound": False})
+    assert obj.arrays["theta_unique"].size == 7        # {10, 40, 70} ∪ {0, 20, 40, 60, 80} degrees
+    u = obj.space.to_u([truth[e.param] for e in obj.space.entries])
+    f, _ = obj._predict(u, obj.arrays)
+    ti, tr, ph = np.radians(geo.T)
+    ref = np.asarray(pf.mueller_brdf(m, truth, ti, tr, ph, 0.532))[:, 0, 0]
+    np.testing.assert_allclose(np.asarray(f), ref, rtol=1e-12)

@@ -141,7 +141,14 @@ def _grouped_geometry(data: FitData) -> dict:
         for k, src in (("g_theta_i", data.theta_i), ("g_theta_r", data.theta_r), ("g_phi", data.phi)):
             v = np.asarray(src, float)[rows]
             out[k][j] = np.concatenate([v, np.full(R - rows.size, v[0] if rows.size else 0.0)])
-    return {**{k: jnp.asarray(v) for k, v in out.items()}, "row_pos": jnp.asarray(pos)}
+    # the distinct angles of the data (θi and θr together) and each slot's index into them: terms
+    # with an ``angle_part`` compute it once per distinct angle and wavelength, not per row
+    theta_u, inv = np.unique(np.concatenate([out["g_theta_i"].ravel(), out["g_theta_r"].ravel()]),
+                             return_inverse=True)
+    n = out["g_theta_i"].size
+    return {**{k: jnp.asarray(v) for k, v in out.items()}, "row_pos": jnp.asarray(pos),
+            "theta_unique": jnp.asarray(theta_u),
+            "g_ui": jnp.asarray(inv[:n].reshape(nl, R)), "g_ur": jnp.asarray(inv[n:].reshape(nl, R))}
 
 
 def data_arrays(data: FitData) -> dict:
@@ -214,7 +221,15 @@ class Objective:
             prow = {k: v[a["wl_index"]] for k, v in p.items()}
             return self.model.components(prow, a["theta_i"], a["theta_r"], a["phi"])
         pw = {k: jnp.asarray(v)[:, None] for k, v in p.items()}
-        comps = self.model.components(pw, a["g_theta_i"], a["g_theta_r"], a["g_phi"])
+        parts = {}
+        for t in self.model.terms:
+            if hasattr(t, "angle_part"):      # per (wavelength, distinct angle), then gathered
+                table = t.angle_part(pw, a["theta_unique"][None, :])
+                parts[t.name] = tuple(
+                    tuple(jnp.take_along_axis(jnp.broadcast_to(v, (a[idx].shape[0], v.shape[-1])),
+                                              a[idx], axis=1) for v in table)
+                    for idx in ("g_ui", "g_ur"))
+        comps = self.model.components(pw, a["g_theta_i"], a["g_theta_r"], a["g_phi"], parts=parts)
         shape = a["g_theta_i"].shape
         return {key: jnp.broadcast_to(v, shape).reshape(-1)[a["row_pos"]] for key, v in comps.items()}
 

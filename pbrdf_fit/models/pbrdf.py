@@ -89,14 +89,21 @@ class Model:
                          f"{[t.name for t in self.terms]}")
 
     # -- pure kernels (no validation; jittable, differentiable) ---------------------------------
-    def components(self, params, theta_i, theta_r, phi, terms: tuple[str, ...] | None = None):
-        """Sparse Mueller elements {(i, j): array} summed over ``terms`` (default: all)."""
+    def components(self, params, theta_i, theta_r, phi, terms: tuple[str, ...] | None = None,
+                   parts: dict | None = None):
+        """Sparse Mueller elements {(i, j): array} summed over ``terms`` (default: all).
+
+        ``parts``: {term name: (part at θi, part at θr)} of terms with an ``angle_part`` method,
+        computed by the caller (once per distinct angle of a data set); the same values the term
+        would compute itself."""
         g = geometry(theta_i, theta_r, phi)
         total: dict = {}
         for t in self.terms:
             if terms is not None and t.name not in terms:
                 continue
-            for key, val in t.components(g, params).items():
+            given = (parts or {}).get(t.name)
+            comps = t.components(g, params) if given is None else t.components(g, params, given)
+            for key, val in comps.items():
                 total[key] = total[key] + val if key in total else val
         return total
 

@@ -327,9 +327,20 @@ class SubsurfaceHG(Term):
                       doc="Henyey–Greenstein asymmetry ⟨cos Θ⟩ of the bulk (> 0 forward)"),
         )
 
-    def kernel_parts(self, g: Geometry, p: dict):
+    def angle_part(self, p: dict, theta):
+        """(M, q) of one direction θ (radians): the costly per-direction factor of the kernel
+        (escape integrals at the internal cosine). A fit whose data repeat few distinct angles
+        computes it once per distinct angle and passes it to :meth:`components` as ``parts``."""
+        n, om, gg = p["n_b"], p["omega_b"], p["g_hg"]
+        s = jnp.sin(theta)
+        mu = sqrt0(1.0 - s * s / (n * n))
+        Mbar, m_T, _, _, _ = internal_kernel_parts(n, om, gg, self.order)
+        return first_pass(n, om, gg, mu, self.order, Mbar, m_T)
+
+    def kernel_parts(self, g: Geometry, p: dict, parts=None):
         """(K_ss, K_ms, K_fb) of the module docstring (internal kernels, sr⁻¹) and the cosines
-        (c_i, μi', c_r, μr')."""
+        (c_i, μi', c_r, μr'). ``parts``: ((M, q) at θi, (M, q) at θr) from :meth:`angle_part`,
+        computed elsewhere (the same values; saves the escape integrals per row)."""
         n, om, gg = p["n_b"], p["omega_b"], p["g_hg"]
         n2 = n * n
         ci, cr = jnp.maximum(g.ci, 0.0), jnp.maximum(g.cr, 0.0)
@@ -338,8 +349,12 @@ class SubsurfaceHG(Term):
         cos_t = g.si * g.sr * g.cp / n2 - mi * mr
         k_ss = om * hg_phase(gg, cos_t) / (4.0 * _PI * jnp.maximum(mi + mr, COS_FLOOR))
         Mbar, m_T, Abar, a_T, q_T = internal_kernel_parts(n, om, gg, self.order)
-        M2, q2 = first_pass(n, om, gg, jnp.stack(jnp.broadcast_arrays(mi, mr)), self.order,
-                            Mbar, m_T)
+        if parts is None:
+            M2, q2 = first_pass(n, om, gg, jnp.stack(jnp.broadcast_arrays(mi, mr)), self.order,
+                                Mbar, m_T)
+        else:
+            (Mi, qi), (Mr, qr) = parts
+            M2, q2 = (Mi, Mr), (qi, qr)
         k_ms = ratio0(M2[0] * M2[1], _PI * Mbar)
         k_fb = ratio0(q2[0] * q2[1], q_T) * loop_escape(Abar, a_T)
         return (k_ss, k_ms, k_fb), (ci, mi, cr, mr)
@@ -353,6 +368,6 @@ class SubsurfaceHG(Term):
         return {(0, 0): K * tr0 * ti0, (0, 1): K * tr0 * ti1,
                 (1, 0): K * tr1 * ti0, (1, 1): K * tr1 * ti1}
 
-    def components(self, g: Geometry, p: dict) -> dict:
-        (k_ss, k_ms, k_fb), cosines = self.kernel_parts(g, p)
+    def components(self, g: Geometry, p: dict, parts=None) -> dict:
+        (k_ss, k_ms, k_fb), cosines = self.kernel_parts(g, p, parts)
         return self.transmitted(k_ss + k_ms + k_fb, cosines, p["n_b"])
