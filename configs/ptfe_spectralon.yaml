@@ -11,7 +11,7 @@ seed: 0
 data:
   goniometer: [../../shared/data/nist_ptfe_mueller_brdf/PTFE.data.csv]
   dhr: {path: ../../shared/data/spectralon_dhr/Spectralon_Num4.txt, format: two-column,
-        wavelength_unit: nm, theta_i_deg: 8, specular_included: true}
+        wavelength_unit: nm, value_unit: fraction, theta_i_deg: 8, specular_included: true}
 model:
   preset: priest_germer_shadowed
   options: {bulk: [polarized_bulk]}

@@ -213,12 +213,12 @@ def test_interrupted_run_leaves_no_material_and_resumes(tmp_path):
 
 @pytest.mark.parametrize("path", sorted((ROOT / "configs").glob("*.yaml")), ids=lambda p: p.name)
 def test_every_shipped_config_validates_and_passes_preflight(path, request):
-    """The ready runs (sample data and the NIST PTFE + Spectralon real data) are valid as shipped."""
-    from pbrdf_fit.run import preflight
+    """The ready runs (sample data and the NIST PTFE + Spectralon real data) are valid as shipped:
+    everything `pbrdf-fit validate` checks (schema, declarations and the data files themselves)."""
+    from pbrdf_fit.run import check_run
 
     if "shared/data" in path.read_text():
         request.getfixturevalue("shared_data")      # skips in a checkout without ../shared
 
-    cfg = load_config(path)
-    preflight(cfg)
-    assert cfg["name"] == path.stem
+    inputs = check_run(path)
+    assert inputs.cfg["name"] == path.stem

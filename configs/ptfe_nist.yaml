@@ -1,0 +1,42 @@
+# NIST sintered PTFE (issue #19): the recommended physical model for the full Mueller BRDF at all
+# four laser lines (0.351, 0.532, 0.633, 1.064 µm). Needs ../shared/data beside the project.
+#
+# Model: a rough GGX facet surface (index n, k; Smith shadowing) over a forward-scattering
+# Henyey–Greenstein half-space with its own bulk index n_b (subsurface_hg: exact single scattering
+# plus a similarity/H-function multiple-scattering part, Fresnel transmission in and out at n_b).
+# The facet and volume lobes no longer share one index. The physical bound r0 + |r⃗| ≤ 1 is
+# enforced on the continuum of θ (the exchange loop adds the worst angles until the accurate
+# T2/T3 pass). Fidelity against NIST's held-out data and the baseline model:
+# reports/fidelity.md (benchmarks/ptfe_fidelity.py).
+#
+# The Spectralon sphere spectrum (the maker's 8°/hemispherical calibration; sintered PTFE, the same
+# material family but not the same sample) is the T1 reference and gives the spectral gains; it is
+# not fitted (dhr: none), so T1 reports the real disagreement between the two samples.
+# T0: PTFE's literature index, n 1.30–1.38 (visible to near IR), k ≤ 1e-3, for the surface n, k.
+# MAP-only profile; sampler: {...} adds the posterior (several minutes per wavelength).
+name: ptfe_nist
+output: ../reports/runs/ptfe_nist
+seed: 0
+data:
+  goniometer: [../../shared/data/nist_ptfe_mueller_brdf/PTFE.data.csv]
+  held_out: [../../shared/data/nist_ptfe_mueller_brdf/PTFE.data.random.csv]
+  dhr: {path: ../../shared/data/spectralon_dhr/Spectralon_Num4.txt, format: two-column,
+        wavelength_unit: nm, value_unit: fraction, theta_i_deg: 8, specular_included: true}
+model:
+  preset: ggx_smith
+  options: {bulk: [subsurface_hg]}
+parameters:
+  n: {prior: uniform, lower: 1.0001, upper: 2.5}
+  k: {prior: uniform, lower: 0.0, upper: 0.5}
+  alpha: {prior: log_uniform, lower: 0.01, upper: 2.0}
+  n_b: {prior: uniform, lower: 1.0001, upper: 2.5}
+  omega_b: {prior: uniform, lower: 0.0, upper: 1.0}
+  g_hg: {prior: uniform, lower: -0.95, upper: 0.95}
+fit:
+  likelihood: {dhr: none, use_elements: true}
+  optimizer: {n_starts: 4}
+  sampler: false
+  n_check_draws: 0
+spectral: {approach: recommend}
+export: {enabled: true}
+index_literature: {n: [1.30, 1.38], k: [0.0, 0.001]}
