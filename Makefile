@@ -27,8 +27,9 @@ demo: $(STAMP)
 
 test: $(TSTAMP)
 	$(BIN)/ruff check .
-	@# one pytest worker per core (pytest-xdist), whole files per worker (module fixtures run once)
-	$(BIN)/python -m pytest -q -n auto --dist loadfile
+	@# one pytest worker per core (pytest-xdist), whole files per worker (module fixtures run once);
+	@# the 25 slowest tests are listed at the end
+	$(BIN)/python -m pytest -q -n auto --dist loadfile --durations=25
 
 bench: $(TSTAMP)
 	@# every benchmark, then reports/performance.md from their JSON (1.5-2 h on 2 cores)
