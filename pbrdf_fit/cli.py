@@ -105,15 +105,17 @@ def _cmd_init(args) -> int:
                           goniometer=args.goniometer or ["goniometer.csv"], dhr=args.dhr)
     write_text_atomic(path, text)
     print(f"pbrdf-fit init: wrote {path}; edit the data paths and priors, then "
-          f"`pbrdf-fit validate {path}`")
+          f"'pbrdf-fit validate {path}'")
     return 0
 
 
 def _cmd_report(args) -> int:
     from .report import ReportInputs, write_report
+    from .run import run_folder_lock
 
-    inputs = ReportInputs.from_run_folder(args.run)
-    path, info = write_report(inputs, args.out)
+    with run_folder_lock(args.run):
+        inputs = ReportInputs.from_run_folder(args.run)
+        path, info = write_report(inputs, args.out)
     print(f"pbrdf-fit report: wrote {path}"
           + (f" (figures not drawn: {', '.join(info['failed'])})" if info["failed"] else ""))
     return 0

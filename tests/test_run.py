@@ -32,6 +32,8 @@ def test_run_end_to_end_and_again_from_the_resolved_config(tmp_path, fast_run):
         assert (out / name).is_file(), name
     assert not list(out.glob("*.tmp*")) and not list(out.glob(".*"))
     assert s1["exit_code"] == 0 and s1["passed"] and s1["approach"] in ("I", "II", "III")
+    v = s1["versions"]                           # what decided the numbers
+    assert v["pbrdf_fit"] and v["python"] and v["jax"] and v["numpy"] and "arviz" in v
     comp = s1["compilation"]                     # every JAX compilation counted, per step
     assert {"load", "fit", "spectral"} <= set(comp["steps"])
     assert comp["total"]["compiles"] >= sum(st["compiles"] for st in comp["steps"].values()) >= 0
@@ -94,6 +96,8 @@ def test_init_writes_a_valid_commented_starter(tmp_path, capsys):
     dhr = str(ROOT / "data" / "white_paint" / "dhr.txt")
     assert main(["init", str(path), "--preset", "priest_germer_shadowed", "--option",
                  "bulk=[polarized_bulk]", "--goniometer", gonio, "--dhr", dhr]) == 0
+    said = capsys.readouterr().out
+    assert f"'pbrdf-fit validate {path}'" in said and "`" not in said    # plain words, no RST
     cfg = load_config(path)
     assert set(cfg["parameters"]) == {"n", "k", "sigma", "rho_B"}
     assert cfg["model"]["options"] == {"bulk": ["polarized_bulk"]}

@@ -133,3 +133,21 @@ def test_unexpected_error_before_there_is_a_folder_logs_to_a_temporary_one(cfg, 
     log.unlink()
     log.parent.rmdir()
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("verb", ["export", "report"])
+def test_export_and_report_refuse_a_folder_in_use(verb, tmp_path, capsys):
+    """The verbs that read and rewrite a finished run folder take its lock too: while a run holds
+    it they exit 2 naming the holder, before reading anything."""
+    out = tmp_path / "run"
+    out.mkdir()
+    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        (out / LOCK_NAME).write_text(f"{holder.pid}\n")
+        assert main([verb, str(out)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and f"pid {holder.pid}" in err and "in use" in err, err
+        assert sorted(os.listdir(out)) == [LOCK_NAME]
+    finally:
+        holder.kill()
+        holder.wait()

@@ -71,18 +71,25 @@ def _lik(name):
     return getattr(likelihood, name)
 
 
+#: the largest counts a run file may ask for: beyond them a typo (an extra zero or three) would
+#: exhaust memory or run for days instead of failing
+MAX_WALKERS, MAX_STEPS, MAX_STARTS, MAX_EVALS, MAX_ORDER = 100_000, 10_000_000, 10_000, 10**8, 1024
+
 #: ranges a signature cannot say, by function and keyword
 CONSTRAINTS = {
     "sample_posterior": {
-        "nwalkers": Optional(Int(2)), "max_steps": Int(1), "check_every": Int(1),
+        "nwalkers": Optional(Int(2, MAX_WALKERS)), "max_steps": Int(1, MAX_STEPS),
+        "check_every": Int(1, MAX_STEPS),
         "tau_factor": Float(0, lower_open=True), "tau_rtol": Float(0, lower_open=True),
         "r_hat_below": Optional(Float(1.0, lower_open=True)),
-        "init_scale": Float(0, lower_open=True), "moves": Str(_moves, what="emcee move"), "adapt_steps": Int(0),
+        "init_scale": Float(0, lower_open=True), "moves": Str(_moves, what="emcee move"),
+        "adapt_steps": Int(0, MAX_STEPS),
     },
     "find_map": {
-        "start": Optional(List(Float(), min_len=1)), "n_starts": Int(1), "n_screen": Int(0),
+        "start": Optional(List(Float(), min_len=1)), "n_starts": Int(1, MAX_STARTS),
+        "n_screen": Int(0, MAX_EVALS),
         "algorithm": Str(_nlopt_local, what="nlopt local algorithm"), "xtol_rel": Float(0, lower_open=True),
-        "ftol_rel": Float(0), "maxeval": Int(1), "constraint_tol": Float(0, lower_open=True),
+        "ftol_rel": Float(0), "maxeval": Int(1, MAX_EVALS), "constraint_tol": Float(0, lower_open=True),
         "unconstrained_first": Bool(),
     },
     "LikelihoodOptions": {
@@ -90,8 +97,9 @@ CONSTRAINTS = {
         "dhr": Str(lambda: _lik("DHR_MODES")), "nu": Float(0, lower_open=True),
         "dhr_k_sigma": Float(0, lower_open=True),
         "theta_grid_deg": List(Float(0.0, 90.0), min_len=1), "rule": Str(_rules),
-        "dhr_rule": Str(_rules), "order": Int(1), "sampler_order": Int(1), "dhr_order": Int(1),
-        "margin": Float(0), "max_exchange_rounds": Int(0), "tempering": Float(0.0, 1.0),
+        "dhr_rule": Str(_rules), "order": Int(1, MAX_ORDER), "sampler_order": Int(1, MAX_ORDER),
+        "dhr_order": Int(1, MAX_ORDER), "margin": Float(0), "max_exchange_rounds": Int(0, 100),
+        "tempering": Float(0.0, 1.0),
     },
 }
 
