@@ -386,5 +386,15 @@ def test_write_scene_round_trip(facet_none, glossy_emission, tmp_path):
     assert np.all(ep[glossy_emission.dolp_above_one[0]] == MARK_COLOURS["dolp_above_one"])
     assert np.all(ep[glossy_emission.emission_nonpositive[0]]
                   == MARK_COLOURS["emission_nonpositive"])
+    # DoLP through the viridis map on [0, 1]: a low DoLP is a visible colour, not near-black
+    from pbrdf_fit.scene.images import dolp_lut
+
+    lut = dolp_lut()
+    plain = glossy_emission.sphere_mask & ~glossy_emission.dolp_above_one[0] \
+        & ~glossy_emission.emission_nonpositive[0]
+    d = glossy_emission.emission_dolp.max(axis=0)[plain]
+    np.testing.assert_array_equal(ep[plain], lut[np.round(np.clip(d, 0, 1) * 255).astype(int)])
+    assert lut[round(0.28 * 255)].astype(int).sum() > 200 and lut[0].astype(int).sum() < 200
+    assert json.loads(epaths["scene.json"].read_text())["summary"]["dolp_colour_map"] == "viridis on [0, 1]"
     assert "srgb.png" not in epaths                                    # 10 µm has no colour
     assert not any(p.name.startswith(".") for p in (tmp_path / "emission").iterdir())

@@ -6,8 +6,11 @@ Every file is written atomically (a temporary file in the same folder, then ``os
 ``virtual_dhr.png``    grey = DHR/2 (DHR 1 — the ground — is mid-grey, darker below, brighter
                        above; paper Fig. 6), pixels above 1 at any wavelength in magenta; the
                        worst case (max) over the scene's wavelengths
-``emission_dolp.png``  grey = emission DoLP (max over λ), DoLP > 1 in red, e0 ≤ 0 in yellow
-``dolp.png``           DoLP of the rendered Stokes image (max over λ), DoLP > 1 in red
+``emission_dolp.png``  emission DoLP (max over λ) in the viridis colour map on [0, 1] (a DoLP of
+                       0.2 is a clear blue, not near-black as on a grey ramp), DoLP > 1 in red,
+                       e0 ≤ 0 in white
+``dolp.png``           DoLP of the rendered Stokes image (max over λ), viridis on [0, 1], DoLP > 1
+                       in red
 ``s0.png``             band-mean S0 scaled by its largest value
 ``srgb.png``           display sRGB when the scene has visible wavelengths (:func:`.colour.to_srgb`)
 """
@@ -28,7 +31,9 @@ from .png import encode_png, to_uint8
 __all__ = ["write_bytes_atomic", "write_npy_atomic", "write_scene", "MARK_COLOURS"]
 
 MARK_COLOURS = {"above_one": (255, 0, 255), "dolp_above_one": (255, 0, 0),
-                "emission_nonpositive": (255, 255, 0)}
+                "emission_nonpositive": (255, 255, 255)}
+#: the colour map of the DoLP images (on a fixed [0, 1] scale, comparable between materials)
+DOLP_COLOUR_MAP = "viridis"
 
 
 def write_bytes_atomic(path, data: bytes) -> None:
@@ -54,18 +59,34 @@ def _marked_grey(values, marks):
     return rgb
 
 
+def dolp_lut():
+    """(256, 3) uint8: the DoLP colour map, entry k for DoLP = k/255."""
+    from matplotlib import colormaps
+
+    return np.round(colormaps[DOLP_COLOUR_MAP](np.linspace(0.0, 1.0, 256))[:, :3] * 255).astype(np.uint8)
+
+
+def _marked_colour(values, marks):
+    """uint8 RGB of ``values`` in [0, 1] through :func:`dolp_lut`, ``marks`` coloured."""
+    rgb = dolp_lut()[to_uint8(values)]
+    for name, mask in marks.items():
+        if mask is not None:
+            rgb[mask] = MARK_COLOURS[name]
+    return rgb
+
+
 def _pngs(images):
     out = {}
     if images.virtual_dhr is not None:
         out["virtual_dhr.png"] = _marked_grey(images.virtual_dhr.max(axis=0) / 2.0,
                                               {"above_one": images.above_one.any(axis=0)})
     if images.emission_dolp is not None:
-        out["emission_dolp.png"] = _marked_grey(
+        out["emission_dolp.png"] = _marked_colour(
             images.emission_dolp.max(axis=0),
             {"dolp_above_one": images.dolp_above_one.any(axis=0),
              "emission_nonpositive": images.emission_nonpositive.any(axis=0)})
     if images.dolp is not None:
-        out["dolp.png"] = _marked_grey(images.dolp.max(axis=0),
+        out["dolp.png"] = _marked_colour(images.dolp.max(axis=0),
                                        {"dolp_above_one": (images.dolp > 1.0 + 1e-9).any(axis=0)})
     s0 = images.s0.mean(axis=0)
     top = float(s0.max())
@@ -108,7 +129,8 @@ def write_scene(images, folder) -> dict:
         write_npy_atomic(folder / f"{name}.npy", a)
         paths[f"{name}.npy"] = folder / f"{name}.npy"
     sphere = images.sphere_mask
-    summary = {"sphere_pixels": int(sphere.sum()), "srgb_clipped_fraction": clipped}
+    summary = {"sphere_pixels": int(sphere.sum()), "srgb_clipped_fraction": clipped,
+               "dolp_colour_map": f"{DOLP_COLOUR_MAP} on [0, 1]"}
     if images.virtual_dhr is not None:
         summary["virtual_dhr_max_on_sphere"] = float(images.virtual_dhr[:, sphere].max(initial=0))
         summary["above_one_pixels"] = int(images.above_one.any(axis=0).sum())
