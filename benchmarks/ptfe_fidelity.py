@@ -49,6 +49,15 @@ MODELS = {
         "n_b": {"prior": "uniform", "lower": 1.0001, "upper": 2.5},
         "omega_b": {"prior": "uniform", "lower": 0.0, "upper": 1.0},
         "g_hg": {"prior": "uniform", "lower": -0.95, "upper": 0.95}}),
+    # the same with every index held to PTFE's literature range: what physical indices cost
+    "recommended_literature_index": dict(preset="ggx_smith", options={"bulk": ["subsurface_hg"]},
+                                         parameters={
+        "n": {"prior": "uniform", "lower": 1.30, "upper": 1.38},
+        "k": {"prior": "uniform", "lower": 0.0, "upper": 1e-3},
+        "alpha": {"prior": "log_uniform", "lower": 0.01, "upper": 2.0},
+        "n_b": {"prior": "uniform", "lower": 1.30, "upper": 1.38},
+        "omega_b": {"prior": "uniform", "lower": 0.0, "upper": 1.0},
+        "g_hg": {"prior": "uniform", "lower": -0.95, "upper": 0.95}}),
 }
 
 
@@ -123,7 +132,7 @@ def _markdown(doc):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--models", default=",".join(MODELS))
+    ap.add_argument("--models", default="baseline,recommended")
     ap.add_argument("--lines", default=",".join(str(x) for x in LINES))
     args = ap.parse_args(argv)
     import pbrdf_fit as pf

@@ -55,3 +55,30 @@ def test_importing_the_report_figures_leaves_the_backend_alone():
             "print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["svg", "False"]
+
+
+def test_dhr_band_draws_come_from_the_posterior_and_give_the_closed_form():
+    """The DHR(θ) band uses real posterior draws (per wavelength, shared ones broadcast, fixed
+    ones at the MAP); for a Lambertian surface r0 = ρL at every θ, so the band is the draws'."""
+    import pbrdf_fit as pf
+    from pbrdf_fit.report.figures import THETA_CURVE_DEG, _dhr_bands, band_draws
+
+    inputs = _inputs()
+    d = band_draws(inputs)
+    post = inputs.result.idata.posterior
+    flat = post["n"].values.reshape(-1, len(WL))
+    pick = np.linspace(0, flat.shape[0] - 1, d["n"].shape[0]).round().astype(int)
+    np.testing.assert_array_equal(d["n"], flat[pick])
+    np.testing.assert_array_equal(d["sigma"][:, 3], post["sigma"].values.reshape(-1)[pick])
+
+    rng = np.random.default_rng(1)
+    rho = rng.uniform(0.5, 0.9, size=(4, 50))
+    idata = az.from_dict(posterior={"rho_L": rho})
+    m = pf.model("priest_germer", specular=False, bulk=("lambertian",))
+    res = SimpleNamespace(idata=idata, wavelengths=[0.6], map_params={"rho_L": [0.7]}, model=lambda: m)
+    bands = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG)
+    n = bands.shape[0]
+    want = rho.reshape(-1)[np.linspace(0, rho.size - 1, n).round().astype(int)]
+    np.testing.assert_allclose(bands[:, 0, :, 0], np.repeat(want[:, None], THETA_CURVE_DEG.size, 1),
+                               rtol=1e-12)
+    np.testing.assert_allclose(bands[..., 1], bands[..., 0], rtol=1e-12)   # unpolarized: bound = r0

@@ -387,8 +387,9 @@ def fig_pairs(inputs):
 @figure("dhr_theta", "Hemispherical checks", "DHR(θ) at the reference wavelengths (paper Fig. 4)",
         "Directional-hemispherical reflectance r0(θ) of the fitted (not interpolated) model at each "
         "reference wavelength (solid) and the polarized-input bound r0 + |r⃗| (dashed), against the "
-        "integrating-sphere value at its incidence angle (point with ±σ). Above the grey line is "
-        "non-physical.")
+        "integrating-sphere value at its incidence angle (point with ±σ). With a posterior, the "
+        "shaded bands are the 5–95% range of r0 and of the bound over posterior draws. Above the "
+        "grey line is non-physical.")
 def fig_dhr_theta(inputs):
     from ..hemisphere import hemispherical_reflectance
 
@@ -397,8 +398,13 @@ def fig_dhr_theta(inputs):
     wl = np.asarray(res.wavelengths, float)[:, None]
     p = {k: np.asarray(v, float)[:, None] for k, v in res.map_params.items()}
     R = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, :], wl, rtol=1e-5).value)
+    bands = _dhr_bands(inputs, model, th)
     fig, ax = _subplots(figsize=(6.5, 4))
     for c, (wl, r) in enumerate(zip(res.wavelengths, R)):
+        if bands is not None:
+            lo, hi = np.percentile(bands[:, c], [5, 95], axis=0)          # (nθ, 2): r0, bound
+            ax.fill_between(th, lo[:, 0], hi[:, 0], color=f"C{c}", alpha=0.25, lw=0)
+            ax.fill_between(th, lo[:, 1], hi[:, 1], color=f"C{c}", alpha=0.12, lw=0)
         ax.plot(th, r[:, 0], "-", color=f"C{c}", label=f"{wl:g} µm: r0")
         ax.plot(th, polarized_bound(r), "--", color=f"C{c}", lw=0.8)
         sd = inputs.dhr
@@ -413,6 +419,47 @@ def fig_dhr_theta(inputs):
     ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+BAND_MAX_DRAWS = 32
+BAND_MAX_POINTS = 8192      # draws × wavelengths × angles: one integration batch bucket
+
+
+def band_draws(inputs, n_max=BAND_MAX_DRAWS, per_draw=1):
+    """Natural parameters of up to ``n_max`` posterior draws spread over all kept draws, as
+    {name: (N, n_λ)} (parameters the posterior lacks — fixed ones — at their MAP), or None."""
+    cols = _posterior_columns(inputs)
+    if not cols:
+        return None
+    res = inputs.result
+    n_l = len(res.wavelengths)
+    total = next(iter(cols.values())).size
+    n = int(min(n_max, max(1, BAND_MAX_POINTS // max(per_draw, 1)), total))
+    pick = np.linspace(0, total - 1, n).round().astype(int)
+    out = {}
+    for name, v in res.map_params.items():
+        base = np.broadcast_to(np.asarray(v, float), (n_l,))
+        a = np.repeat(base[None, :], n, axis=0)
+        for k, w in enumerate(res.wavelengths):
+            col = cols.get(f"{name}@{float(w):g}", cols.get(name))
+            if col is not None:
+                a[:, k] = np.asarray(col).reshape(-1)[pick]
+        out[name] = a
+    return out
+
+
+def _dhr_bands(inputs, model, th):
+    """(N, n_λ, n_θ, 2): r0 and r0 + |r⃗| at posterior draws (None without a posterior)."""
+    from ..hemisphere import hemispherical_reflectance
+
+    wl = np.asarray(inputs.result.wavelengths, float)
+    draws = band_draws(inputs, per_draw=wl.size * th.size)
+    if draws is None:
+        return None
+    p = {k: v[:, :, None] for k, v in draws.items()}
+    r = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, None, :],
+                                             wl[None, :, None], rtol=1e-4).value)
+    return np.stack([r[..., 0], polarized_bound(r)], -1)
 
 
 def material_grid(inputs, n_lambda=48):
