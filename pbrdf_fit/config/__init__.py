@@ -42,7 +42,7 @@ from pathlib import Path
 
 import yaml
 
-from .nodes import Ctx
+from .nodes import Ctx, plain
 from .schema import PATHS, run_schema
 from .yaml_safe import (MAX_DEPTH, MAX_EXPANDED_NODES, MAX_FILE_BYTES, Lines, parse_yaml, quote,
                         read_yaml)
@@ -60,17 +60,9 @@ def resolve(raw, source="<config>") -> dict:
     """Validate ``raw`` (a mapping) and fill in every default; paths become absolute."""
     base = Path(source).resolve().parent if source != "<config>" else Path.cwd()
     cfg = run_schema().check(raw if raw is not None else {}, "", Ctx(str(source), base), None)
-    return _plain(cfg)
-
-
-def _plain(obj):
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    return obj
+    return plain(cfg)
 
 
 def dump_config(cfg) -> str:
     return "# resolved pbrdf_fit run configuration (re-load it to repeat the run)\n" + \
-        yaml.safe_dump(_plain(cfg), sort_keys=False)
+        yaml.safe_dump(plain(cfg), sort_keys=False)

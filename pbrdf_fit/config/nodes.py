@@ -16,7 +16,7 @@ from ..errors import ConfigError
 from .yaml_safe import quote
 
 __all__ = ["Ctx", "Node", "Int", "Float", "Str", "Bool", "Optional", "List", "Map", "PathNode",
-           "Custom", "Either", "fail", "where", "node_for_default", "node_for_annotation"]
+           "Custom", "Either", "fail", "where", "node_for_default", "node_for_annotation", "plain"]
 
 
 @dataclass
@@ -239,7 +239,7 @@ class Map(Node):
             elif isinstance(node, Map) and default is not None:
                 out[key] = node.check(dict(default), prefix + key, ctx, line)
             else:
-                out[key] = _copy(default)
+                out[key] = plain(default)
         if self.after is not None:
             self.after(out, value, path, ctx)
         return out
@@ -248,11 +248,12 @@ class Map(Node):
         return f"a mapping with keys {', '.join(self.fields)}"
 
 
-def _copy(v):
+def plain(v):
+    """A deep copy made of dicts and lists only (tuples become lists): what YAML writes back."""
     if isinstance(v, dict):
-        return {k: _copy(x) for k, x in v.items()}
+        return {k: plain(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_copy(x) for x in v]
+        return [plain(x) for x in v]
     return v
 
 
