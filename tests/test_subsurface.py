@@ -319,7 +319,7 @@ def test_fit_computes_escape_integrals_once_per_distinct_angle():
     obj = prepare(table, m, priors, likelihood={"dhr": "none", "bound": False})
     assert obj.arrays["theta_unique"].size == 7        # {10, 40, 70} ∪ {0, 20, 40, 60, 80} degrees
     u = obj.space.to_u([truth[e.param] for e in obj.space.entries])
-    f, _ = obj._predict(u, obj.arrays)
+    f, _ = jax.jit(obj._predict)(u, obj.arrays)
     ti, tr, ph = np.radians(geo.T)
     ref = np.asarray(pf.mueller_brdf(m, truth, ti, tr, ph, 0.532))[:, 0, 0]
     np.testing.assert_allclose(np.asarray(f), ref, rtol=1e-12)
