@@ -34,7 +34,7 @@ def markdown(doc) -> str:
              "rtol 1e-6. *Decided*: a point stops once its verdict cannot flip (|score − tol| > 2 × "
              "error bound) and r0 + |r⃗| is known to 1e-3 relative; points near the decision still "
              "climb to 1e-6.", "",
-             "| material | verdict | accurate: s (order) | decided: s (order) | speed-up | max |Δ bound| |",
+             "| material | verdict | accurate: s (order) | decided: s (order) | speed-up | max Δ bound |",
              "|---|---|---|---|---|---|"]
     for c in doc["cases"]:
         same = c["accurate_passed"] == c["decided_passed"]
@@ -45,7 +45,7 @@ def markdown(doc) -> str:
     return "\n".join(lines) + "\n"
 
 CASES = {
-    "failing: rho_s 1.3 (r0 + |r⃗| 1.84 at grazing)": (
+    "failing: rho_s 1.3 (bound 1.84 at grazing)": (
         "priest_germer_shadowed", {"rho_s": "free"},
         dict(n=1.5, k=0.0, sigma=0.1, rho_s=1.3, rho_L=0.85)),
     "physical: PTFE-like polarized bulk": (
