@@ -177,7 +177,7 @@ def test_interrupted_run_leaves_no_material_and_resumes(tmp_path):
     from pbrdf_fit.fit.sample import ChainFile
 
     raw = _raw(output=str(tmp_path / "out"))
-    raw["fit"]["sampler"] = {"max_steps": 100000, "check_every": 10**9, "nwalkers": 12}
+    raw["fit"]["sampler"] = {"max_steps": 100000, "check_every": 100000, "nwalkers": 12}
     raw["report"] = {"enabled": False}          # not what this test is about
     raw = _absolute(raw)
     cfg = tmp_path / "long.yaml"
@@ -194,12 +194,16 @@ def test_interrupted_run_leaves_no_material_and_resumes(tmp_path):
                     saved = ChainFile(str(chain), name="mcmc", read_only=True).iteration
                 except (OSError, KeyError):
                     pass
-        assert saved >= 30, f"the run did not reach the sampler (rc={proc.poll()})"
+        if saved < 30:
+            _, err = proc.communicate(timeout=120)
+            raise AssertionError(f"the run did not reach the sampler (rc={proc.returncode}): "
+                                 f"{err[-800:]}")
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
+        if proc.stdout is not None and not proc.stdout.closed:   # the pipes, whatever happened
             proc.communicate()
     assert proc.returncode == 130, err[-1500:]
     assert "interrupted" in err and "Traceback" not in err
