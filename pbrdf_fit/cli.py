@@ -110,12 +110,15 @@ def _cmd_init(args) -> int:
 
 
 def _cmd_report(args) -> int:
+    from pathlib import Path
+
     from .report import ReportInputs, write_report
     from .run import run_folder_lock
 
     with run_folder_lock(args.run):
         inputs = ReportInputs.from_run_folder(args.run)
-        path, info = write_report(inputs, args.out)
+        # RUN/report.html, not the run file's output: a copied or moved run folder reports in place
+        path, info = write_report(inputs, args.out or Path(args.run) / "report.html")
     print(f"pbrdf-fit report: wrote {path}"
           + (f" (figures not drawn: {', '.join(info['failed'])})" if info["failed"] else ""))
     return 0
@@ -164,7 +167,21 @@ def _cmd_batch(args) -> int:
     return 0 if c["failed"] == 0 and c["passed"] == len(cat.materials) else 1
 
 
-COMMANDS = {"batch": _cmd_batch, "demo": _cmd_demo, "render": _cmd_render, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate,
+def _cmd_plan(args) -> int:
+    from .plan import plan_run_folder
+
+    rec = plan_run_folder(args.run, instrument=args.instrument, n=args.n, seed=args.seed)
+    top = rec["rows"][0] if rec["rows"] else None
+    first = (f"; first: θi {top['theta_i_deg']:g}°, θr {top['theta_r_deg']:g}°, φ {top['phi_deg']:g}° "
+             f"at {top['wavelength_um']:g} µm (informs {top['informs']})") if top else ""
+    print(f"pbrdf-fit plan: {len(rec['rows'])} measurements ranked from {rec['n_candidates']} "
+          f"reachable candidates ({rec['posterior_source']}){first}; wrote "
+          f"{args.run}/plan/plan.csv, plan.json and {len(rec['figures'])} figure(s); "
+          f"'pbrdf-fit report {args.run}' adds the plan to the report")
+    return 0
+
+
+COMMANDS = {"batch": _cmd_batch, "plan": _cmd_plan, "demo": _cmd_demo, "render": _cmd_render, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate,
             "check": _cmd_check, "init": _cmd_init, "report": _cmd_report, "export": _cmd_export}
 
 
@@ -226,6 +243,13 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--serial", action="store_true", help="run the materials one by one in this "
                    "process, without Dask")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
+    pl = sub.add_parser("plan", help="rank the measurements to make next (geometries at the laser "
+                        "lines) for a finished run folder")
+    pl.add_argument("run", help="a finished run folder")
+    pl.add_argument("--instrument", default=None, help="instrument file (YAML: reachable angles, "
+                    "in-plane or not, bistatic gap, laser lines, noise; see pbrdf_fit.plan)")
+    pl.add_argument("--n", type=int, default=10, help="how many measurements (default 10)")
+    pl.add_argument("--seed", type=int, default=0, help="seed of the draws used (default 0)")
     s = sub.add_parser("presets", help="list the named model presets and their parameters")
     s.add_argument("-v", "--verbose", action="store_true", help="print each preset's equations")
     return p

@@ -144,3 +144,58 @@ def test_report_in_headless_chromium(fast_run, tmp_path):
                        encoding="utf-8")
     proc, netlog = _browse(chromium, guarded, tmp_path, "--dump-dom", "--virtual-time-budget=3000")
     assert _page_requests(netlog) == []
+
+
+def test_plan_ranks_reachable_measurements_and_the_report_shows_them(fast_run, tmp_path, capsys):
+    """``pbrdf-fit plan`` on the fast run (issue "Measurement planning"): every proposal is
+    reachable by the instrument, the files are written, the targets' predicted sd never grows,
+    and ``pbrdf-fit report`` adds the plan section with its figures; a laser line outside the
+    material's range exits 2 naming the key; a MAP-only run plans from a Laplace approximation."""
+    import csv
+
+    from pbrdf_fit.cli import main
+    from pbrdf_fit.fit import FitResult
+    from pbrdf_fit.plan import CSV_COLUMNS, bistatic_angle_deg
+
+    out, _ = fast_run
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    inst = tmp_path / "inst.yaml"
+    inst.write_text("theta_i_deg: [0, 70]\ntheta_r_deg: [5, 75]\nout_of_plane: false\n"
+                    "bistatic_gap_deg: 10\nlaser_lines_um: [0.6328, 1.06]\nstep_deg: 10\n")
+    assert main(["plan", str(run), "--instrument", str(inst), "--n", "4"]) == 0
+    assert "4 measurements ranked" in capsys.readouterr().out
+    with open(run / "plan" / "plan.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["rank"] for r in rows] == ["1", "2", "3", "4"] and tuple(rows[0]) == CSV_COLUMNS
+    for r in rows:
+        ti, tr, ph = (float(r[k]) for k in ("theta_i_deg", "theta_r_deg", "phi_deg"))
+        assert 0 <= ti <= 70 and 5 <= tr <= 75 and ph in (0.0, 180.0)
+        assert bistatic_angle_deg(*np.deg2rad([ti, tr, ph])) >= 10 - 1e-9
+        assert float(r["wavelength_um"]) in (0.6328, 1.06)
+    assert len({(r["theta_i_deg"], r["theta_r_deg"], r["phi_deg"], r["wavelength_um"]) for r in rows}) == 4
+    rec = json.loads((run / "plan" / "plan.json").read_text())
+    assert rec["posterior_source"] == "posterior draws" and rec["n_candidates"] > 100
+    assert 0 < rec["rows"][-1]["cumulative_gain"] <= 1
+    assert all(t["sd_after"] <= t["sd"] * (1 + 1e-12) for t in rec["targets"])
+    assert rec["noise"][0]["from"].startswith("run data")
+    for name in rec["figures"]:
+        with Image.open(run / "plan" / name) as im:
+            im.load()
+            assert im.format == "PNG"
+    assert main(["report", str(run)]) == 0
+    html = (run / "report.html").read_text(encoding="utf-8")
+    assert 'id="plan"' in html and "Measurement plan" in html
+    assert html.count('alt="expected gain gain_') == len(rec["figures"]) == 2
+
+    inst.write_text("laser_lines_um: [20.0]\n")
+    assert main(["plan", str(run), "--instrument", str(inst)]) == 2
+    err = capsys.readouterr().err
+    assert "laser_lines_um" in err and "[20.0]" in err and str(inst) in err
+
+    res = FitResult.load(run / "fit.nc")
+    res.idata, res.sampling, res.convergence, res.ppc, res.draw_checks = None, None, None, None, None
+    res.save(run / "fit.nc")
+    assert main(["plan", str(run), "--n", "2"]) == 0
+    assert "Laplace approximation" in capsys.readouterr().out
+    assert json.loads((run / "plan" / "plan.json").read_text())["posterior_source"].startswith("Laplace")

@@ -29,7 +29,7 @@ LEVELS = [
     {"config"},
     {"report"},
     {"run"},
-    {"batch", "demo", "starter"},
+    {"batch", "demo", "starter", "plan"},
     {"cli"},
     {"__main__", "<root>"},
 ]

@@ -129,7 +129,7 @@ def render_report(inputs, progress=None) -> tuple[str, dict]:
         timings=_timing_rows(summary), sections=sections, failed=failed,
         scenes=_scene_images(inputs.scenes), exported=summary.get("exported"),
         export_error=summary.get("export_error"), config_text=dump_config(inputs.cfg),
-        data_summary=res.data_summary)
+        data_summary=res.data_summary, plan=inputs.plan)
     return html, {"seconds": seconds, "failed": failed}
 
 

@@ -29,6 +29,7 @@ class ReportInputs:
     summary: dict                     # the run's summary.json content
     scenes: dict = field(default_factory=dict)   # scene name -> {"png": {kind: path}, "meta": {...}}
     cache: dict = field(default_factory=dict, repr=False)   # model values shared by the figures
+    plan: dict | None = None          # RUN/plan/plan.json of ``pbrdf-fit plan``, with its figures
 
     @property
     def name(self) -> str:
@@ -58,4 +59,25 @@ class ReportInputs:
             info = json.loads(meta.read_text(encoding="utf-8"))
             scenes[meta.parent.name] = info
         return cls(cfg=cfg, tables=tables, dhr=sd, result=res, material=material, summary=summary,
-                   scenes=scenes)
+                   scenes=scenes, plan=_plan(folder))
+
+
+#: the plan's targets the report lists: DHR and the bound at these angles, and the decisions
+PLAN_REPORT_THETA = (80.0, 85.0, 89.9)
+
+
+def _plan(folder):
+    """The folder's measurement plan for the report (None without one), with its figures as data
+    URIs and the targets worth a table row."""
+    import base64
+
+    path = folder / "plan" / "plan.json"
+    if not path.is_file():
+        return None
+    plan = json.loads(path.read_text(encoding="utf-8"))
+    plan["images"] = [{"name": n, "uri": "data:image/png;base64,"
+                       + base64.b64encode((path.parent / n).read_bytes()).decode("ascii")}
+                      for n in plan.get("figures", []) if (path.parent / n).is_file()]
+    plan["key_targets"] = [t for t in plan["targets"] if t["group"] == "verdict"
+                           or (t["group"] in ("dhr", "bound") and t["theta_deg"] in PLAN_REPORT_THETA)]
+    return plan
