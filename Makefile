@@ -46,6 +46,7 @@ bench: $(TSTAMP)
 	$(BIN)/python benchmarks/batch.py
 	$(BIN)/python benchmarks/fit.py
 	$(BIN)/python benchmarks/fit_moves.py
+	$(BIN)/python benchmarks/plan.py
 	$(BIN)/python benchmarks/performance_report.py
 
 clean:

@@ -9,9 +9,12 @@ import pytest
 import pbrdf_fit as pf
 
 pf.enable_x64()
-# identical computations built by different tests compile once per machine (JAX persistent cache)
+# identical computations built by different tests compile once per machine (JAX persistent cache);
+# every compilation is kept (not only those over 0.5 s, the CLI's default): the suite builds the
+# same small kernels in many tests and in both xdist workers (measured: 9% less on two files alone)
 pf.enable_compile_cache(os.environ.get("PBRDF_FIT_CACHE") or Path(__file__).resolve().parents[1]
-                        / ".pytest_cache" / "jax")
+                        / ".pytest_cache" / "jax",
+                        min_compile_seconds=float(os.environ.get("PBRDF_TEST_MIN_COMPILE", "0")))
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"
@@ -35,18 +38,28 @@ FAST_RUN = ROOT / "configs" / "fast_diffuse.yaml"
 
 @pytest.fixture(scope="session")
 def fast_run(tmp_path_factory):
-    """(output folder, summary) of one run of configs/fast_diffuse.yaml, shared by the run and
-    report tests (the run itself is what test_run checks)."""
+    """(output folder, summary.json) of one run of configs/fast_diffuse.yaml, shared by the run,
+    report and plan tests, which only read it (the run itself is what test_run checks). Under
+    pytest-xdist the workers share one run: the first to need it computes it under a file lock in
+    the session's common temporary folder, the others wait and read it."""
+    import fcntl
+    import json
+
     import yaml
 
     from pbrdf_fit.config import resolve
     from pbrdf_fit.run import run
 
-    out = tmp_path_factory.mktemp("fast_run") / "a"
-    raw = yaml.safe_load(FAST_RUN.read_text())
-    raw["output"] = str(out)
-    summary = run(resolve(raw, source=FAST_RUN), progress=False, echo=lambda *a: None)
-    return out, summary
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    out = root / "fast_run_shared" / "a"
+    with open(root / "fast_run_shared.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (out / "summary.json").is_file():
+            raw = yaml.safe_load(FAST_RUN.read_text())
+            raw["output"] = str(out)
+            run(resolve(raw, source=FAST_RUN), progress=False, echo=lambda *a: None)
+    return out, json.loads((out / "summary.json").read_text(encoding="utf-8"))
 
 
 def have_scatmech() -> bool:

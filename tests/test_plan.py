@@ -135,3 +135,25 @@ def test_plan_of_a_folder_that_is_not_a_run_exits_2(tmp_path, capsys):
     assert "not a finished run folder" in capsys.readouterr().err
     assert main(["plan", str(tmp_path), "--n", "0"]) == 2
     assert "--n" in capsys.readouterr().err
+
+
+def test_targets_reproduce_design_section_7_paint():
+    """The planner's targets on DESIGN §7's glossy paint (n = 1.5, σ = 0.05, ρL = 0.55, G = 1) at
+    80°: r0 = 0.913, r0 + |r⃗| = 1.058, emission DoLP 1.66 (DESIGN's numbers, from an independent
+    Gauss–Legendre integral), and both decision quantities above 1 (T2 and T3 fail)."""
+    import jax.numpy as jnp
+
+    from pbrdf_fit.fit.parameters import ParameterSpace
+    from pbrdf_fit.plan.design import target_function
+
+    m = pf.model("priest_germer", bulk=("lambertian",))
+    space = ParameterSpace(m, [0.55], {"n": {"fixed": 1.5}, "k": {"fixed": 0.0},
+                                       "sigma": {"fixed": 0.05},
+                                       "rho_L": {"prior": "uniform", "lower": 0.0, "upper": 1.0}})
+    theta = (40.0, 80.0)
+    t = np.asarray(target_function(m, space, theta, "half_vector", 64)(jnp.asarray([0.55])))[0]
+    dhr, bound, dolp, t2, t3 = t[:2], t[2:4], t[4:6], t[6], t[7]
+    assert dhr[1] == pytest.approx(0.913, abs=1.5e-3)
+    assert bound[1] == pytest.approx(1.058, abs=1.5e-3)
+    assert dolp[1] == pytest.approx(1.66, abs=0.01)
+    assert dhr[0] < bound[0] < 1.0 and t2 > 1.0 and t3 > 1.0

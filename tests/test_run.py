@@ -63,7 +63,10 @@ def test_compile_stats_count_each_new_compilation():
 
 
 def test_export_and_check_verbs_on_a_finished_run(tmp_path, fast_run, capsys):
-    out, _ = fast_run
+    import shutil
+
+    out = tmp_path / "run"            # a copy: the verbs lock the folder, which other tests share
+    shutil.copytree(fast_run[0], out)
     assert main(["export", str(out), "--out", str(tmp_path / "x")]) == 0
     for suffix in (".mat", ".params", ".ems", ".json"):
         a, b = (out / f"fast_diffuse{suffix}").read_text(), (tmp_path / "x" / f"fast_diffuse{suffix}").read_text()

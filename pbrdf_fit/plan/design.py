@@ -5,7 +5,8 @@ Method (documented in the README, tested in ``tests/test_plan.py``)
     draws, or from a Laplace approximation at the MAP when the run has no posterior). The
     *targets* are what a scene simulator uses, at every fit wavelength and on a θ grid to 89.9°:
     DHR(θ) = r₀, the polarized bound r₀ + |r⃗|(θ), the emission DoLP(θ) = √(r₁² + r₂²)/(1 − r₀), and
-    the T2/T3 decision quantities (the largest bound and the largest DoLP over θ). A candidate
+    the T2/T3 decision quantities (the largest bound over θ, and the largest r₀ + √(r₁² + r₂²),
+    which exceeds 1 exactly where e0 ≤ 0 or DoLP > 1). A candidate
     measurement (θi, θr, φ) at a laser line predicts y = (log F00, normalized elements), with noise
     R (the instrument's, else the run's own data uncertainties). Linearizing targets t and data y
     about posterior draws (JAX Jacobians G = ∂t/∂u, H = ∂y/∂u), one measurement updates
@@ -43,7 +44,7 @@ __all__ = ["TARGET_THETA_DEG", "GROUPS", "Plan", "target_function", "prediction_
 TARGET_THETA_DEG = (0.0, 20.0, 40.0, 50.0, 60.0, 65.0, 70.0, 75.0, 80.0, 82.5, 85.0, 87.5, 89.9)
 #: target groups, in the order of the target vector at each wavelength
 GROUPS = ("dhr", "bound", "emission_dolp", "verdict")
-_E0_FLOOR = 1e-6
+_E0_FLOOR = 0.05     # emission DoLP targets divide by max(e0, this): bounded where e0 → 0
 METHOD = ("linearized Bayesian design: posterior covariance updated by the Gaussian conditional of "
           "each candidate's predicted log F00 and normalized elements (JAX Jacobians at "
           "linearization draws); greedy batch by weighted relative variance reduction of DHR(θ), "
@@ -68,7 +69,8 @@ def interpolation_matrix(fit_wavelengths, lines) -> np.ndarray:
 
 def target_function(model, space, theta_deg=TARGET_THETA_DEG, rule="half_vector", order=16):
     """u → (nλ, 3·nθ + 2) targets: DHR(θ), bound(θ), emission DoLP(θ) on ``theta_deg``, then
-    the largest bound and the largest DoLP over θ (the T2/T3 decision quantities)."""
+    the T2/T3 decision quantities, each failing above 1: the largest bound over θ and the largest
+    r0 + √(r1² + r2²) over θ."""
     theta = jnp.deg2rad(jnp.asarray(theta_deg, dtype=jnp.float64))
 
     def fn(u):
@@ -76,9 +78,12 @@ def target_function(model, space, theta_deg=TARGET_THETA_DEG, rule="half_vector"
         r = first_row_fixed(model, {k: v[:, None] for k, v in p.items()}, theta[None, :], rule, order)
         r0 = r[..., 0]
         bound = r0 + jnp.sqrt(jnp.sum(r[..., 1:] ** 2, -1) + 1e-30)
-        d = jnp.sqrt(r[..., 1] ** 2 + r[..., 2] ** 2 + 1e-30) / jnp.maximum(1.0 - r0, _E0_FLOOR)
+        lin = jnp.sqrt(r[..., 1] ** 2 + r[..., 2] ** 2 + 1e-30)
+        d = lin / jnp.maximum(1.0 - r0, _E0_FLOOR)
+        # T3 fails where e0 ≤ 0 or DoLP > 1, i.e. where r0 + |r_lin| > 1: a smooth quantity
+        # (DoLP itself is undefined at e0 ≤ 0 and explodes near it)
         return jnp.concatenate([r0, bound, d, jnp.max(bound, -1, keepdims=True),
-                                jnp.max(d, -1, keepdims=True)], -1)
+                                jnp.max(r0 + lin, -1, keepdims=True)], -1)
     return fn
 
 
@@ -240,7 +245,9 @@ def plan_measurements(objective, draws_u, instrument, n=10, *, lines=None, noise
                        "cannot be linearized there")
     w, p = _decision_weights(values, labels)
     var0 = np.einsum("ktp,pr,ktr->t", G, Sigma, G) / len(lin)
-    live = var0 > 1e-12 * max(float(var0.max()), 1e-300)
+    # a target the posterior does not vary (DoLP at normal incidence) carries no weight; the test
+    # is per target, relative to its own size (targets differ by orders of magnitude)
+    live = var0 > 1e-14 * (1.0 + values.mean(0) ** 2)
     D = np.where(live, w / np.where(live, var0, 1.0), 0.0)
     total = float(np.sum(w[live]))
     picks, gains, tvar, first = greedy_design(Sigma, G, H, sd, D, n)
