@@ -140,7 +140,7 @@ def test_catalogue_errors_name_the_file_and_entry(tmp_path):
 
 
 def test_killed_worker_task_is_retried_and_nothing_is_lost(tmp_path):
-    path = _catalogue(tmp_path)
+    path = _catalogue(tmp_path, n=2)   # one task per worker: one is killed mid-run, one is not
     cat = load_catalogue(path, output=tmp_path / "out")
     box, killed = {}, {}
     with local_cluster(2) as client:
@@ -165,7 +165,7 @@ def test_killed_worker_task_is_retried_and_nothing_is_lost(tmp_path):
         th.join(timeout=600)
     assert killed, "no task was seen running"
     summary = box["summary"]
-    assert summary["counts"] == {"done": N, "cached": 0, "failed": 0, "passed": N}
+    assert summary["counts"] == {"done": 2, "cached": 0, "failed": 0, "passed": 2}
     for m in cat.materials:
         rec = json.loads((m.folder / DONE).read_text())
         assert rec["key"] == m.key and rec["status"] == "done"

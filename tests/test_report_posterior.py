@@ -82,3 +82,4 @@ def test_dhr_band_draws_come_from_the_posterior_and_give_the_closed_form():
     np.testing.assert_allclose(bands[:, 0, :, 0], np.repeat(want[:, None], THETA_CURVE_DEG.size, 1),
                                rtol=1e-12)
     np.testing.assert_allclose(bands[..., 1], bands[..., 0], rtol=1e-12)   # unpolarized: bound = r0
+    np.testing.assert_array_equal(bands[..., 2], 0.0)                      # and emission DoLP = 0

@@ -387,9 +387,10 @@ def fig_pairs(inputs):
 @figure("dhr_theta", "Hemispherical checks", "DHR(θ) at the reference wavelengths (paper Fig. 4)",
         "Directional-hemispherical reflectance r0(θ) of the fitted (not interpolated) model at each "
         "reference wavelength (solid) and the polarized-input bound r0 + |r⃗| (dashed), against the "
-        "integrating-sphere value at its incidence angle (point with ±σ). With a posterior, the "
-        "shaded bands are the 5–95% range of r0 and of the bound over posterior draws. Above the "
-        "grey line is non-physical.")
+        "integrating-sphere value at its incidence angle (point with ±σ). Right: the emission DoLP "
+        "(Kirchhoff) at the same wavelengths; where e0 ≤ 0 (DoLP undefined, itself a T3 failure) "
+        "it is drawn at the top of the axis. With a posterior, the shaded bands are the 5–95% range "
+        "of each curve over posterior draws. Above the grey line is non-physical.")
 def fig_dhr_theta(inputs):
     from ..hemisphere import hemispherical_reflectance
 
@@ -399,12 +400,20 @@ def fig_dhr_theta(inputs):
     p = {k: np.asarray(v, float)[:, None] for k, v in res.map_params.items()}
     R = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, :], wl, rtol=1e-5).value)
     bands = _dhr_bands(inputs, model, th)
-    fig, ax = _subplots(figsize=(6.5, 4))
+    fig, (ax, ax2) = _subplots(1, 2, figsize=(11.0, 4))
+    d_map = dolp(emissivity_from_first_row(R))                               # (nλ, nθ)
+    top = max(1.2, float(np.max(np.where(np.isfinite(d_map), d_map, 0.0))) * 1.05)
+    if bands is not None:
+        top = max(top, min(2.0, float(np.nanmax(np.where(np.isfinite(bands[..., 2]), bands[..., 2], 0.0)))))
     for c, (wl, r) in enumerate(zip(res.wavelengths, R)):
         if bands is not None:
-            lo, hi = np.percentile(bands[:, c], [5, 95], axis=0)          # (nθ, 2): r0, bound
+            b = np.where(np.isfinite(bands[:, c]), bands[:, c], top)       # e0 ≤ 0: at the top
+            lo, hi = np.percentile(np.minimum(b, top), [5, 95], axis=0)    # (nθ, 3)
             ax.fill_between(th, lo[:, 0], hi[:, 0], color=f"C{c}", alpha=0.25, lw=0)
             ax.fill_between(th, lo[:, 1], hi[:, 1], color=f"C{c}", alpha=0.12, lw=0)
+            ax2.fill_between(th, lo[:, 2], hi[:, 2], color=f"C{c}", alpha=0.25, lw=0)
+        ax2.plot(th, np.minimum(np.where(np.isfinite(d_map[c]), d_map[c], top), top), "-",
+                 color=f"C{c}", label=f"{wl:g} µm")
         ax.plot(th, r[:, 0], "-", color=f"C{c}", label=f"{wl:g} µm: r0")
         ax.plot(th, polarized_bound(r), "--", color=f"C{c}", lw=0.8)
         sd = inputs.dhr
@@ -417,6 +426,12 @@ def fig_dhr_theta(inputs):
     ax.set_ylabel("DHR")
     ax.set_xlim(0, 90)
     ax.legend(fontsize=7)
+    ax2.axhline(1.0, color="0.5", lw=1)
+    ax2.set_xlabel("emission θ (deg)")
+    ax2.set_ylabel("emission DoLP")
+    ax2.set_xlim(0, 90)
+    ax2.set_ylim(0, top * 1.02)
+    ax2.legend(fontsize=7)
     fig.tight_layout()
     return fig
 
@@ -449,7 +464,8 @@ def band_draws(inputs, n_max=BAND_MAX_DRAWS, per_draw=1):
 
 
 def _dhr_bands(inputs, model, th):
-    """(N, n_λ, n_θ, 2): r0 and r0 + |r⃗| at posterior draws (None without a posterior)."""
+    """(N, n_λ, n_θ, 3): r0, r0 + |r⃗| and the emission DoLP (+inf where e0 ≤ 0) at posterior
+    draws (None without a posterior)."""
     from ..hemisphere import hemispherical_reflectance
 
     wl = np.asarray(inputs.result.wavelengths, float)
@@ -459,7 +475,7 @@ def _dhr_bands(inputs, model, th):
     p = {k: v[:, :, None] for k, v in draws.items()}
     r = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, None, :],
                                              wl[None, :, None], rtol=1e-4).value)
-    return np.stack([r[..., 0], polarized_bound(r)], -1)
+    return np.stack([r[..., 0], polarized_bound(r), dolp(emissivity_from_first_row(r))], -1)
 
 
 def material_grid(inputs, n_lambda=48):
@@ -544,4 +560,47 @@ def fig_sphere(inputs):
     ax.set_xlabel("wavelength (µm)")
     ax.set_ylabel("g(λ)")
     fig.tight_layout()
+    return fig
+
+
+#: the Figure-3 panel's sphere: visible wavelengths (colour needs 360–780 nm), 48 px
+FIGURE3_WAVELENGTHS_UM = (0.40, 0.45, 0.50, 0.55, 0.60, 0.65, 0.70)
+FIGURE3_SIZE = 48
+
+
+@figure("figure3", "Spectral interpolation", "Approaches I, II and III side by side (paper Fig. 3)",
+        "The same sphere under a uniform sky rendered with the material of each spectral approach "
+        "(from the same MAP): sRGB colour (top) and band-mean S1 on one symmetric scale (bottom); "
+        "the run's approach is starred. Drawn when the fit wavelengths span the visible band used "
+        "(0.40–0.70 µm) and there are at least two of them.")
+def fig_figure3(inputs):
+    from ..scene import figure3_panel, scene_spec_from_dict
+    from ..spectral import interpolate
+
+    res = inputs.result
+    wl = np.asarray(res.wavelengths)
+    lam = [x for x in FIGURE3_WAVELENGTHS_UM if wl[0] <= x <= wl[-1]]
+    if wl.size < 2 or len(lam) < 3:
+        return None
+    mats = {a: interpolate(res.model(), res.wavelengths, res.map_params, a, dhr=inputs.dhr,
+                           negative_gain=inputs.cfg["spectral"]["negative_gain"])
+            for a in ("I", "II", "III")}
+    spec = scene_spec_from_dict({"name": "figure3", "kind": "sphere", "effects": ["sky"],
+                                 "polarization": "stokes", "wavelengths_um": lam,
+                                 "size": FIGURE3_SIZE})
+    out = figure3_panel(mats, spec)
+    unpolarized = out["s1_limit"] < 1e-9
+    lim = 1.0 if unpolarized else out["s1_limit"]
+    fig, axes = _subplots(2, 3, figsize=(9.0, 6.0))
+    chosen = inputs.summary.get("approach")
+    for j, (label, p) in enumerate(out["panels"].items()):
+        axes[0, j].imshow(p["srgb"], interpolation="nearest")
+        axes[0, j].set_title(f"{label}{' ★' if label == chosen else ''} (clipped "
+                             f"{100 * p['clipped_fraction']:.1f}%)", fontsize=9)
+        im = axes[1, j].imshow(p["s1"], cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest")
+        for ax in axes[:, j]:
+            ax.set_xticks([])
+            ax.set_yticks([])
+    fig.colorbar(im, ax=list(axes[1]), shrink=0.8,
+                 label="S1 (band mean)" + (": 0 everywhere (unpolarized model)" if unpolarized else ""))
     return fig
