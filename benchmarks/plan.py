@@ -2,11 +2,15 @@
 
 Truth: DESIGN §7's glossy paint (Priest–Germer facets, G = 1, + Lambertian; n = 1.5, k = 0 (fitted free in [0, 0.3]),
 σ = 0.05, ρL = 0.55 at 0.6328 µm), which breaks T3 at grazing (emission DoLP 1.66 at 80°, e0 < 0 at
-85°). It is "measured" only up to θi, θr = 60° in a sparse first session (14 rows; F00, 5% log-normal noise) and fitted without the
+85°). It is "measured" only up to θi, θr = 45° (30 rows; F00, 2% log-normal noise) and fitted without the
 physical bound (so the data, not the constraint, decide the grazing behaviour), MAP + emcee. Then
 N = 10 new measurements are added, simulated from the truth with the same noise:
 
-- ``planner``: :func:`pbrdf_fit.plan.plan_measurements` on the first fit's posterior;
+- ``planner``: :func:`pbrdf_fit.plan.plan_measurements` on the first fit's posterior, told
+  what is judged (``groups=("dhr",), theta_deg=(80, 85)``: ``pbrdf-fit plan --targets dhr
+  --theta 80,85``);
+- ``planner_default_targets``: the same with its default targets (every group on its θ grid),
+  reported beside it;
 - ``random``: N reachable geometries drawn uniformly from the same instrument's candidates;
 - ``in_plane``: N reachable in-plane geometries drawn uniformly;
 
@@ -44,8 +48,8 @@ PARAMS = {"n": {"prior": "uniform", "lower": 1.2, "upper": 2.2},
           "sigma": {"prior": "log_uniform", "lower": 0.01, "upper": 0.3},
           "rho_L": {"prior": "uniform", "lower": 0.0, "upper": 0.99}}
 LIKELIHOOD = {"bound": False, "dhr": "none", "use_elements": False}
-SAMPLER = {"max_steps": 2000, "check_every": 250, "nwalkers": 16}
-REL = 0.05
+SAMPLER = {"max_steps": 4000, "check_every": 500, "nwalkers": 24}
+REL = 0.02
 N_NEW = 10
 THETA_SD = (80.0, 85.0)
 INSTRUMENT = Instrument(theta_i_deg=(0.0, 85.0), theta_r_deg=(0.0, 85.0), out_of_plane=True,
@@ -69,9 +73,11 @@ def table(geo_deg, rng):
 
 
 def base_geometry():
-    """A sparse first session: 14 rows, θi and θr ≤ 60°, so the grazing behaviour is uncertain."""
-    return np.array([(ti, tr, ph) for ti in (20.0, 45.0) for tr in (10.0, 30.0, 45.0, 60.0)
-                     for ph in (0.0, 180.0)] + [(60.0, 60.0, 0.0), (60.0, 30.0, 0.0)])
+    """A first session up to 45° (θi 15–45°, θr 0–45°, in and across the plane; 32 rows): the
+    Fresnel factor barely changes there, so n and k trade off and the grazing behaviour is
+    uncertain, while ρL is pinned by the many diffuse points."""
+    return np.array([(ti, tr, ph) for ti in (15.0, 30.0, 45.0) for tr in (0.0, 15.0, 30.0, 45.0)
+                     for ph in (0.0, 90.0, 180.0) if not (tr == 0 and ph > 0)])
 
 
 def fit_table(t, seed):
@@ -121,13 +127,18 @@ def one_seed(seed, log):
     base = judge(res0, obj)
     fit_s = time.perf_counter() - tic
     tic = time.perf_counter()
-    plan = plan_measurements(obj, posterior_draws_u(res0, obj.space), INSTRUMENT, N_NEW,
-                             noise=[{"f00_relative": REL, "elements": 0.01}], seed=seed)
+    U0 = posterior_draws_u(res0, obj.space)
+    noise = [{"f00_relative": REL, "elements": 0.01}]
+    # the planner told what is judged (DHR at 80° and 85°), and with its default targets
+    plan = plan_measurements(obj, U0, INSTRUMENT, N_NEW, noise=noise, seed=seed,
+                             groups=("dhr",), theta_deg=THETA_SD)
     plan_s = time.perf_counter() - tic
+    plan_all = plan_measurements(obj, U0, INSTRUMENT, N_NEW, noise=noise, seed=seed)
     cand = candidate_geometries(INSTRUMENT)
     allg = np.rad2deg(np.column_stack([cand["theta_i"], cand["theta_r"], cand["phi"]]))
     inplane = allg[np.isin(np.round(allg[:, 2], 6), (0.0, 180.0))]
-    designs = {"planner": np.array([(r["theta_i_deg"], r["theta_r_deg"], r["phi_deg"]) for r in plan.rows]),
+    geo = lambda p: np.array([(r["theta_i_deg"], r["theta_r_deg"], r["phi_deg"]) for r in p.rows])  # noqa: E731
+    designs = {"planner": geo(plan), "planner_default_targets": geo(plan_all),
                "random": allg[rng.choice(len(allg), N_NEW, replace=False)],
                "in_plane": inplane[rng.choice(len(inplane), N_NEW, replace=False)]}
     out = {"seed": seed, "base": base, "fit_s": fit_s, "plan_s": plan_s, "designs": {}}
@@ -171,11 +182,16 @@ def main(argv=None):
                 "min_per_seed": float(ok.min()) if ok.size else None,
                 "max_per_seed": float(ok.max()) if ok.size else None,
                 "seeds_where_planner_wins": int(np.sum(a > b))}
-    right = {k: int(sum(s["designs"][k]["t3_verdict_right"] for s in seeds)) for k in ("planner", "random", "in_plane")}
+    right = {k: int(sum(s["designs"][k]["t3_verdict_right"] for s in seeds))
+             for k in ("planner", "planner_default_targets", "random", "in_plane")}
     base_right = int(sum(s["base"]["p_t3_fails"] > 0.5 for s in seeds))
     summary = {
         "planner_over_random": ratios("random"),
         "planner_over_in_plane": ratios("in_plane"),
+        "planner_default_targets_over_random": {
+            "of_means": float(np.mean([s["designs"]["planner_default_targets"]["mean_reduction"] for s in seeds])
+                              / max(np.mean([s["designs"]["random"]["mean_reduction"] for s in seeds]), 1e-300)),
+            "per_seed": [s["designs"]["planner_default_targets"]["mean_reduction"] for s in seeds]},
         "t3_verdict_right": {**right, "before": base_right, "of": len(seeds)},
         "target": "planner's mean sd reduction >= 2x random's over >= 5 seeds, and its T3 verdict "
                   "right at least as often as random's",

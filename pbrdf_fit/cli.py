@@ -170,7 +170,15 @@ def _cmd_batch(args) -> int:
 def _cmd_plan(args) -> int:
     from .plan import plan_run_folder
 
-    rec = plan_run_folder(args.run, instrument=args.instrument, n=args.n, seed=args.seed)
+    from .errors import ConfigError
+
+    try:
+        theta = [float(x) for x in args.theta.split(",")] if args.theta else None
+    except ValueError as e:
+        raise ConfigError(f"--theta = {args.theta!r}: expected comma-separated angles in degrees") from e
+    groups = [g.strip() for g in args.targets.split(",")] if args.targets else None
+    rec = plan_run_folder(args.run, instrument=args.instrument, n=args.n, seed=args.seed,
+                          groups=groups, theta_deg=theta)
     top = rec["rows"][0] if rec["rows"] else None
     first = (f"; first: θi {top['theta_i_deg']:g}°, θr {top['theta_r_deg']:g}°, φ {top['phi_deg']:g}° "
              f"at {top['wavelength_um']:g} µm (informs {top['informs']})") if top else ""
@@ -250,6 +258,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "in-plane or not, bistatic gap, laser lines, noise; see pbrdf_fit.plan)")
     pl.add_argument("--n", type=int, default=10, help="how many measurements (default 10)")
     pl.add_argument("--seed", type=int, default=0, help="seed of the draws used (default 0)")
+    pl.add_argument("--targets", default=None, help="what to make more certain: a comma-separated "
+                    "subset of dhr, bound, emission_dolp, verdict (default all)")
+    pl.add_argument("--theta", default=None, help="target angles in degrees, comma-separated "
+                    "(default 0,20,40,50,60,65,70,75,80,82.5,85,87.5,89.9)")
     s = sub.add_parser("presets", help="list the named model presets and their parameters")
     s.add_argument("-v", "--verbose", action="store_true", help="print each preset's equations")
     return p

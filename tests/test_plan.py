@@ -157,3 +157,12 @@ def test_targets_reproduce_design_section_7_paint():
     assert bound[1] == pytest.approx(1.058, abs=1.5e-3)
     assert dolp[1] == pytest.approx(1.66, abs=0.01)
     assert dhr[0] < bound[0] < 1.0 and t2 > 1.0 and t3 > 1.0
+
+
+@pytest.mark.parametrize("args, key", [(["--targets", "dhr,albedo"], "--targets"),
+                                       (["--theta", "80,95"], "--theta"),
+                                       (["--theta", "eighty"], "--theta")])
+def test_bad_planner_targets_exit_2_naming_the_option(tmp_path, capsys, args, key):
+    assert main(["plan", str(tmp_path), *args]) == 2
+    err = capsys.readouterr().err
+    assert key in err and len(err.strip().splitlines()) == 1

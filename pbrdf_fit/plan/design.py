@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..errors import FitError
+from ..errors import ConfigError, FitError
 from ..hemisphere.dhr import first_row_fixed
 
 __all__ = ["TARGET_THETA_DEG", "GROUPS", "Plan", "target_function", "prediction_function",
@@ -184,7 +184,7 @@ def _decision_weights(values, labels):
 
 def plan_measurements(objective, draws_u, instrument, n=10, *, lines=None, noise=None, seed=0,
                       n_linearize=4, n_target_draws=64, theta_deg=TARGET_THETA_DEG,
-                      posterior_source="posterior draws", progress=None) -> Plan:
+                      groups=GROUPS, posterior_source="posterior draws", progress=None) -> Plan:
     """Rank the instrument's reachable measurements for a fitted objective.
 
     Parameters
@@ -199,10 +199,18 @@ def plan_measurements(objective, draws_u, instrument, n=10, *, lines=None, noise
     lines : sequence of float
         Laser lines (µm) inside the fit wavelengths' range (default: the instrument's, else the
         fit wavelengths).
-    noise : dict
-        Per line ``{"f00_relative": σ, "elements": σ}`` (default from the instrument, else the
-        run's data).
+    noise : list of dict
+        Per line ``{"f00_relative": σ, "elements": σ}``.
+    theta_deg, groups
+        The targets: angles (deg) and which of :data:`GROUPS` count (default all; e.g.
+        ``groups=("dhr",), theta_deg=(80, 85)`` plans for grazing DHR alone). The others are
+        still reported, with weight 0.
     """
+    unknown = sorted(set(groups) - set(GROUPS))
+    if unknown or not groups:
+        raise ConfigError(f"planner targets {list(groups)!r}: allowed a non-empty subset of {list(GROUPS)}")
+    if not theta_deg or not all(0.0 <= float(t) <= 89.9 for t in theta_deg):
+        raise ConfigError(f"planner target angles {list(theta_deg)!r}: allowed degrees in [0, 89.9]")
     from .instrument import candidate_geometries
 
     t0 = time.perf_counter()
@@ -244,31 +252,37 @@ def plan_measurements(objective, draws_u, instrument, n=10, *, lines=None, noise
         raise FitError("the planner's Jacobians are not finite at a posterior draw; the model "
                        "cannot be linearized there")
     w, p = _decision_weights(values, labels)
+    w = w * np.array([lab["group"] in groups for lab in labels])
     var0 = np.einsum("ktp,pr,ktr->t", G, Sigma, G) / len(lin)
     # a target the posterior does not vary (DoLP at normal incidence) carries no weight; the test
     # is per target, relative to its own size (targets differ by orders of magnitude)
-    live = var0 > 1e-14 * (1.0 + values.mean(0) ** 2)
+    seen = var0 > 1e-14 * (1.0 + values.mean(0) ** 2)
+    live = seen & (w > 0)
     D = np.where(live, w / np.where(live, var0, 1.0), 0.0)
     total = float(np.sum(w[live]))
+    if total == 0.0:
+        raise FitError(f"no planner target ({', '.join(groups)} at {list(theta_deg)}°) varies over "
+                       "the posterior: there is nothing a measurement could make more certain")
     picks, gains, tvar, first = greedy_design(Sigma, G, H, sd, D, n)
     rows = []
-    groups = np.array([lab["group"] for lab in labels])
+    group_of = np.array([lab["group"] for lab in labels])
     for r, c in enumerate(picks):
         before, after = tvar[r].mean(0), tvar[r + 1].mean(0)
         share = {}
         for g in GROUPS:
-            m = (groups == g) & live
+            m = (group_of == g) & seen
             share[g] = float(np.sum((before - after)[m] / var0[m]) / max(np.count_nonzero(m), 1))
+        counted = {g: v for g, v in share.items() if g in groups}
         rows.append({"rank": r + 1, "theta_i_deg": float(np.rad2deg(ti[c])),
                      "theta_r_deg": float(np.rad2deg(tr[c])), "phi_deg": float(np.rad2deg(ph[c])),
                      "wavelength_um": float(lines[line_index[c]]), "gain": gains[r] / total,
                      "cumulative_gain": float(np.sum(gains[:r + 1]) / total),
-                     "informs": max(share, key=share.get),
+                     "informs": max(counted, key=counted.get),
                      **{f"gain_{g}": v for g, v in share.items()}})
-    ratio = np.sqrt(np.clip(tvar[-1].mean(0) / np.where(live, var0, 1.0), 0.0, 1.0))
+    ratio = np.sqrt(np.clip(tvar[-1].mean(0) / np.where(seen, var0, 1.0), 0.0, 1.0))
     sd_now = values.std(axis=0)
     targets = [{**lab, "weight": float(w[i]), "mean": float(values[:, i].mean()),
-                "sd": float(sd_now[i]), "sd_after": float(sd_now[i] * (ratio[i] if live[i] else 1.0)),
+                "sd": float(sd_now[i]), "sd_after": float(sd_now[i] * (ratio[i] if seen[i] else 1.0)),
                 "linear_sd": float(np.sqrt(var0[i]))} for i, lab in enumerate(labels)]
     pf = {}
     for i, lab in enumerate(labels):
@@ -284,4 +298,5 @@ def plan_measurements(objective, draws_u, instrument, n=10, *, lines=None, noise
                 seconds=time.perf_counter() - t0,
                 extra={"lines_um": [float(x) for x in lines], "noise": noise,
                        "n_draws": int(len(U)), "n_linearize": int(len(lin)),
-                       "n_target_draws": int(len(pick_t)), "theta_deg": list(theta_deg)})
+                       "n_target_draws": int(len(pick_t)), "theta_deg": [float(t) for t in theta_deg],
+                       "groups": list(groups)})

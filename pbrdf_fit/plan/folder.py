@@ -19,7 +19,7 @@ import numpy as np
 from .._io_util import atomic_path, write_text_atomic
 from .._json import jsonable
 from ..errors import ConfigError
-from .design import plan_measurements
+from .design import GROUPS, plan_measurements
 from .instrument import Instrument, load_instrument
 
 __all__ = ["plan_run_folder", "posterior_draws_u", "laplace_draws", "default_noise", "PLAN_DIR",
@@ -97,8 +97,11 @@ def _check_lines(lines, wavelengths, source):
                           "the planner does not extrapolate the model")
 
 
-def plan_run_folder(folder, instrument=None, n=10, seed=0, progress=False, echo=print) -> dict:
-    """Plan the next ``n`` measurements of a finished run; returns ``plan.json``'s content."""
+def plan_run_folder(folder, instrument=None, n=10, seed=0, groups=None, theta_deg=None,
+                    progress=False, echo=print) -> dict:
+    """Plan the next ``n`` measurements of a finished run; returns ``plan.json``'s content.
+    ``groups`` and ``theta_deg`` choose the targets (:func:`~pbrdf_fit.plan.design.plan_measurements`;
+    default all groups on :data:`~pbrdf_fit.plan.design.TARGET_THETA_DEG`)."""
     from ..config import load_config
     from ..fit import FitResult, prepare
     from ..io.run_data import load_run_data
@@ -107,6 +110,11 @@ def plan_run_folder(folder, instrument=None, n=10, seed=0, progress=False, echo=
     folder = Path(folder)
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1000:
         raise ConfigError(f"--n = {n!r}: the batch size must be an integer in [1, 1000]")
+    if groups is not None and (not groups or set(groups) - set(GROUPS)):
+        raise ConfigError(f"--targets = {','.join(groups)!r}: allowed a comma-separated subset of "
+                          f"{', '.join(GROUPS)}")
+    if theta_deg is not None and (not theta_deg or not all(0.0 <= t <= 89.9 for t in theta_deg)):
+        raise ConfigError(f"--theta = {theta_deg!r}: allowed angles in degrees within [0, 89.9]")
     inst = instrument if isinstance(instrument, Instrument) else load_instrument(instrument)
     need = [folder / x for x in ("resolved_config.yaml", "fit.nc")]
     missing = [str(p) for p in need if not p.exists()]
@@ -129,8 +137,9 @@ def plan_run_folder(folder, instrument=None, n=10, seed=0, progress=False, echo=
             source = "Laplace approximation at the MAP (the run has no posterior)"
             echo(f"pbrdf-fit plan: {folder} has no posterior draws; planning from a {source.split(' (')[0]}")
         noise = default_noise(obj.data, lines, inst)
+        kw = {k: tuple(v) for k, v in (("groups", groups), ("theta_deg", theta_deg)) if v}
         p = plan_measurements(obj, U, inst, n, lines=lines, noise=noise, seed=seed,
-                              posterior_source=source)
+                              posterior_source=source, **kw)
         out = folder / PLAN_DIR
         record = jsonable({"method": p.method, "posterior_source": p.posterior_source,
                            "instrument": inst.describe(), "noise": noise, "n": n, "seed": seed,
