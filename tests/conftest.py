@@ -74,3 +74,19 @@ requires_scatmech = pytest.mark.skipif(
     not have_scatmech() and os.environ.get("PBRDF_REQUIRE_SCATMECH") != "1",
     reason="pySCATMECH is not installed; the frozen tables in tests/reference/ cover this check",
 )
+
+
+# The slowest files first (measured on 2 cores): pytest-xdist's ``--dist loadfile`` hands out whole
+# files in collection order, so starting the long ones early keeps both workers busy to the end
+# instead of leaving one idle while the other finishes a long file started last.
+# (test_report comes well after test_run: both read the one shared fast run, and the second to
+# need it waits for the first to finish computing it)
+SLOW_FILES_FIRST = ("test_batch.py", "test_fit.py", "test_mitsuba_export.py", "test_run.py",
+                    "test_compare.py", "test_exchange.py", "test_subsurface.py",
+                    "test_model_properties.py", "test_report.py", "test_stability_sweep.py",
+                    "test_spectral.py", "test_hemisphere.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(SLOW_FILES_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))    # stable: file order kept
