@@ -28,6 +28,8 @@ def gain_figure(scores, picks, wavelength) -> Figure:
             ax.annotate(str(r["rank"]), (s * np.deg2rad(r["phi_deg"]), r["theta_r_deg"]),
                         color="red", fontsize=9, ha="center", va="center", weight="bold")
     ax.set_rmax(90.0)
+    ax.set_rticks([30.0, 60.0, 90.0])
+    ax.set_rlabel_position(112.5)
     ax.set_title(f"{wavelength} µm: best first-pick gain per viewing direction\n"
                  "(radius θr, angle φ; φ = 0 forward)", fontsize=9)
     fig.colorbar(sc, ax=ax, shrink=0.8, label="gain (share of target variance)")
