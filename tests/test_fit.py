@@ -6,6 +6,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -371,6 +372,28 @@ def test_stopping_rule_can_also_require_r_hat():
     assert loose.converged and loose.steps == plain.steps
     strict = sample_posterior(obj, np.zeros(2), r_hat_below=0.5, **kw)
     assert not strict.converged and strict.steps == 3000
+
+
+def test_time_budget_stops_the_chain_and_says_so():
+    """``max_seconds`` ends sampling after the step in progress: fewer steps than max_steps, not
+    converged, ``stopped_by`` recorded, and the verdict's stop reason names the time budget."""
+    from pbrdf_fit.fit.verdict import posterior_status
+
+    class _Slow(_GaussianObjective):
+        def batch_logprob(self, U):
+            time.sleep(0.01)
+            return super().batch_logprob(U)
+
+    res = sample_posterior(_Slow(np.eye(2)), np.zeros(2), nwalkers=8, max_steps=100000,
+                           check_every=100000, progress=False, seed=1, max_seconds=0.5)
+    assert 5 < res.steps < 200 and not res.converged and res.stopped_by == "max_seconds"
+    full = sample_posterior(_GaussianObjective(np.eye(2)), np.zeros(2), nwalkers=8, max_steps=50,
+                            check_every=1000, progress=False, seed=1)
+    assert full.stopped_by == "max_steps" and full.steps == 50
+    status = posterior_status(SimpleNamespace(
+        sampling={"converged": False, "steps": res.steps, "moves": "stretch", "stopped_by": "max_seconds"},
+        convergence={"x": {"r_hat": 1.2, "ess_bulk": 50.0, "ess_tail": 50.0}}))
+    assert "time budget (max_seconds)" in status["stop_reason"] and not status["converged"]
 
 
 class _BoundedObjective:

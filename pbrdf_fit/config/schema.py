@@ -83,7 +83,7 @@ CONSTRAINTS = {
         "tau_factor": Float(0, lower_open=True), "tau_rtol": Float(0, lower_open=True),
         "r_hat_below": Optional(Float(1.0, lower_open=True)),
         "init_scale": Float(0, lower_open=True), "moves": Str(_moves, what="emcee move"),
-        "adapt_steps": Int(0, MAX_STEPS),
+        "adapt_steps": Int(0, MAX_STEPS), "max_seconds": Optional(Float(0, 1e7, lower_open=True)),
     },
     "find_map": {
         "start": Optional(List(Float(), min_len=1)), "n_starts": Int(1, MAX_STARTS),

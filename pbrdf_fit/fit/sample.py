@@ -83,6 +83,7 @@ class SampleResult:
     backend_path: str | None
     moves: str = "stretch"
     adapt_steps: int = 0       # pilot of an adaptive move set (burn-in)
+    stopped_by: str = "max_steps"   # "rule" (converged), "max_steps" or "max_seconds"
 
     def burn_thin(self):
         """Burn-in: the pilot plus 2·max τ (at most half the chain after the pilot); thinning τ/2
@@ -148,11 +149,13 @@ def initial_ball(objective, u_center, nwalkers, rng, scale=1e-3, max_tries=200):
 def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_every=100,
                      tau_factor=50.0, tau_rtol=0.02, r_hat_below=None, backend_path=None,
                      resume=True, seed=0, progress=True, init_scale=1e-3, moves="stretch",
-                     adapt_steps=500) -> SampleResult:
+                     adapt_steps=500, max_seconds=None) -> SampleResult:
     """Sample the posterior of ``objective`` with emcee (see the module docstring); ``moves`` is a
     name in :data:`~pbrdf_fit.fit.moves.MOVES`, ``adapt_steps`` the pilot of an adaptive one;
     ``r_hat_below`` (e.g. 1.01) adds a rank-normalized split R-hat over the walkers, on the second
-    half of the chain after the pilot, below it for every coordinate to the stopping rule."""
+    half of the chain after the pilot, below it for every coordinate to the stopping rule;
+    ``max_seconds`` (wall time of this call) ends sampling after the step in progress, like
+    ``max_steps`` (:attr:`SampleResult.stopped_by` says which ended it)."""
     ndim = objective.space.ndim
     nwalkers = int(nwalkers or max(32, 2 * ndim + 2))
     if nwalkers < 2 * ndim:
@@ -190,7 +193,8 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     if done == 0:
         start_state = initial_ball(objective, np.asarray(u_map, float), nwalkers, rng, init_scale)
     t0 = time.perf_counter()
-    converged, tau = False, np.full(ndim, np.nan)
+    deadline = None if max_seconds is None else t0 + float(max_seconds)
+    converged, tau, stopped_by = False, np.full(ndim, np.nan), "max_steps"
     # phases end at each adaptation round and at max_steps; every phase's moves are rebuilt from
     # the saved chain before it, so a resumed chain gets the same ones
     edges = list(schedule.rounds(adapt)) + [max_steps]
@@ -205,11 +209,16 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
             if start_state is not None:  # a fresh chain; a resumed one carries its random state
                 sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()
             state = start_state if start_state is not None else backend.get_last_sample()
-            converged, tau = _run_chain(sampler, state, until - backend.iteration, progress,
-                                        check_every, tau_factor, tau_rtol, ndim, interrupt,
-                                        adapt, stop_early=until == max_steps,
-                                        r_hat_below=r_hat_below)
+            converged, tau, out_of_time = _run_chain(
+                sampler, state, until - backend.iteration, progress, check_every, tau_factor,
+                tau_rtol, ndim, interrupt, adapt, stop_early=until == max_steps,
+                r_hat_below=r_hat_below, deadline=deadline)
             start_state = None
+            if out_of_time:
+                stopped_by = "max_seconds"
+                break
+    if converged:
+        stopped_by = "rule"
     chain = backend.get_chain()
     if chain.shape[0] - adapt >= 2 * check_every and not np.all(np.isfinite(tau)):
         tau = backend.get_autocorr_time(discard=adapt, tol=0)
@@ -219,17 +228,20 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
                         resumed_from=done, seconds=time.perf_counter() - t0,
                         nan_count=nan_count[0],
                         backend_path=None if backend_path is None else str(backend_path),
-                        moves=moves, adapt_steps=adapt)
+                        moves=moves, adapt_steps=adapt, stopped_by=stopped_by)
 
 
 def _run_chain(sampler, start_state, remaining, progress, check_every, tau_factor, tau_rtol, ndim,
-               interrupt, discard=0, stop_early=True, r_hat_below=None):
+               interrupt, discard=0, stop_early=True, r_hat_below=None, deadline=None):
+    """(stopping rule met, last τ, time budget ran out) of one phase of the chain."""
     tau_old = np.full(ndim, np.inf)
     tau = np.full(ndim, np.nan)
     for _ in sampler.sample(start_state, iterations=remaining, progress=progress,
                             progress_kwargs={"desc": "emcee", "leave": False}):
         if interrupt["stop"]:          # this step is saved; stop here
             raise KeyboardInterrupt
+        if deadline is not None and time.perf_counter() > deadline:
+            return False, tau, True
         it = sampler.iteration
         if not stop_early or it % check_every or it - discard < check_every:
             continue
@@ -237,9 +249,9 @@ def _run_chain(sampler, start_state, remaining, progress, check_every, tau_facto
         if np.all(np.isfinite(tau)) and np.all(tau * tau_factor < it - discard) \
                 and np.all(np.abs(tau_old - tau) < tau_rtol * tau) \
                 and (r_hat_below is None or _max_r_hat(sampler, discard) < r_hat_below):
-            return True, tau
+            return True, tau, False
         tau_old = tau
-    return False, tau
+    return False, tau, False
 
 
 def _max_r_hat(sampler, discard):

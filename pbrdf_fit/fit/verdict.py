@@ -40,6 +40,8 @@ def posterior_status(result) -> dict | None:
     elif rule:
         why = (f"the sampler's stopping rule was met, but R-hat {max_r:.3g} (< {R_HAT_MAX:g} needed) "
                f"/ bulk ESS {min_b:.0f} (≥ {ESS_MIN:g} needed) are not")
+    elif s.get("stopped_by") == "max_seconds":
+        why = f"time budget (max_seconds) reached after {s['steps']} steps, before the stopping rule"
     else:
         why = f"step budget reached ({s['steps']} steps) before the stopping rule"
     return {"converged": converged, "max_r_hat": max_r, "min_ess_bulk": min_b, "min_ess_tail": min_t,
