@@ -323,6 +323,28 @@ def test_sampler_moves_recover_a_correlated_gaussian(moves):
                          progress=False, moves="nuts")
 
 
+def test_hmc_records_energy_for_bfmi():
+    """An HMC run records its energy, leapfrog steps, step size and divergences per step (NaN in
+    the pilot's stretch phase); on a Gaussian E-BFMI is near its ideal (iid energies give 2, a sticky
+    sampler far below 0.3) and nothing diverges."""
+    from pbrdf_fit.fit.diagnostics import bfmi
+
+    res = sample_posterior(_GaussianObjective(np.eye(3)), np.zeros(3), nwalkers=8, max_steps=700,
+                           check_every=10**6, progress=False, seed=2, moves="hmc", adapt_steps=200,
+                           init_scale=0.5)
+    st = res.move_stats
+    assert set(st) == {"energy", "n_steps", "step_size", "diverging"}
+    assert st["energy"].shape == res.chain.shape[:2]
+    # stretch for the first quarter of the pilot, HMC from then on (rebuilt at 100 and 200)
+    assert np.all(np.isnan(st["energy"][:50])) and np.all(np.isfinite(st["energy"][50:]))
+    assert np.all(st["n_steps"][200:] >= 1) and not st["diverging"].any()
+    b = bfmi(st["energy"][200:].T)
+    assert b.shape == (8,) and np.all(b > 0.6), b
+    plain = sample_posterior(_GaussianObjective(np.eye(3)), np.zeros(3), nwalkers=8, max_steps=20,
+                             check_every=10**6, progress=False, seed=2)
+    assert plain.move_stats == {}
+
+
 def test_independence_t_decorrelates_and_resumes_to_the_same_chain(tmp_path):
     """After its pilot the independence-t mixture has a far shorter τ than the stretch move on a
     correlated 6-D Gaussian; a run stopped after the pilot and resumed from its file is the

@@ -36,9 +36,10 @@ def test_report_is_self_contained_and_every_figure_is_drawn(fast_run):
         [r[:40] for r in refs if not r.startswith(("data:", "#"))]
     assert "<script" not in html and "@import" not in html and "url(" not in html
     imgs = _images(html)
-    # the fast run has Mueller data and a posterior: every registered figure is drawn
-    drawn = set(re.findall(r'<figure id="fig-([a-z_]+)"', html))
-    assert drawn == set(FIGURES), drawn
+    # the fast run has Mueller data and a posterior: every registered figure is drawn but the
+    # HMC energy plot (its sampler is stretch; tests/test_report_posterior.py draws that one)
+    drawn = set(re.findall(r'<figure id="fig-([a-z_0-9]+)"', html))
+    assert drawn == set(FIGURES) - {"energy"}, drawn
     for uri in imgs:
         png = base64.b64decode(uri.split(",", 1)[1], validate=True)
         with Image.open(io.BytesIO(png)) as im:

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import arviz as az
 import numpy as np
 
-from pbrdf_fit.report.figures import CORNER_MAX, fig_pairs, fig_rank, fig_traces
+from pbrdf_fit.report.figures import CORNER_MAX, fig_energy, fig_pairs, fig_rank, fig_traces
 
 WL = [0.325, 0.6328, 1.06, 3.39, 10.6]
 
@@ -83,3 +83,24 @@ def test_dhr_band_draws_come_from_the_posterior_and_give_the_closed_form():
                                rtol=1e-12)
     np.testing.assert_allclose(bands[..., 1], bands[..., 0], rtol=1e-12)   # unpolarized: bound = r0
     np.testing.assert_array_equal(bands[..., 2], 0.0)                      # and emission DoLP = 0
+
+
+def test_energy_plot_and_bfmi_for_hmc_only():
+    """E-BFMI against closed forms: iid energies give 2 (E(ΔE)² = 2 Var E), a slowly drifting
+    energy (a random walk of tiny steps) far below 0.3; the plot is drawn only when the run
+    recorded energies, and its title reports them."""
+    from pbrdf_fit.fit.diagnostics import bfmi
+
+    rng = np.random.default_rng(3)
+    iid = rng.normal(size=(4, 20000))
+    np.testing.assert_allclose(bfmi(iid), 2.0, rtol=0.05)
+    walk = np.cumsum(rng.normal(scale=0.01, size=(4, 2000)), axis=1)
+    assert np.all(bfmi(walk) < 0.05)
+    inputs = _inputs()
+    assert fig_energy(inputs) is None                      # no HMC: nothing drawn
+    energy = rng.normal(size=(8, 60))
+    energy[:, :5] = np.nan                                 # steps without a trajectory
+    inputs.result.idata.add_groups(sample_stats={"energy": energy, "diverging": np.zeros((8, 60), bool)})
+    fig = fig_energy(inputs)
+    title = fig.get_axes()[0].get_title()
+    assert "E-BFMI min" in title and "divergent trajectories: 0" in title

@@ -22,7 +22,7 @@ from ..errors import FitError
 from ..models import Model
 from ..models import model as build_model
 from .data import fit_data
-from .diagnostics import convergence, kept_draws, posterior_predictive_check, to_inference_data
+from .diagnostics import bfmi, convergence, kept_draws, posterior_predictive_check, to_inference_data
 from .exchange import exchange_map
 from .likelihood import LikelihoodOptions, Objective
 from .optimize import MapResult, find_map, start_coordinates
@@ -162,6 +162,13 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                        "burn_thin": list(smp.burn_thin()), "backend_path": smp.backend_path,
                        "moves": smp.moves, "adapt_steps": smp.adapt_steps,
                        "stopped_by": smp.stopped_by}
+    if smp.move_stats:                                  # HMC: E-BFMI and divergences, kept draws
+        ss = idata.sample_stats
+        b = bfmi(ss["energy"].values)
+        result.sampling["hmc"] = {"bfmi": b.tolist(), "bfmi_min": float(np.nanmin(b)) if np.isfinite(b).any() else None,
+                                  "divergences": int(ss["diverging"].values.sum()),
+                                  "step_size": (float(np.nanmedian(ss["step_size"].values))
+                                                if np.isfinite(ss["step_size"].values).any() else None)}
     result.convergence = convergence(idata)             # every kept draw (fit.nc holds them)
     result.ppc = posterior_predictive_check(idata)
     if n_check_draws:

@@ -14,7 +14,7 @@ import warnings
 import arviz as az
 import numpy as np
 
-__all__ = ["to_inference_data", "posterior_draws", "convergence", "posterior_predictive_check",
+__all__ = ["bfmi", "to_inference_data", "posterior_draws", "convergence", "posterior_predictive_check",
            "kept_draws"]
 
 
@@ -40,7 +40,9 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
     :func:`convergence` judges, so ``az.rhat``/``az.ess`` on them reproduce the report), and
     ``warmup_posterior``/``warmup_sample_stats`` the burn-in (the pilot of an adaptive move set
     included), thinned alike. ``sample_stats``: ``lp`` (log density) and ``accepted`` (the walker
-    moved at that step: for these Metropolis-type moves a rejected proposal leaves it in place).
+    moved at that step: for these Metropolis-type moves a rejected proposal leaves it in place);
+    with HMC also ``energy`` (for ``az.bfmi`` / ``az.plot_energy``), ``n_steps``, ``step_size``
+    and ``diverging`` (NaN / False on steps without an HMC trajectory, e.g. resumed ones).
     ``log_likelihood``, ``posterior_predictive`` and ``observed_data`` are per observation, so
     they hold a documented selection of at most ``max_draws`` draws: every ``step``-th kept draw,
     their ``draw`` coordinate naming which (attribute ``selection``). The root attributes name the
@@ -94,7 +96,11 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
     with warnings.catch_warnings():
         # arviz guesses the layout from shapes ("more chains than draws"); ours is explicit
         warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
-        idata = az.from_dict(posterior=posterior, sample_stats={"lp": lp, "accepted": acc},
+        # an HMC move's statistics (energy, n_steps, step_size, diverging), walkers as chains
+        hmc = {k: np.swapaxes(v, 0, 1) for k, v in getattr(sample, "move_stats", {}).items()}
+        idata = az.from_dict(posterior=posterior,
+                             sample_stats={"lp": lp, "accepted": acc,
+                                           **{k: v[:, keep] for k, v in hmc.items()}},
                              coords=coords, dims=dims)
         for group in ("posterior", "sample_stats"):
             getattr(idata, group).attrs.update(attrs)
@@ -103,7 +109,8 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
             idata.add_groups(warmup_posterior=az.from_dict(posterior=wpost, coords=coords,
                                                            dims=dims).posterior,
                              warmup_sample_stats=az.from_dict(
-                                 sample_stats={"lp": logp[:, warm], "accepted": moved[:, warm]}
+                                 sample_stats={"lp": logp[:, warm], "accepted": moved[:, warm],
+                                               **{k: v[:, warm] for k, v in hmc.items()}}
                              ).sample_stats)
         per_obs = az.from_dict(log_likelihood=loglik, posterior_predictive=predictive,
                                observed_data=observed, coords={**coords, "draw": sel},
@@ -115,6 +122,18 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
         idata.add_groups({group: ds})
     idata.add_groups(observed_data=per_obs.observed_data)
     return idata
+
+
+def bfmi(energy) -> np.ndarray:
+    """E-BFMI per chain of an energy array (chains, draws): Σ(E_n − E_{n−1})² / Σ(E_n − Ē)² over
+    the finite values (Betancourt 2016; below 0.3 the momenta explore the energy levels poorly).
+    NaN for a chain with fewer than 3 finite energies."""
+    out = []
+    for e in np.atleast_2d(np.asarray(energy, float)):
+        e = e[np.isfinite(e)]
+        v = np.sum((e - e.mean()) ** 2) if e.size >= 3 else 0.0
+        out.append(np.sum(np.diff(e) ** 2) / v if v > 0 else np.nan)
+    return np.asarray(out)
 
 
 def kept_draws(sample):

@@ -155,6 +155,18 @@ class HMCMove(emcee.moves.Move):
         # trajectory that led there, which differs in the last bits), so a chain resumed from its
         # saved u continues exactly as the uninterrupted one
         self._cache = None
+        #: per step of this move: start energy, leapfrog steps, step size and divergences
+        #: (:meth:`stats`; the sampler puts them in ``sample_stats``)
+        self.record = []
+
+    def stats(self) -> dict:
+        """The recorded steps as arrays (steps, walkers): ``energy`` (the Hamiltonian −log π +
+        ½|p|² at each trajectory's start, fresh momentum: what E-BFMI is computed from),
+        ``n_steps``, ``step_size`` and ``diverging`` (trajectories rejected for a non-finite value
+        or gradient, or ending outside a constraint)."""
+        if not self.record:
+            return {}
+        return {k: np.stack([r[k] for r in self.record]) for k in self.record[0]}
 
     def _start(self, U):
         X = self.target.x_of_u(U)
@@ -176,6 +188,9 @@ class HMCMove(emcee.moves.Move):
         new_lp = np.where(ok, new_lp, -np.inf)
         log_ratio = (new_lp - 0.5 * np.sum(P1 * P1, 1)) - (state.log_prob - 0.5 * np.sum(P * P, 1))
         accepted = np.log(model.random.rand(n)) < np.where(np.isnan(log_ratio), -np.inf, log_ratio)
+        self.record.append({"energy": -state.log_prob + 0.5 * np.sum(P * P, 1),
+                            "n_steps": np.full(n, float(n_steps)), "step_size": np.full(n, self.step),
+                            "diverging": ~(ok & np.isfinite(new_lp))})
         state = self.update(state, emcee.State(u1, log_prob=new_lp, blobs=new_blobs), accepted)
         keep = accepted[:, None]  # g1 was taken at u1 = u(X1): the accepted walkers' new u
         self._cache = (state.coords.copy(), np.where(keep, g1, g))

@@ -25,7 +25,7 @@ import errno
 import signal
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import emcee
@@ -84,6 +84,10 @@ class SampleResult:
     moves: str = "stretch"
     adapt_steps: int = 0       # pilot of an adaptive move set (burn-in)
     stopped_by: str = "max_steps"   # "rule" (converged), "max_steps" or "max_seconds"
+    #: per-step statistics of an HMC move (``energy``, ``n_steps``, ``step_size``, ``diverging``:
+    #: (steps, walkers), NaN/False for steps without one: the pilot, or steps saved by an earlier
+    #: call that this one resumed); empty for other move sets
+    move_stats: dict = field(default_factory=dict)
 
     def burn_thin(self):
         """Burn-in: the pilot plus 2·max τ (at most half the chain after the pilot); thinning τ/2
@@ -198,6 +202,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     # phases end at each adaptation round and at max_steps; every phase's moves are rebuilt from
     # the saved chain before it, so a resumed chain gets the same ones
     edges = list(schedule.rounds(adapt)) + [max_steps]
+    recorded = []                      # (first step, HMC move) per phase
     with _deferred_interrupt() as interrupt:
         for k, until in enumerate(edges):
             if backend.iteration >= until:
@@ -209,6 +214,8 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
             if start_state is not None:  # a fresh chain; a resumed one carries its random state
                 sampler.random_state = np.random.RandomState(int(rng.integers(2**31))).get_state()
             state = start_state if start_state is not None else backend.get_last_sample()
+            if hasattr(move, "stats"):
+                recorded.append((backend.iteration, move))
             converged, tau, out_of_time = _run_chain(
                 sampler, state, until - backend.iteration, progress, check_every, tau_factor,
                 tau_rtol, ndim, interrupt, adapt, stop_early=until == max_steps,
@@ -220,6 +227,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     if converged:
         stopped_by = "rule"
     chain = backend.get_chain()
+    move_stats = _move_stats(recorded, chain.shape[:2])
     if chain.shape[0] - adapt >= 2 * check_every and not np.all(np.isfinite(tau)):
         tau = backend.get_autocorr_time(discard=adapt, tol=0)
     return SampleResult(chain=chain, log_prob=backend.get_log_prob(),
@@ -228,7 +236,21 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
                         resumed_from=done, seconds=time.perf_counter() - t0,
                         nan_count=nan_count[0],
                         backend_path=None if backend_path is None else str(backend_path),
-                        moves=moves, adapt_steps=adapt, stopped_by=stopped_by)
+                        moves=moves, adapt_steps=adapt, stopped_by=stopped_by,
+                        move_stats=move_stats)
+
+
+def _move_stats(recorded, shape) -> dict:
+    """The HMC moves' per-step statistics laid out on the whole chain (steps, walkers)."""
+    out = {}
+    for first, move in recorded:
+        st = move.stats()
+        for k, v in st.items():
+            if k not in out:
+                out[k] = np.zeros(shape, bool) if v.dtype == bool else np.full(shape, np.nan)
+            n = min(len(v), shape[0] - first)
+            out[k][first:first + n] = v[:n]
+    return out
 
 
 def _run_chain(sampler, start_state, remaining, progress, check_every, tau_factor, tau_rtol, ndim,

@@ -325,6 +325,39 @@ def fig_rank(inputs):
     return fig
 
 
+@figure("energy", "Posterior", "HMC energy (E-BFMI)",
+        "For an HMC run: the marginal energy distribution (centred) against the distribution of "
+        "energy changes between successive draws. When the second is much narrower (E-BFMI below "
+        "0.3) the momentum resampling explores the energy levels poorly and the posterior's tails "
+        "may be missed. Divergent (rejected non-finite or constraint-breaking) trajectories are "
+        "counted in the title. Drawn only for the hmc move set.")
+def fig_energy(inputs):
+    from ..fit.diagnostics import bfmi
+
+    idata = inputs.result.idata
+    if idata is None or "sample_stats" not in idata.groups() or "energy" not in idata.sample_stats:
+        return None
+    E = np.asarray(idata.sample_stats["energy"].values, float)
+    if not np.isfinite(E).any():
+        return None
+    b = bfmi(E)
+    marg = (E - np.nanmean(E, axis=1, keepdims=True))[np.isfinite(E)]
+    trans = np.diff(E, axis=1)
+    trans = trans[np.isfinite(trans)]
+    div = int(np.asarray(idata.sample_stats["diverging"].values).sum())
+    fig, ax = _subplots(figsize=(6.0, 3.4))
+    bins = np.linspace(min(marg.min(), trans.min()), max(marg.max(), trans.max()), 50)
+    ax.hist(marg, bins=bins, alpha=0.5, density=True, label="marginal energy (centred)")
+    ax.hist(trans, bins=bins, alpha=0.5, density=True, label="energy transition")
+    ax.set_xlabel("energy")
+    ax.set_yticks([])
+    ax.legend(fontsize=7)
+    ax.set_title(f"E-BFMI min {np.nanmin(b):.2f}, median {np.nanmedian(b):.2f} over "
+                 f"{np.isfinite(b).sum()} walkers; divergent trajectories: {div}", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def _corner(fig, names, flat, mp):
     n = len(names)
     axes = fig.subplots(n, n, squeeze=False)
