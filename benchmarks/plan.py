@@ -101,7 +101,10 @@ def judge(res, obj):
         _JUDGE["fn"] = jax.jit(jax.vmap(target_function(model(), obj.space, JUDGE_THETA,
                                                         "half_vector", 64)))
     th = JUDGE_THETA
-    v = np.asarray(_JUDGE["fn"](jnp.asarray(U)))[:, 0, :]           # (S, 3·nθ + 2)
+    chunk = 100                # one compiled shape; memory ~1 GB per chunk at order 64
+    pad = np.concatenate([U, np.repeat(U[-1:], -len(U) % chunk, axis=0)])
+    v = np.concatenate([np.asarray(_JUDGE["fn"](jnp.asarray(pad[i:i + chunk])))[:, 0, :]
+                        for i in range(0, len(pad), chunk)])[:len(U)]   # (S, 3·nθ + 2)
     nt = len(th)
     dhr, bound, dolp = v[:, :nt], v[:, nt:2 * nt], v[:, 2 * nt:3 * nt]
     fails_t3 = np.any((1.0 - dhr <= 0.0) | (dolp > 1.0), axis=1)

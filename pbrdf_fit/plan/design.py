@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import ConfigError, FitError
 from ..hemisphere.dhr import first_row_fixed
 
-__all__ = ["TARGET_THETA_DEG", "GROUPS", "Plan", "target_function", "prediction_function",
+__all__ = ["TARGET_THETA_DEG", "GROUPS", "Plan", "default_noise", "target_function", "prediction_function",
            "greedy_design", "plan_measurements", "interpolation_matrix"]
 
 #: θ grid of the targets (deg): denser towards grazing, where fits are least constrained
@@ -114,6 +114,22 @@ def prediction_function(model, space, W, line_index, theta_i, theta_r, phi, elem
                  for e in elements]
         return jnp.stack(cols, -1)
     return fn
+
+
+def default_noise(data, lines, instrument) -> list[dict]:
+    """Per laser line: the instrument's noise, else the median relative F00 uncertainty and the
+    median element uncertainty of the run's data at the nearest fit wavelength."""
+    out = []
+    for lam in lines:
+        j = int(np.argmin(np.abs(np.asarray(data.wavelengths) - lam)))
+        rows = data.rows_at(j)
+        rel = float(np.median(data.f00_sigma[rows] / data.f00[rows]))
+        mask = data.m_mask[rows]
+        el = float(np.median(data.m_sigma[rows][mask])) if mask.any() else 0.01
+        out.append({"f00_relative": instrument.noise.get("f00_relative", rel),
+                    "elements": instrument.noise.get("elements", el),
+                    "from": "instrument" if instrument.noise else f"run data at {data.wavelengths[j]:g} µm"})
+    return out
 
 
 @dataclass
@@ -200,7 +216,8 @@ def plan_measurements(objective, draws_u, instrument, n=10, *, lines=None, noise
         Laser lines (µm) inside the fit wavelengths' range (default: the instrument's, else the
         fit wavelengths).
     noise : list of dict
-        Per line ``{"f00_relative": σ, "elements": σ}``.
+        Per line ``{"f00_relative": σ, "elements": σ}`` (default :func:`default_noise`: the
+        instrument's, else the run's data uncertainties).
     theta_deg, groups
         The targets: angles (deg) and which of :data:`GROUPS` count (default all; e.g.
         ``groups=("dhr",), theta_deg=(80, 85)`` plans for grazing DHR alone). The others are
@@ -227,6 +244,7 @@ def plan_measurements(objective, draws_u, instrument, n=10, *, lines=None, noise
     line_index = np.repeat(np.arange(len(lines)), nc)
     ti, tr, ph = (np.tile(geo[k], len(lines)) for k in ("theta_i", "theta_r", "phi"))
     elements = data.element_index()
+    noise = default_noise(data, lines, instrument) if noise is None else noise
     sd = np.array([[noise[j]["f00_relative"]] + [noise[j]["elements"]] * len(elements)
                    for j in line_index]) if len(lines) else np.zeros((0, 1))
 

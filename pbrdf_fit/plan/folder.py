@@ -19,10 +19,10 @@ import numpy as np
 from .._io_util import atomic_path, write_text_atomic
 from .._json import jsonable
 from ..errors import ConfigError
-from .design import GROUPS, plan_measurements
+from .design import GROUPS, default_noise, plan_measurements
 from .instrument import Instrument, load_instrument
 
-__all__ = ["plan_run_folder", "posterior_draws_u", "laplace_draws", "default_noise", "PLAN_DIR",
+__all__ = ["plan_run_folder", "posterior_draws_u", "laplace_draws", "PLAN_DIR",
            "CSV_COLUMNS"]
 
 PLAN_DIR = "plan"
@@ -70,22 +70,6 @@ def laplace_draws(objective, u_map, n=LAPLACE_DRAWS, seed=0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     draws = rng.multivariate_normal(np.asarray(u_map, float), cov, size=n, method="eigh")
     return np.clip(draws, lo, hi)
-
-
-def default_noise(data, lines, instrument: Instrument) -> list[dict]:
-    """Per laser line: the instrument's noise, else the median relative F00 uncertainty and the
-    median element uncertainty of the run's data at the nearest fit wavelength."""
-    out = []
-    for lam in lines:
-        j = int(np.argmin(np.abs(np.asarray(data.wavelengths) - lam)))
-        rows = data.rows_at(j)
-        rel = float(np.median(data.f00_sigma[rows] / data.f00[rows]))
-        mask = data.m_mask[rows]
-        el = float(np.median(data.m_sigma[rows][mask])) if mask.any() else 0.01
-        out.append({"f00_relative": instrument.noise.get("f00_relative", rel),
-                    "elements": instrument.noise.get("elements", el),
-                    "from": "instrument" if instrument.noise else f"run data at {data.wavelengths[j]:g} µm"})
-    return out
 
 
 def _check_lines(lines, wavelengths, source):

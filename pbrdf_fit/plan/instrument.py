@@ -30,7 +30,7 @@ from ..errors import ConfigError
 __all__ = ["Instrument", "load_instrument", "candidate_geometries", "bistatic_angle_deg"]
 
 MAX_THETA_DEG = 89.9
-MAX_CANDIDATES = 200_000
+MAX_CANDIDATES = 50_000   # per line: the Jacobians (candidates × values × coordinates) stay < 1 GB
 
 
 @dataclass(frozen=True)
