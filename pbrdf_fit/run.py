@@ -186,11 +186,12 @@ def _check_spectral(cfg, tables):
     from .spectral.interpolation import APPROACHES
 
     approach = cfg["spectral"]["approach"]
-    if approach == "recommend" or not APPROACHES[approach].needs_gain:
+    if approach == "recommend" or APPROACHES[approach].min_references < 2:
         return
     wl = fit_data(tables, cfg["data"]["wavelengths"]).wavelengths
-    if len(wl) < 2:
-        raise ConfigError(f"spectral.approach = {approach!r} needs at least 2 fit wavelengths (its "
+    if len(wl) < APPROACHES[approach].min_references:
+        raise ConfigError(f"spectral.approach = {approach!r} needs at least "
+                          f"{APPROACHES[approach].min_references} fit wavelengths (its "
                           f"gains are solved over a range); the fit has {len(wl)} "
                           f"({', '.join(f'{w:g}' for w in wl)} µm); allowed: 'I' or 'recommend'")
 

@@ -155,7 +155,7 @@ def test_a_single_fit_wavelength_runs_with_approach_I_and_says_why(tmp_path, cap
     raw["scenes"], raw["report"] = [], {"enabled": False}
     summary = run(raw, progress=False, echo=lambda *a: None)
     assert summary["exit_code"] == 0 and summary["approach"] == "I"
-    assert any("single fit wavelength" in r for r in summary["recommendation"]["reasons"])
+    assert any("II, III: not defined for 1 fit wavelength" in r for r in summary["recommendation"]["reasons"])
     assert summary["sphere_agreement"]["n"] == 1
     assert (tmp_path / "out" / "fast_diffuse.mat").is_file()
     raw["spectral"] = {"approach": "II"}

@@ -610,21 +610,24 @@ def fig_figure3(inputs):
     from ..scene import figure3_panel, scene_spec_from_dict
     from ..spectral import interpolate
 
+    from ..spectral.interpolation import APPROACHES
+
     res = inputs.result
     wl = np.asarray(res.wavelengths)
     lam = [x for x in FIGURE3_WAVELENGTHS_UM if wl[0] <= x <= wl[-1]]
-    if wl.size < 2 or len(lam) < 3:
+    names = [a for a in ("I", "II", "III") if wl.size >= APPROACHES[a].min_references]
+    if len(names) < 2 or len(lam) < 3 or inputs.dhr is None:
         return None
     mats = {a: interpolate(res.model(), res.wavelengths, res.map_params, a, dhr=inputs.dhr,
                            negative_gain=inputs.cfg["spectral"]["negative_gain"])
-            for a in ("I", "II", "III")}
+            for a in names}
     spec = scene_spec_from_dict({"name": "figure3", "kind": "sphere", "effects": ["sky"],
                                  "polarization": "stokes", "wavelengths_um": lam,
                                  "size": FIGURE3_SIZE})
     out = figure3_panel(mats, spec)
     unpolarized = out["s1_limit"] < 1e-9
     lim = 1.0 if unpolarized else out["s1_limit"]
-    fig, axes = _subplots(2, 3, figsize=(9.0, 6.0))
+    fig, axes = _subplots(2, len(names), figsize=(3.0 * len(names), 6.0), squeeze=False)
     chosen = inputs.summary.get("approach")
     for j, (label, p) in enumerate(out["panels"].items()):
         axes[0, j].imshow(p["srgb"], interpolation="nearest")

@@ -58,6 +58,12 @@ class Approach:
     needs_gain = False   # whether the approach solves a gain from a DHR spectrum
     needs_bulk = False   # whether that gain multiplies the bulk term alone
 
+    @property
+    def min_references(self) -> int:
+        """Fit (reference) wavelengths the approach needs: a gain is solved over a range of
+        them, so 2 for a gain approach, 1 otherwise."""
+        return 2 if self.needs_gain else 1
+
     def combine(self, s, b, g):
         """The material from interpolated surface ``s`` and bulk ``b`` values and gain ``g``
         (broadcast against them); ``s`` or ``b`` may be 0 for a model without that part."""

@@ -69,11 +69,12 @@ def recommend(model, reference_wavelengths, reference_params, dhr, theta_lab_deg
     range of wavelengths), so it is the only candidate and the reasons say so.
     """
     rows = {}
-    single = np.size(reference_wavelengths) == 1
-    if single:
-        approaches = ("I",)
+    n_ref = np.size(reference_wavelengths)
     for name in approaches:
         APPROACHES.get_checked(name)
+    undefined = [a for a in approaches if n_ref < APPROACHES[a].min_references]
+    approaches = tuple(a for a in approaches if a not in undefined)
+    for name in approaches:
         mat = interpolate(model, reference_wavelengths, reference_params, name, dhr=dhr,
                           theta_lab_deg=theta_lab_deg or dhr.theta_i_deg, negative_gain=negative_gain)
         if mat.theta_lab_deg is None:
@@ -98,10 +99,10 @@ def recommend(model, reference_wavelengths, reference_params, dhr, theta_lab_deg
         state = "passes T2/T3" if rows[n]["ok"] else "fails: " + "; ".join(rows[n]["failures"])
         reasons.append(f"{n}: {state}; sphere χ²/n = {a['chi2_per_point']:.3g} "
                        f"(max |Δ| {a['max_abs_diff']:.3g} at {a['worst_wavelength_um']:g} µm)")
-    if single:
-        reasons.append("II, III: not defined for a single fit wavelength "
-                       f"({float(np.ravel(reference_wavelengths)[0]):g} µm); their gains are solved "
-                       "over a wavelength range")
+    if undefined:
+        reasons.append(f"{', '.join(undefined)}: not defined for {n_ref} fit wavelength(s) "
+                       f"({', '.join(f'{float(w):g}' for w in np.ravel(reference_wavelengths))} µm); "
+                       "their gains are solved over a wavelength range")
     why = (f"{choice} is recommended: " + ("it passes T2 and T3" if rows[choice]["ok"] else
            "no approach passes T2 and T3; it fails least badly") +
            " and agrees with the sphere best (χ²/n within 1 of the best, simplest first).")
