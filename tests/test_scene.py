@@ -117,6 +117,25 @@ def test_reflected_sky_is_polarized_tangentially_to_the_limb():
         assert np.max(np.abs(dev[sel])) < 1e-9
 
 
+def test_aop_image_shows_the_tangential_pattern_with_its_scale(tmp_path):
+    """aop.png: on the sphere the colour is the cyclic map at the (tangential) AoP of the
+    one-wavelength render; unpolarized pixels and everything off the sphere are grey; the scale
+    bar runs from −90° (left) to +90° (right), which share a colour (the map is cyclic)."""
+    from pbrdf_fit.scene.images import AOP_COLOUR_MAP, SCALE_GAP, dolp_lut
+
+    s = spec()
+    im = rend((FACET_SMITH, dict(n=1.5, k=0.0, alpha=0.3)), s)
+    png = decode_png(write_scene(im, tmp_path)["aop.png"].read_bytes())
+    lut = dolp_lut(AOP_COLOUR_MAP)
+    img, bar = png[:SIZE], png[SIZE + SCALE_GAP:]
+    sel = im.sphere_mask & (im.dolp[0] > 1e-3)
+    want = lut[np.round(np.clip((im.aop[0] + np.pi / 2) / np.pi, 0, 1) * 255).astype(int)]
+    np.testing.assert_array_equal(img[sel], want[sel])
+    assert np.all(img[~im.sphere_mask] == 128)
+    np.testing.assert_array_equal(bar[0, 0], lut[0])
+    assert np.abs(lut[0].astype(int) - lut[255].astype(int)).max() <= 8     # cyclic ends
+
+
 # 2 ------------------------------------------------------------------------------------------
 def test_unshadowed_facet_metal_shows_virtual_dhr_above_one_at_the_limb(facet_none):
     im = facet_none
@@ -382,13 +401,18 @@ def test_write_scene_round_trip(facet_none, glossy_emission, tmp_path):
         with Image.open(paths["virtual_dhr.png"]) as pil:
             np.testing.assert_array_equal(np.asarray(pil), png)
     epaths = write_scene(glossy_emission, tmp_path / "emission")
-    ep = decode_png(epaths["emission_dolp.png"].read_bytes())
+    full = decode_png(epaths["emission_dolp.png"].read_bytes())
+    from pbrdf_fit.scene.images import SCALE_GAP, SCALE_ROWS, dolp_lut
+
+    assert full.shape == (SIZE + SCALE_GAP + SCALE_ROWS, SIZE, 3)
+    ep, bar = full[:SIZE], full[SIZE + SCALE_GAP:]
+    assert np.all(full[SIZE:SIZE + SCALE_GAP] == 255)                  # the gap, then the bar:
+    np.testing.assert_array_equal(bar[0, 0], dolp_lut()[0])            # DoLP 0 at the left,
+    np.testing.assert_array_equal(bar[-1, -1], dolp_lut()[255])        # DoLP 1 at the right
     assert np.all(ep[glossy_emission.dolp_above_one[0]] == MARK_COLOURS["dolp_above_one"])
     assert np.all(ep[glossy_emission.emission_nonpositive[0]]
                   == MARK_COLOURS["emission_nonpositive"])
     # DoLP through the viridis map on [0, 1]: a low DoLP is a visible colour, not near-black
-    from pbrdf_fit.scene.images import dolp_lut
-
     lut = dolp_lut()
     plain = glossy_emission.sphere_mask & ~glossy_emission.dolp_above_one[0] \
         & ~glossy_emission.emission_nonpositive[0]

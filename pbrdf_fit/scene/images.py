@@ -11,7 +11,13 @@ Every file is written atomically (a temporary file in the same folder, then ``os
                        e0 ≤ 0 in white
 ``dolp.png``           DoLP of the rendered Stokes image (max over λ), viridis on [0, 1], DoLP > 1
                        in red
+``aop.png``            angle of polarization of the band-mean Stokes image, the cyclic
+                       ``twilight`` map on [−90°, 90°] (−90° and 90° the same colour); grey
+                       where the light is unpolarized (DoLP < 1e-6) or off the object
 ``s0.png``             band-mean S0 scaled by its largest value
+
+The DoLP and AoP images end in a scale bar: a white gap of 2 rows, then 6 rows of the colour map
+from its lower end (left: DoLP 0, AoP −90°) to its upper end (right: DoLP 1, AoP 90°).
 ``srgb.png``           display sRGB when the scene has visible wavelengths (:func:`.colour.to_srgb`)
 """
 
@@ -28,12 +34,17 @@ from .._json import jsonable
 from ..errors import ModelError
 from .png import encode_png, to_uint8
 
-__all__ = ["write_bytes_atomic", "write_npy_atomic", "write_scene", "MARK_COLOURS"]
+__all__ = ["write_bytes_atomic", "write_npy_atomic", "write_scene", "MARK_COLOURS", "with_scale_bar",
+           "dolp_lut", "DOLP_COLOUR_MAP", "AOP_COLOUR_MAP"]
 
 MARK_COLOURS = {"above_one": (255, 0, 255), "dolp_above_one": (255, 0, 0),
                 "emission_nonpositive": (255, 255, 255)}
 #: the colour map of the DoLP images (on a fixed [0, 1] scale, comparable between materials)
 DOLP_COLOUR_MAP = "viridis"
+#: the cyclic colour map of the AoP image, on [−90°, 90°]
+AOP_COLOUR_MAP = "twilight"
+#: rows of the scale bar under a colour-mapped image, and of the white gap above it
+SCALE_ROWS, SCALE_GAP = 6, 2
 
 
 def write_bytes_atomic(path, data: bytes) -> None:
@@ -59,11 +70,33 @@ def _marked_grey(values, marks):
     return rgb
 
 
-def dolp_lut():
-    """(256, 3) uint8: the DoLP colour map, entry k for DoLP = k/255."""
+def dolp_lut(name=DOLP_COLOUR_MAP):
+    """(256, 3) uint8: a colour map (default the DoLP one), entry k for the value k/255."""
     from matplotlib import colormaps
 
-    return np.round(colormaps[DOLP_COLOUR_MAP](np.linspace(0.0, 1.0, 256))[:, :3] * 255).astype(np.uint8)
+    return np.round(colormaps[name](np.linspace(0.0, 1.0, 256))[:, :3] * 255).astype(np.uint8)
+
+
+def with_scale_bar(rgb, lut):
+    """``rgb`` (H, W, 3) with the scale bar of ``lut`` below it (see the module docstring)."""
+    w = rgb.shape[1]
+    grad = lut[np.round(np.linspace(0, 255, w)).astype(int)]
+    return np.concatenate([rgb, np.full((SCALE_GAP, w, 3), 255, np.uint8),
+                           np.repeat(grad[None], SCALE_ROWS, axis=0)], axis=0)
+
+
+def _aop_rgb(images):
+    """The AoP PNG's pixels (before its scale bar), or None for an s0 render."""
+    st = np.asarray(images.stokes)
+    if st.shape[1] < 3:
+        return None
+    s0, s1, s2 = (st[:, i].mean(axis=0) for i in range(3))
+    lin = np.hypot(s1, s2)
+    ok = images.sphere_mask & (lin > 1e-6 * np.maximum(s0, 1e-300))
+    aop = 0.5 * np.arctan2(s2, s1)                                     # (−π/2, π/2]
+    rgb = dolp_lut(AOP_COLOUR_MAP)[to_uint8((aop + 0.5 * np.pi) / np.pi)]
+    rgb[~ok] = 128
+    return rgb
 
 
 def _marked_colour(values, marks):
@@ -80,14 +113,18 @@ def _pngs(images):
     if images.virtual_dhr is not None:
         out["virtual_dhr.png"] = _marked_grey(images.virtual_dhr.max(axis=0) / 2.0,
                                               {"above_one": images.above_one.any(axis=0)})
+    lut = dolp_lut()
     if images.emission_dolp is not None:
-        out["emission_dolp.png"] = _marked_colour(
+        out["emission_dolp.png"] = with_scale_bar(_marked_colour(
             images.emission_dolp.max(axis=0),
             {"dolp_above_one": images.dolp_above_one.any(axis=0),
-             "emission_nonpositive": images.emission_nonpositive.any(axis=0)})
+             "emission_nonpositive": images.emission_nonpositive.any(axis=0)}), lut)
     if images.dolp is not None:
-        out["dolp.png"] = _marked_colour(images.dolp.max(axis=0),
-                                       {"dolp_above_one": (images.dolp > 1.0 + 1e-9).any(axis=0)})
+        out["dolp.png"] = with_scale_bar(_marked_colour(
+            images.dolp.max(axis=0), {"dolp_above_one": (images.dolp > 1.0 + 1e-9).any(axis=0)}), lut)
+        aop = _aop_rgb(images)
+        if aop is not None:
+            out["aop.png"] = with_scale_bar(aop, dolp_lut(AOP_COLOUR_MAP))
     s0 = images.s0.mean(axis=0)
     top = float(s0.max())
     out["s0.png"] = to_uint8(s0 / top if top > 0 else s0)
@@ -130,7 +167,9 @@ def write_scene(images, folder) -> dict:
         paths[f"{name}.npy"] = folder / f"{name}.npy"
     sphere = images.sphere_mask
     summary = {"sphere_pixels": int(sphere.sum()), "srgb_clipped_fraction": clipped,
-               "dolp_colour_map": f"{DOLP_COLOUR_MAP} on [0, 1]"}
+               "dolp_colour_map": f"{DOLP_COLOUR_MAP} on [0, 1]",
+               "aop_colour_map": f"{AOP_COLOUR_MAP} on [-90, 90] deg",
+               "scale_bar_rows": SCALE_GAP + SCALE_ROWS}
     if images.virtual_dhr is not None:
         summary["virtual_dhr_max_on_sphere"] = float(images.virtual_dhr[:, sphere].max(initial=0))
         summary["above_one_pixels"] = int(images.above_one.any(axis=0).sum())
