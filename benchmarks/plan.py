@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -162,15 +163,55 @@ def one_seed(seed, log):
     return out
 
 
+SEED_DIR = OUT.parent / "plan_seeds"
+_LOG_LINE = re.compile(r"seed (\d+) (\S+)\s*: sd DHR\(80°\) (\S+) \(base (\S+)\), sd DHR\(85°\) (\S+) "
+                       r"\(base (\S+)\), mean reduction (\S+), P\(T3 fails\) (\S+)")
+
+
+def seeds_from_log(path):
+    """Per-seed records rebuilt from this script's log lines (a run stopped before it wrote its
+    JSON): sd of DHR at 80°/85° per design and before, reductions, P(T3 fails); no geometries."""
+    out = {}
+    for m in _LOG_LINE.finditer(Path(path).read_text(encoding="utf-8")):
+        seed, name = int(m.group(1)), m.group(2)
+        sd80, b80, sd85, b85, red, p3 = (float(m.group(i)) for i in range(3, 9))
+        rec = out.setdefault(seed, {"seed": seed, "source": f"log {Path(path).name}",
+                                    "base": {"sd_dhr": {"80": b80, "85": b85}}, "designs": {}})
+        rec["designs"][name] = {"sd_dhr": {"80": sd80, "85": sd85}, "mean_reduction": red,
+                                "sd_reduction": {"80": 1 - sd80 / b80, "85": 1 - sd85 / b85},
+                                "p_t3_fails": p3, "t3_verdict_right": p3 > 0.5}
+    return [r for r in out.values() if len(r["designs"]) == 4]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--only", default=None, help="comma-separated seeds to run, each written to "
+                    "reports/benchmarks/plan_seeds/seed_N.json (to run seeds in parallel)")
+    ap.add_argument("--merge", action="store_true", help="summarize the seed files (and --from-log) "
+                    "into reports/benchmarks/plan.json instead of running")
+    ap.add_argument("--from-log", default=None, help="with --merge: also take the complete seeds of "
+                    "an earlier run's log")
     args = ap.parse_args(argv)
     pf.enable_x64()
     pf.enable_compile_cache()
     log = lambda s: print(s, flush=True)  # noqa: E731
     t0 = time.perf_counter()
-    seeds = [one_seed(s, log) for s in range(args.seeds)]
+    from pbrdf_fit._io_util import write_text_atomic
+    from pbrdf_fit._json import jsonable
+
+    if args.only:
+        for s in (int(x) for x in args.only.split(",")):
+            write_text_atomic(SEED_DIR / f"seed_{s}.json", json.dumps(jsonable(one_seed(s, log)), indent=1) + "\n")
+        return
+    if args.merge:
+        found = {json.loads(p.read_text())["seed"]: json.loads(p.read_text())
+                 for p in sorted(SEED_DIR.glob("seed_*.json"))}
+        for r in seeds_from_log(args.from_log) if args.from_log else []:
+            found.setdefault(r["seed"], r)
+        seeds = [found[k] for k in sorted(found)]
+    else:
+        seeds = [one_seed(s, log) for s in range(args.seeds)]
 
     def ratios(other):
         a = np.array([s["designs"]["planner"]["mean_reduction"] for s in seeds])
@@ -187,7 +228,7 @@ def main(argv=None):
                 "seeds_where_planner_wins": int(np.sum(a > b))}
     right = {k: int(sum(s["designs"][k]["t3_verdict_right"] for s in seeds))
              for k in ("planner", "planner_default_targets", "random", "in_plane")}
-    base_right = int(sum(s["base"]["p_t3_fails"] > 0.5 for s in seeds))
+    base_right = int(sum(s["base"]["p_t3_fails"] > 0.5 for s in seeds if "p_t3_fails" in s["base"]))
     summary = {
         "planner_over_random": ratios("random"),
         "planner_over_in_plane": ratios("in_plane"),
@@ -208,9 +249,6 @@ def main(argv=None):
               "seeds": seeds, "seconds": time.perf_counter() - t0,
               "machine": {"python": sys.version.split()[0]}}
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    from pbrdf_fit._io_util import write_text_atomic
-    from pbrdf_fit._json import jsonable
-
     write_text_atomic(OUT, json.dumps(jsonable(record), indent=1) + "\n")
     log(json.dumps(summary, indent=1))
 
