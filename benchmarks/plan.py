@@ -236,7 +236,9 @@ def main(argv=None):
             "of_means": float(np.mean([s["designs"]["planner_default_targets"]["mean_reduction"] for s in seeds])
                               / max(np.mean([s["designs"]["random"]["mean_reduction"] for s in seeds]), 1e-300)),
             "per_seed": [s["designs"]["planner_default_targets"]["mean_reduction"] for s in seeds]},
-        "t3_verdict_right": {**right, "before": base_right, "of": len(seeds)},
+        "t3_verdict_right": {**right, "before": base_right,
+                             "before_known_for": sum("p_t3_fails" in s["base"] for s in seeds),
+                             "of": len(seeds)},
         "target": "planner's mean sd reduction >= 2x random's over >= 5 seeds, and its T3 verdict "
                   "right at least as often as random's",
     }
