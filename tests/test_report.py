@@ -179,7 +179,7 @@ def test_plan_ranks_reachable_measurements_and_the_report_shows_them(fast_run, t
     assert rec["posterior_source"] == "posterior draws" and rec["n_candidates"] > 100
     assert 0 < rec["rows"][-1]["cumulative_gain"] <= 1
     assert all(t["sd_after"] <= t["sd"] * (1 + 1e-12) for t in rec["targets"])
-    assert rec["noise"][0]["from"].startswith("run data")
+    assert all(v.startswith("run data") for v in rec["noise"][0]["from"].values())
     for name in rec["figures"]:
         with Image.open(run / "plan" / name) as im:
             im.load()

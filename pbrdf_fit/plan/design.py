@@ -128,7 +128,9 @@ def default_noise(data, lines, instrument) -> list[dict]:
         el = float(np.median(data.m_sigma[rows][mask])) if mask.any() else 0.01
         out.append({"f00_relative": instrument.noise.get("f00_relative", rel),
                     "elements": instrument.noise.get("elements", el),
-                    "from": "instrument" if instrument.noise else f"run data at {data.wavelengths[j]:g} µm"})
+                    "from": {k: "instrument" if k in instrument.noise
+                             else f"run data at {data.wavelengths[j]:g} µm"
+                             for k in ("f00_relative", "elements")}})
     return out
 
 

@@ -129,13 +129,13 @@ def plan_run_folder(folder, instrument=None, n=10, seed=0, groups=None, theta_de
                            "instrument": inst.describe(), "noise": noise, "n": n, "seed": seed,
                            "n_candidates": p.n_candidates, "p_fail": p.p_fail, "rows": p.rows,
                            "targets": p.targets, "seconds": p.seconds, **p.extra})
-        figures = _write(out, p, record)
+        figures = _write(out, p)
         record["figures"] = figures
         write_text_atomic(out / "plan.json", json.dumps(record, indent=1) + "\n")
     return record
 
 
-def _write(out, plan, record) -> list:
+def _write(out, plan) -> list:
     out.mkdir(parents=True, exist_ok=True)
     lines = [",".join(CSV_COLUMNS)]
     for r in plan.rows:
