@@ -189,7 +189,18 @@ def _cmd_plan(args) -> int:
     return 0
 
 
-COMMANDS = {"batch": _cmd_batch, "plan": _cmd_plan, "demo": _cmd_demo, "render": _cmd_render, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate,
+def _cmd_audit(args) -> int:
+    from .audit import audit_materials, parse_index_range
+
+    summary = audit_materials(args.paths, out=args.out, constituent=args.constituent,
+                              index_literature=parse_index_range(args.index) if args.index else None,
+                              scheduler=args.scheduler, workers=args.workers, serial=args.serial,
+                              images=not args.no_images, progress=not args.no_progress)
+    c = summary["counts"]
+    return 0 if c["pass"] == c["total"] else 1
+
+
+COMMANDS = {"audit": _cmd_audit, "batch": _cmd_batch, "plan": _cmd_plan, "demo": _cmd_demo, "render": _cmd_render, "presets": _cmd_presets, "run": _cmd_run, "validate": _cmd_validate,
             "check": _cmd_check, "init": _cmd_init, "report": _cmd_report, "export": _cmd_export}
 
 
@@ -251,6 +262,23 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--serial", action="store_true", help="run the materials one by one in this "
                    "process, without Dask")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")
+    a = sub.add_parser("audit", help="T0-T3 on materials this project did not fit: material "
+                       "tables (CSV/YAML), .mat or .params files, folders of them")
+    a.add_argument("paths", nargs="+", help="material tables (.csv, .yaml: one row per material "
+                   "and wavelength; see pbrdf_fit.audit.sources), .mat, .params or folders")
+    a.add_argument("--out", default="audit", help="output folder (default ./audit): audit.csv, "
+                   "audit.json, audit.html, images/")
+    a.add_argument("--constituent", default=None, help="refractive-index page for T0 of the file "
+                   "inputs (a table names its own per material)")
+    a.add_argument("--index", default=None, help="literature range for T0 of the file inputs, "
+                   "e.g. n=1.33:1.38,k=0:0.001")
+    a.add_argument("--scheduler", default=None, help="address of a running Dask scheduler "
+                   "(default: a local cluster)")
+    a.add_argument("--workers", type=int, default=None, help="local cluster: worker processes "
+                   "(default: one per core)")
+    a.add_argument("--serial", action="store_true", help="audit in this process, without Dask")
+    a.add_argument("--no-images", action="store_true", help="draw no emission-DoLP pictures")
+    a.add_argument("--no-progress", action="store_true", help="no progress bar")
     pl = sub.add_parser("plan", help="rank the measurements to make next (geometries at the laser "
                         "lines) for a finished run folder")
     pl.add_argument("run", help="a finished run folder")

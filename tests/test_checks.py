@@ -7,7 +7,8 @@ import pytest
 import pbrdf_fit as pf
 from pbrdf_fit.checks import (run_suitability, t0_index_plausibility, t1_reference_dhr,
                               t2_interpolated_dhr, t3_emission_polarization)
-from pbrdf_fit.checks.suitability import REPORT_RTOL, bound_error, decided, t2_scores
+from pbrdf_fit.checks.suitability import (REPORT_RTOL, _worst_keys, bound_error, decided,
+                                          t2_scores)
 from pbrdf_fit.hemisphere.emissivity import polarized_bound
 
 # a coarser θ grid than the default keeps the suite fast; refinement still locates the worst angle
@@ -118,8 +119,9 @@ def _marginal_params():
 def test_decisions_to_certainty_never_flip_a_verdict(case):
     """A point stops refining once its T2/T3 verdict cannot flip: compared with the accurate
     integral (rtol 1e-7) at every grid angle, the verdict is the same, the accurate bound lies
-    within the decided run's own error bound, points far from the decision are still known to
-    REPORT_RTOL, and the marginal point (score 3e-6 against tol 1e-6) is refined until decided."""
+    within the decided run's own error bound, the points of the reported worst values (bound, r_0,
+    DoLP) are known to REPORT_RTOL while any point left less accurate provably is not the worst
+    of any of them, and the marginal point (score 3e-6 against tol 1e-6) is refined until decided."""
     tol = 1e-6
     model, params, theta = {
         "failing": (pf.model("priest_germer_shadowed", rho_s="free"),
@@ -135,7 +137,17 @@ def test_decisions_to_certainty_never_flip_a_verdict(case):
     np.testing.assert_array_equal(s_f > tol, s_a > tol)                        # no verdict flips
     assert np.all(np.abs(polarized_bound(r_f) - polarized_bound(r_a)) <= eb + 1e-12)
     assert np.all(np.abs(s_f - tol) > 2.0 * eb)                                # each one decided
-    assert np.all(eb <= REPORT_RTOL * np.abs(polarized_bound(r_f)) + 1e-12)
+    known = eb <= REPORT_RTOL * np.abs(polarized_bound(r_f)) + 1e-12
+    for v, e in _worst_keys(r_f, np.asarray(fast.error)):   # bound, r_0, DoLP: each reported worst
+        finite = np.isfinite(v) & np.isfinite(e)
+        if not finite.any():
+            continue
+        assert known[int(np.argmax(np.where(finite, v, -np.inf)))]       # … is known to REPORT_RTOL
+        v0, e0 = np.where(finite, v, 0.0), np.where(finite, e, 0.0)
+        top = np.max(np.where(finite, v0 - e0, -np.inf))
+        # every point left less accurate provably is not the worst
+        assert np.all(known | (finite & (v0 + e0 < top)))
+    assert np.all(np.abs(polarized_bound(r_f) - polarized_bound(r_a))[~known] <= eb[~known] + 1e-12)
     assert fast.order <= accurate.order
     if case == "marginal":
         i = int(np.argmax(s_a))

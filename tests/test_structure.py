@@ -30,6 +30,7 @@ LEVELS = [
     {"report"},
     {"run"},
     {"batch", "demo", "starter", "plan"},
+    {"audit"},
     {"cli"},
     {"__main__", "<root>"},
 ]

@@ -25,7 +25,7 @@ from .catalogue import Catalogue
 from .summary import write_summary
 from .task import run_material
 
-__all__ = ["run_batch", "local_cluster"]
+__all__ = ["run_batch", "run_tasks", "local_cluster"]
 
 
 def _cores() -> int:
@@ -48,16 +48,16 @@ def local_cluster(workers=None):
 
 
 @contextlib.contextmanager
-def _client(catalogue: Catalogue, client=None):
+def _client(scheduler=None, workers=None, client=None):
     if client is not None:
         yield client
-    elif catalogue.scheduler:
+    elif scheduler:
         from distributed import Client
 
-        with Client(catalogue.scheduler) as c:
+        with Client(scheduler) as c:
             yield c
     else:
-        with local_cluster(catalogue.workers) as c:
+        with local_cluster(workers) as c:
             yield c
 
 
@@ -67,47 +67,63 @@ def _lost(material, error) -> dict:
             "error": f"{type(error).__name__}: {error}", "timings": {}}
 
 
+def run_tasks(fn, items, *, args=(), name=lambda item: item.name, lost=None, serial=False,
+              client=None, scheduler=None, workers=None, progress=True, desc="tasks",
+              status=lambda rec: rec.get("status", "")):
+    """``fn(item, *args)`` for every item, as Dask tasks (or in this process, in order, with
+    ``serial``); returns ``(records in the order of items, engine description)``.
+
+    ``fn`` must not raise for a bad item (it returns a record saying why); a task that still
+    comes back as an exception — e.g. ``KilledWorker``, the task killed every worker it met — is
+    recorded by ``lost(item, error)``. ``client`` reuses a connected ``distributed.Client``;
+    otherwise ``scheduler`` (an address) or a local cluster of ``workers`` processes.
+    The progress bar shows each finished item's ``name`` and ``status``."""
+    from tqdm import tqdm
+
+    records = {}
+    bar = tqdm(total=len(items), desc=desc, unit="item", disable=not progress)
+    engine = {"serial": True, "workers": 1} if serial else {}
+    try:
+        if serial:
+            for i, item in enumerate(items):
+                records[i] = fn(item, *args)
+                bar.update()
+        else:
+            from distributed import as_completed
+
+            with _client(scheduler, workers, client) as c:
+                engine = {"serial": False, "scheduler": c.scheduler.address,
+                          "workers": len(c.nthreads())}
+                tag = uuid.uuid4().hex[:8]
+                futures = {c.submit(fn, item, *args, key=f"pbrdf-{name(item)}-{i}-{tag}"): i
+                           for i, item in enumerate(items)}
+                for fut in as_completed(futures):
+                    i = futures[fut]
+                    try:
+                        records[i] = fut.result()
+                    except Exception as e:  # e.g. KilledWorker
+                        records[i] = lost(items[i], e)
+                    bar.set_postfix_str(f"{name(items[i])}: {status(records[i])}")
+                    bar.update()
+                    fut.release()
+    finally:
+        bar.close()
+    return [records[i] for i in range(len(items)) if i in records], engine
+
+
 def run_batch(catalogue: Catalogue, *, serial=False, client=None, progress=True, echo=print,
               cache_dir=None) -> dict:
     """Run every material of ``catalogue``; returns the batch summary (also written to
     ``<output>/catalogue.{json,csv,html}``). Finished materials are skipped, unfinished or failed
     ones (re)run. ``client`` reuses a connected ``distributed.Client``."""
-    from tqdm import tqdm
-
     out = catalogue.output
     out.mkdir(parents=True, exist_ok=True)
     cache = None if cache_dir is None else str(cache_dir)
-    mats = catalogue.materials
     t0 = time.perf_counter()
-    records = {}
-    bar = tqdm(total=len(mats), desc=f"batch {catalogue.name}", unit="material", disable=not progress)
-    engine = {"serial": True, "workers": 1} if serial else {}
-    try:
-        if serial:
-            for m in mats:
-                records[m.name] = run_material(m, cache)
-                bar.update()
-        else:
-            from distributed import as_completed
-
-            with _client(catalogue, client) as c:
-                engine = {"serial": False, "scheduler": c.scheduler.address,
-                          "workers": len(c.nthreads())}
-                tag = uuid.uuid4().hex[:8]
-                futures = {c.submit(run_material, m, cache, key=f"pbrdf-{m.name}-{m.key[:12]}-{tag}"): m
-                           for m in mats}
-                for fut in as_completed(futures):
-                    m = futures[fut]
-                    try:
-                        records[m.name] = fut.result()
-                    except Exception as e:  # e.g. KilledWorker: the task killed every worker it met
-                        records[m.name] = _lost(m, e)
-                    bar.set_postfix_str(f"{m.name}: {records[m.name]['status']}")
-                    bar.update()
-                    fut.release()
-    finally:
-        bar.close()
-    ordered = [records[m.name] for m in mats if m.name in records]
+    ordered, engine = run_tasks(run_material, catalogue.materials, args=(cache,), lost=_lost,
+                                serial=serial, client=client, scheduler=catalogue.scheduler,
+                                workers=catalogue.workers, progress=progress,
+                                desc=f"batch {catalogue.name}")
     wall = time.perf_counter() - t0
     summary = write_summary(catalogue, ordered, {**engine, "wall_s": wall, "compile_cache": cache})
     for r in ordered:

@@ -14,7 +14,7 @@ import jinja2
 from .._io_util import atomic_path, write_text_atomic
 from .._json import jsonable
 
-__all__ = ["write_summary", "summary_rows", "COLUMNS"]
+__all__ = ["write_summary", "summary_rows", "COLUMNS", "format_cell"]
 
 _ENV = jinja2.Environment(loader=jinja2.PackageLoader("pbrdf_fit.batch", "templates"),
                           autoescape=jinja2.select_autoescape(["html", "j2"]),
@@ -46,7 +46,8 @@ def summary_rows(records, root) -> list[dict]:
     return [_row(r, Path(root)) for r in records]
 
 
-def _fmt(x):
+def format_cell(x):
+    """A table cell: blank for None, yes/no for booleans, 4 significant digits for floats."""
     if x is None or x == "":
         return ""
     if isinstance(x, bool):
@@ -56,7 +57,7 @@ def _fmt(x):
     return str(x)
 
 
-_ENV.filters["fmt"] = _fmt
+_ENV.filters["fmt"] = format_cell
 
 
 def write_summary(catalogue, records, engine) -> dict:

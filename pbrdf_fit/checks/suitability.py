@@ -26,7 +26,7 @@ __all__ = ["CheckResult", "SuitabilityReport", "t0_index_plausibility", "t1_refe
            "t2_interpolated_dhr", "t3_emission_polarization", "t2_score", "t3_score", "t2_scores",
            "t0_index_range",
            "run_suitability", "worst_bound", "DEFAULT_THETA_DEG", "decided", "bound_error",
-           "DECISION_MARGIN", "REPORT_RTOL"]
+           "DECISION_MARGIN", "REPORT_RTOL", "refine_worst", "dolp_of_rows"]
 
 DEFAULT_THETA_DEG = np.concatenate([np.arange(0.0, 89.0, 1.0), [89.0, 89.5, 89.9]])
 
@@ -191,8 +191,9 @@ def _per_wavelength(params, wl):
 
 # Decisions computed to certainty (issue: accuracy that matches its use). A grid point stops
 # refining once its T2/T3 verdict cannot flip, |score − tol| > DECISION_MARGIN · e (e the error
-# bound of r_0 + |r⃗|), and its bound is known to REPORT_RTOL (so a worst case is reported to
-# that relative accuracy); points near the decision keep climbing to the requested rtol.
+# bound of r_0 + |r⃗|), and it is either known to REPORT_RTOL or provably not a worst case (the
+# reported worst values are then known to REPORT_RTOL); points near the decision keep climbing
+# to the requested rtol.
 DECISION_MARGIN = 2.0
 REPORT_RTOL = 1e-3
 
@@ -204,14 +205,44 @@ def bound_error(err):
     return err[..., 0] + np.sqrt(np.sum(err[..., 1:] ** 2, axis=-1))
 
 
+def _worst_keys(r, err):
+    """(value, error bound) of each quantity whose maximum a T2/T3 result reports: the bound
+    r_0 + |r⃗|, r_0 (the most negative e0) and the emission DoLP |r_lin|/(1 − r_0) (where e0 > 0;
+    its bound is |Δr_lin| + DoLP |Δr_0| over e0, infinite where e0 − |Δr_0| ≤ 0)."""
+    r, err = np.asarray(r), np.asarray(err)
+    lin = np.hypot(r[..., 1], r[..., 2])
+    dlin = np.hypot(err[..., 1], err[..., 2])
+    e0 = 1.0 - r[..., 0]
+    ok = e0 - err[..., 0] > 0
+    safe = np.where(ok, e0, 1.0)
+    d = np.where(ok, lin / safe, np.inf)
+    dd = np.where(ok, (dlin + d * err[..., 0]) / np.where(ok, e0 - err[..., 0], 1.0), np.inf)
+    return ((polarized_bound(r), bound_error(err)), (r[..., 0], err[..., 0]), (d, dd))
+
+
 def decided(tol, margin=DECISION_MARGIN, report_rtol=REPORT_RTOL):
     """``settle(r, err)`` for :func:`~pbrdf_fit.hemisphere.dhr.hemispherical_reflectance`: True
     where the T2 score (which also decides T3: DoLP ≤ 1 ⟺ r_0 + |r⃗| ≤ 1, and e0 > 0 follows) is
-    farther than ``margin`` error bounds from ``tol`` and the bound is known to ``report_rtol``."""
+    farther than ``margin`` error bounds from ``tol``, and the point is either known to
+    ``report_rtol`` or cannot be the worst case of any reported quantity (bound, r_0, DoLP: its
+    value plus error lies below the largest value minus error seen so far, in this call or an
+    earlier one of the same ladder).
+
+    The closure keeps those running lower bounds of the maxima, so make one per integral."""
+    best = [-np.inf, -np.inf, -np.inf]
+
     def settle(r, err):
         eb = bound_error(err)
         far = np.abs(t2_scores(r) - tol) > margin * eb
-        return far & (eb <= report_rtol * np.maximum(np.abs(polarized_bound(r)), 1e-300))
+        known = eb <= report_rtol * np.maximum(np.abs(polarized_bound(r)), 1e-300)
+        beaten = np.ones(eb.shape, bool)
+        for j, (v, e) in enumerate(_worst_keys(r, err)):
+            finite = np.isfinite(v) & np.isfinite(e)
+            lower = np.where(finite, v - np.where(finite, e, 0.0), -np.inf)
+            if lower.size:
+                best[j] = max(best[j], float(np.max(lower)))
+            beaten &= finite & (np.where(finite, v + np.where(finite, e, 0.0), np.inf) < best[j])
+        return far & (known | beaten)
     return settle
 
 
@@ -244,7 +275,7 @@ def _local_score(model, params, wl, il, rtol, order, score_of_row):
     return fn
 
 
-def _refine(theta_deg, i, score_fn):
+def refine_worst(theta_deg, i, score_fn):
     """Refine the worst grid angle on a local grid of 41 points between its neighbours (at the
     quadrature order the grid needed, so no new order ladder is climbed)."""
     th = np.asarray(theta_deg, float)
@@ -302,7 +333,7 @@ def t2_interpolated_dhr(model, params, wavelengths, theta_deg=None, tol=1e-6, rt
     refined = None
     if refine:
         it, il = np.unravel_index(int(np.argmax(t2_scores(r))), r.shape[:2])
-        refined = _refine(theta_deg, it, _local_score(
+        refined = refine_worst(theta_deg, it, _local_score(
             model, params, wl, il, rtol, res.order, lambda rr: t2_scores(rr)[:, 0]))
     return t2_score(r, err, theta_deg, wl, tol, refined, _integration(res))
 
@@ -315,7 +346,7 @@ def _integration(res):
 
 
 # -- T3 ------------------------------------------------------------------------------------------
-def _dolp_of_rows(r):
+def dolp_of_rows(r):
     return dolp(np.asarray(emissivity_from_first_row(r)))
 
 
@@ -369,9 +400,9 @@ def t3_emission_polarization(model, params, wavelengths, theta_deg=None, tol=1e-
     refined = None
     e0 = np.asarray(emissivity_from_first_row(r))[..., 0]
     if refine and not np.any(e0 <= 0):
-        it, il = np.unravel_index(int(np.argmax(_dolp_of_rows(r))), r.shape[:2])
-        refined = _refine(theta_deg, it, _local_score(
-            model, params, wl, il, rtol, res.order, lambda rr: _dolp_of_rows(rr)[:, 0]))
+        it, il = np.unravel_index(int(np.argmax(dolp_of_rows(r))), r.shape[:2])
+        refined = refine_worst(theta_deg, it, _local_score(
+            model, params, wl, il, rtol, res.order, lambda rr: dolp_of_rows(rr)[:, 0]))
     return t3_score(r, err, theta_deg, wl, tol, refined, _integration(res))
 
 
@@ -392,7 +423,7 @@ def worst_bound(model, params, wavelengths, theta_deg=None, rtol=1e-6) -> dict:
            "error": np.max(np.asarray(err), axis=(0, 2))}
     for il in range(wl.size):
         it = int(np.argmax(bound[:, il]))
-        t_ref, b_ref = _refine(theta_deg, it, _local_score(
+        t_ref, b_ref = refine_worst(theta_deg, it, _local_score(
             model, params, wl, il, rtol, res.order, lambda rr: polarized_bound(rr)[:, 0]))
         if b_ref > bound[it, il]:
             out["theta_deg"][il], out["bound"][il] = t_ref, b_ref

@@ -145,7 +145,7 @@ def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rt
     t0 = time.perf_counter()
     flat_ti, flat_p, size = _bucket(ti, p, shape)
     value, error, rule_name, hi, ok = _adaptive(model, flat_p, flat_ti, rtol, atol, rule, order,
-                                                max_order, settle)
+                                                max_order, settle, size)
 
     def unflat(a):
         return jnp.reshape(a[:size], shape + (4,))
@@ -183,7 +183,10 @@ def _bucket(ti, p, shape):
     return flat(ti), flat_p, size
 
 
-def _adaptive(model, p, ti, rtol, atol, rule, order, max_order, settle=None):
+def _adaptive(model, p, ti, rtol, atol, rule, order, max_order, settle=None, size=None):
+    """The adaptive integral of a flat batch ``ti`` whose first ``size`` points are real (the
+    rest padding, never integrated by the numeric rules)."""
+    size = int(ti.shape[0]) if size is None else int(size)
     exact = 0.0
     for t in model.terms:
         if t.name in CLOSED_FORMS:
@@ -200,8 +203,8 @@ def _adaptive(model, p, ti, rtol, atol, rule, order, max_order, settle=None):
         if int(order) < 2:
             raise ModelError(f"order = {order!r}; allowed: an integer ≥ 2")
         lo, hi = max(int(order) // 2, 1), int(order)
-        cur = integrate_tiled(model, p, ti, rule_name, hi, terms)
-        err = jnp.abs(cur - integrate_tiled(model, p, ti, rule_name, lo, terms))
+        cur = _tiled(model, p, ti, rule_name, hi, terms, size)
+        err = jnp.abs(cur - _tiled(model, p, ti, rule_name, lo, terms, size))
         ok = bool(jnp.all(err <= rtol * jnp.abs(cur[..., :1] + closed[..., :1]) + atol))
         return closed + cur, err + semi_err, rule_name, hi, ok and semi_ok
     top = max_order or ladder[-1]
@@ -210,25 +213,32 @@ def _adaptive(model, p, ti, rtol, atol, rule, order, max_order, settle=None):
         raise ModelError(f"max_order = {max_order!r} leaves fewer than two orders of the "
                          f"ladder {list(ladder)}")
     value, error, hi, active = _ladder(model, p, ti, closed, semi_err, rtol, atol, rule_name,
-                                       terms, seq, settle)
+                                       terms, seq, settle, size)
     return closed + value, error + semi_err, rule_name, hi, active.size == 0 and semi_ok
 
 
-def _ladder(model, p, ti, closed, semi_err, rtol, atol, rule_name, terms, seq, settle):
+def _tiled(model, p, ti, rule_name, order, terms, size):
+    """:func:`integrate_tiled` of the first ``size`` points of a padded batch, zeros after them."""
+    n = int(ti.shape[0])
+    out = integrate_tiled(model, p, ti, rule_name, order, terms, size)[:n]
+    return out if out.shape[0] == n else jnp.concatenate([out, jnp.zeros((n - out.shape[0], 4))])
+
+
+def _ladder(model, p, ti, closed, semi_err, rtol, atol, rule_name, terms, seq, settle, size=None):
     """Climb ``seq`` point by point: after each order, the points whose error meets
     rtol · |r_0| + atol (or that ``settle`` declares decided) keep their value and leave the
     batch; the rest go on to the next order, re-bucketed (so the kernels compiled for the first
     bucket serve them). Returns (value, error, highest order used, indices still unconverged)."""
     n = int(ti.shape[0])
     value, error = np.zeros((n, 4)), np.zeros((n, 4))
-    active = np.arange(n)
+    active = np.arange(n if size is None else size)       # the padding of the batch is not integrated
     closed_np, semi_np = np.asarray(closed), np.asarray(semi_err)
     prev, used = None, seq[0]
     for lo, hi in zip(seq[:-1], seq[1:]):
         sub_ti, sub_p, m = _gather(ti, p, active, n)
         if prev is None:
-            prev = np.asarray(integrate_tiled(model, sub_p, sub_ti, rule_name, lo, terms))[:m]
-        cur = np.asarray(integrate_tiled(model, sub_p, sub_ti, rule_name, hi, terms))[:m]
+            prev = np.asarray(integrate_tiled(model, sub_p, sub_ti, rule_name, lo, terms, m))[:m]
+        cur = np.asarray(integrate_tiled(model, sub_p, sub_ti, rule_name, hi, terms, m))[:m]
         err = np.abs(cur - prev)
         total = cur + closed_np[active]
         done = np.all(err <= rtol * np.abs(total[:, :1]) + atol, axis=-1)

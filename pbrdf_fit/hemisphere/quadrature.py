@@ -344,7 +344,23 @@ def _tile_jit(model, rule_name, acc, params, theta_i, xa, wa, xb, wb, terms):
     return acc + RULES[rule_name].fn(model, params, theta_i, ((xa, wa), (xb, wb)), terms)
 
 
-def integrate_tiled(model, params, theta_i, rule: str, order: int, terms: tuple[str, ...]):
+def _pieces(n, chunk, n_real=None, quantum=16):
+    """(start, stop) pieces covering the first ``n_real`` of ``n`` points (all when None): chunks
+    of ``chunk`` while they fit, then power-of-two pieces of the rest rounded up to ``quantum``
+    (never past ``n``)."""
+    if n_real is None or n_real >= n:
+        return [(a, min(a + chunk, n)) for a in range(0, n, chunk)]
+    want = min(n, -(-max(int(n_real), 1) // quantum) * quantum)
+    out, start = [], 0
+    while start < want:
+        size = min(chunk, 1 << ((want - start).bit_length() - 1))
+        out.append((start, start + size))
+        start += size
+    return out
+
+
+def integrate_tiled(model, params, theta_i, rule: str, order: int, terms: tuple[str, ...],
+                    n_real: int | None = None):
     """:func:`integrate_fixed` through one compiled kernel for every order (not traceable).
 
     The two node sets of ``rule`` at ``order`` are cut into tiles of :data:`TILE` × :data:`TILE`
@@ -353,6 +369,11 @@ def integrate_tiled(model, params, theta_i, rule: str, order: int, terms: tuple[
     its length) is cut into power-of-two chunks of at most ``MAX_NODES_PER_CHUNK`` evaluations per
     tile. Not differentiable through ``order``; the fit's traced bound uses
     :func:`integrate_fixed`.
+
+    ``n_real``: only the first ``n_real`` points of a padded batch are wanted. They are cut into
+    power-of-two pieces (largest first, the last rounded up to a multiple of 16, within the
+    batch), so that a 184-point batch padded to 1024 costs 192 evaluations, not 1024, and the
+    kernel still sees only power-of-two shapes; the result then has that rounded length.
     """
     rr = RULES[rule]
     ti = jnp.asarray(theta_i)
@@ -367,8 +388,7 @@ def integrate_tiled(model, params, theta_i, rule: str, order: int, terms: tuple[
     chunk = max(1, MAX_NODES_PER_CHUNK // per_tile)
     chunk = min(n, 1 << (chunk.bit_length() - 1))
     parts = []
-    for start in range(0, n, chunk):
-        stop = min(start + chunk, n)
+    for start, stop in _pieces(n, chunk, n_real):
         sl = slice(start, stop)
         p = {k: (v[sl] if jnp.ndim(v) == 1 else v) for k, v in params.items()}
         acc = np.zeros((stop - start, 4))

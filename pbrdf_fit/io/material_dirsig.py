@@ -53,6 +53,8 @@ __all__ = ["export_material", "read_material", "read_params", "read_ems", "METHO
 CHECKSUMMED = (".mat", ".params", ".ems")
 
 METHOD_OF_APPROACH = {"I": 0, "II": 1, "III": 2}
+#: the ``KEY = value`` lines a ``.params`` file may hold (anything else is an error, not ignored)
+PARAMS_KEYS = ("MODEL", "APPROACH", "THETA_LAB_DEG", "NEGATIVE_GAIN_POLICY")
 EMS_ANGLES = np.arange(91.0)
 EMS_THETA = np.concatenate([EMS_ANGLES[:90], [89.9]])    # 90° itself is grazing: 89.9°
 _EMS_THETA = EMS_THETA
@@ -279,6 +281,9 @@ def read_params(path) -> dict:
         if s.startswith("#"):
             if block == "REFERENCE" and s.startswith("# wavelength_um"):
                 cols = s[1:].split()
+                if len(set(cols)) != len(cols):
+                    raise DataError(f"{str(path)!r}, line {i}: the column header repeats a name "
+                                    f"({quote(s)})")
             continue
         if s in ("REFERENCE_BEGIN", "GAIN_BEGIN"):
             block = s.split("_")[0]
@@ -292,9 +297,16 @@ def read_params(path) -> dict:
             gains.append(_floats(path, i, s, 2))
         elif "=" in s:
             k, _, v = s.partition("=")
+            if k.strip() not in PARAMS_KEYS:
+                raise DataError(f"{str(path)!r}, line {i}: unknown key {quote(k.strip())}; "
+                                f"allowed {list(PARAMS_KEYS)}")
+            if k.strip() in out:
+                raise DataError(f"{str(path)!r}, line {i}: {k.strip()} is given twice")
             out[k.strip()] = v.strip()
         else:
             raise DataError(f"{str(path)!r}, line {i}: unexpected line {quote(s)}")
+    if block is not None:
+        raise DataError(f"{str(path)!r}: the {block}_BEGIN block is not closed ({block}_END missing)")
     if not rows:
         raise DataError(f"{str(path)!r}: no REFERENCE rows")
     try:

@@ -138,6 +138,17 @@ def _pngs(images):
     return out
 
 
+def write_png(images, name, path):
+    """Write one of the PNGs :func:`write_scene` writes (e.g. ``"emission_dolp.png"``) to
+    ``path``, atomically, and nothing else."""
+    pngs = _pngs(images)
+    if name not in pngs or name.startswith("_"):
+        raise ModelError(f"no image {name!r} for this scene; it has "
+                         f"{sorted(k for k in pngs if not k.startswith('_'))}")
+    write_bytes_atomic(Path(path), encode_png(pngs[name]))
+    return Path(path)
+
+
 def write_scene(images, folder) -> dict:
     """Write PNGs, ``.npy`` arrays and ``scene.json`` of ``images`` into ``folder``.
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..checks.suitability import SuitabilityReport, t0_index_plausibility, t1_reference_dhr
-from ..errors import DataError
+from ..errors import DataError, PbrdfError
 from ..io._text import quote
 from ..io.material_dirsig import CHECKSUMMED, ems_weights, file_sha256, read_material
 from ..io.refractive_index import refractive_index
@@ -36,7 +36,7 @@ from ..models import from_spec
 from .interpolation import InterpolatedMaterial
 from .recommend import check_material
 
-__all__ = ["load_material", "check_material_file"]
+__all__ = ["load_material", "material_from_params", "check_material_file"]
 
 
 #: the .ems text carries 6 decimals: half a unit in the last place, plus rounding of λ
@@ -49,11 +49,35 @@ def load_material(path):
     if not path.is_file():
         raise DataError(f"{str(path)!r}: material file does not exist")
     got = read_material(path)
-    p = got["params"]
-    model = from_spec(p["MODEL"])
-    gain = p["gain"]
     side = got["sidecar"]
     checks = {"checksums": _checksums(path, got, side)}
+    material = _from_params(path, got["params"])
+    if side is not None:
+        _agree(path, material, side, got["params"]["MODEL"])
+        checks["sidecar cross-check"] = "ok"
+    else:
+        checks["sidecar cross-check"] = "skipped (no sidecar)"
+    checks["emissivity file"] = _ems_agrees(path, material, got["ems"])
+    got["cross_checks"] = checks
+    return material, got
+
+
+def material_from_params(path):
+    """The InterpolatedMaterial of a ``.params`` file alone (hand-written, no ``.mat``)."""
+    from ..io.material_dirsig import read_params
+
+    path = Path(path)
+    return _from_params(path, read_params(path))
+
+
+def _from_params(path, p):
+    try:
+        model = from_spec(p["MODEL"])
+    except (TypeError, ValueError) as e:     # unknown options of a known preset
+        raise DataError(f"{str(path)!r}: MODEL = {quote(p['MODEL'])}: {e}") from e
+    except PbrdfError as e:
+        raise DataError(f"{str(path)!r}: MODEL = {quote(p['MODEL'])}: {e}") from e
+    gain = p["gain"]
     theta = p.get("THETA_LAB_DEG")
     try:
         theta = float(theta) if theta not in (None, "None", "none") else None
@@ -63,21 +87,30 @@ def load_material(path):
     if theta is not None and not 0.0 <= theta < 90.0:
         raise DataError(f"{str(path)!r}: THETA_LAB_DEG = {theta!r} in the parameter file; allowed "
                         "an angle in [0, 90) degrees or 'none'")
+    names = set(model.parameter_names)
+    given = set(p["reference_params"])
+    if given != names:
+        raise DataError(f"{str(path)!r}: the reference table has the columns {sorted(given)}, "
+                        f"the model {quote(p['MODEL'])} the parameters {sorted(names)}")
+    wl = np.asarray(p["reference_wavelengths"], float)
+    if np.any(wl <= 0) or np.any(np.diff(wl) <= 0):
+        raise DataError(f"{str(path)!r}: the reference wavelengths {wl.tolist()} must be > 0 µm "
+                        "and strictly increasing")
+    for k in model.parameter_names:
+        try:
+            model.parameters[k].check(p["reference_params"][k], where=str(path))
+        except PbrdfError as e:
+            raise DataError(str(e)) from e
     d = {"approach": p.get("APPROACH"), "reference_wavelengths_um": p["reference_wavelengths"],
          "reference_params": p["reference_params"],
          "gain_wavelengths_um": None if gain is None else gain[:, 0],
          "gain": None if gain is None else gain[:, 1],
          "theta_lab_deg": theta,
          "negative_gain_policy": p.get("NEGATIVE_GAIN_POLICY", "clamp")}
-    material = InterpolatedMaterial.from_dict(d, model)
-    if side is not None:
-        _agree(path, material, side, p["MODEL"])
-        checks["sidecar cross-check"] = "ok"
-    else:
-        checks["sidecar cross-check"] = "skipped (no sidecar)"
-    checks["emissivity file"] = _ems_agrees(path, material, got["ems"])
-    got["cross_checks"] = checks
-    return material, got
+    try:
+        return InterpolatedMaterial.from_dict(d, model)
+    except PbrdfError as e:
+        raise DataError(f"{str(path)!r}: {e}") from e
 
 
 def _checksums(path, got, side):

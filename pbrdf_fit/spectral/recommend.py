@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..checks.suitability import DEFAULT_THETA_DEG, SuitabilityReport, t2_score, t3_score
+from ..checks.suitability import (DEFAULT_THETA_DEG, SuitabilityReport, dolp_of_rows, refine_worst,
+                                  t2_score, t2_scores, t3_score)
 from ..errors import ModelError
 from .interpolation import APPROACHES, interpolate
 
@@ -22,8 +23,12 @@ __all__ = ["check_material", "recommend"]
 _TABLE_INTEGRATION = {"rule": "adaptive (per term, at the references)", "order": 0, "converged": True}
 
 
-def check_material(material, dhr=None, theta_deg=None, wavelengths=None, tol=1e-6, rtol=1e-6):
-    """(SuitabilityReport with T2, T3; sphere agreement dict) of an interpolated material."""
+def check_material(material, dhr=None, theta_deg=None, wavelengths=None, tol=1e-6, rtol=1e-6,
+                   refine=True):
+    """(SuitabilityReport with T2, T3; sphere agreement dict) of an interpolated material.
+
+    With ``refine`` the worst grid angle of T2 and of T3 is refined between its neighbours (41
+    points at its wavelength), so the verdict is not limited to the grid spacing."""
     theta_deg = DEFAULT_THETA_DEG if theta_deg is None else np.asarray(theta_deg, float)
     ref = material.reference_wavelengths
     if wavelengths is None:
@@ -31,8 +36,18 @@ def check_material(material, dhr=None, theta_deg=None, wavelengths=None, tol=1e-
             np.linspace(ref[0], ref[-1], 64)
     wl = np.asarray(wavelengths, dtype=np.float64)
     r, err = material.first_row(theta_deg, wl, rtol=rtol)
-    t2 = t2_score(r, np.full(r.shape, err), theta_deg, wl, tol, integration=_TABLE_INTEGRATION)
-    t3 = t3_score(r, np.full(r.shape, err), theta_deg, wl, tol, integration=_TABLE_INTEGRATION)
+    refined = {"T2": None, "T3": None}
+    if refine and theta_deg.size > 1:
+        for code, score in (("T2", t2_scores), ("T3", dolp_of_rows)):
+            s = np.where(np.isfinite(score(r)), score(r), np.inf)
+            it, il = np.unravel_index(int(np.argmax(s)), s.shape)
+            if np.isfinite(s[it, il]):
+                refined[code] = refine_worst(theta_deg, it, lambda local, il=il, score=score: score(
+                    material.first_row(local, wl[il:il + 1], rtol=rtol)[0])[:, 0])
+    t2 = t2_score(r, np.full(r.shape, err), theta_deg, wl, tol, refined["T2"],
+                  integration=_TABLE_INTEGRATION)
+    t3 = t3_score(r, np.full(r.shape, err), theta_deg, wl, tol, refined["T3"],
+                  integration=_TABLE_INTEGRATION)
     agreement = None
     if dhr is not None:
         theta_lab = material.theta_lab_deg if material.theta_lab_deg is not None else dhr.theta_i_deg
