@@ -33,7 +33,8 @@ from ..hemisphere.emissivity import Q_SIGNS
 from ..registry import Registry
 from .geometry import REGIONS, SceneGeometry, sun_geometry
 from .material import SceneMaterial
-from .spec import SceneSpec
+from .selfimage import cone_max_theta, self_image
+from .spec import KINDS, SceneSpec
 
 __all__ = ["Effect", "EFFECTS", "RenderContext", "Contribution", "planck_radiance"]
 
@@ -71,12 +72,19 @@ class RenderContext:
     rtol: float
     order: int | None
     timings: dict = field(default_factory=dict)
+    self_image: dict | None = None
     _table: tuple | None = None
     _lookup: np.ndarray | None = None
 
     @property
     def ncomp(self) -> int:
         return 4 if self.spec.stokes else 1
+
+    @property
+    def wants_self_image(self) -> bool:
+        """True where the sky effect must add the sphere's image in the mirror
+        (:mod:`.selfimage`): the kind has a mirror and effect 'sky' is asked."""
+        return KINDS[self.spec.kind].mirror and "sky" in self.spec.effects
 
     @property
     def background_index(self) -> np.ndarray:
@@ -87,10 +95,14 @@ class RenderContext:
         """(θ nodes (rad), r (n_θ, n_λ, 4), max error): built once, on the first request.
 
         The nodes are uniform on [0, θ_top], θ_top the largest view angle of any sphere sample
-        (< 90°), so grazing divergences of G = 1 models exactly at 90° never enter the spline."""
+        (< 90°) — or of any quadrature node of the self-image correction, when it is wanted — so
+        grazing divergences of G = 1 models exactly at 90° never enter the spline."""
         if self._table is None:
             t0 = time.perf_counter()
             top = max(float(np.max(self.geom.theta_v, initial=0.0)), np.radians(1.0))
+            if self.wants_self_image:
+                top = max(top, cone_max_theta(self.geom.normal + np.array([0.0, 0.0, 1.0]),
+                                              self.geom.normal))
             theta = np.linspace(0.0, top, self.table_nodes)
             r, err = self.material.cached_first_row(theta, self.spec.wavelengths, self.counts,
                                                     rtol=self.rtol, order=self.order)
@@ -133,7 +145,12 @@ class Effect:
 def _sky(ctx: RenderContext) -> Contribution:
     q = np.asarray(Q_SIGNS[: ctx.ncomp])[None, :, None]
     nl = ctx.spec.wavelengths.size
-    return Contribution(q * ctx.lookup(), np.ones((nl, ctx.background_index.size)))
+    local = q * ctx.lookup()
+    if ctx.wants_self_image:
+        delta, ctx.self_image = self_image(ctx)
+        local = local + delta
+        ctx.timings["self_image_s"] = ctx.self_image["seconds"]
+    return Contribution(local, np.ones((nl, ctx.background_index.size)))
 
 
 def _emission(ctx: RenderContext) -> Contribution:

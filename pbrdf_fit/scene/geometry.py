@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["REGIONS", "SceneGeometry", "SunGeometry", "camera_direction", "trace",
-           "sun_geometry", "rotation_angle"]
+           "sun_geometry", "incidence_angles", "rotation_angle"]
 
 #: pixel classes of :attr:`SceneGeometry.region`
 REGIONS = {"sky": 0, "ground": 1, "sphere": 2, "mirror_image": 3}
@@ -178,17 +178,30 @@ def sun_geometry(geom: SceneGeometry, zenith_deg: float, azimuth_deg: float) -> 
     n, v = geom.normal, geom.view
     cos_i = _dot(n, np.broadcast_to(ell, n.shape))
     lit = cos_i > 0
-    n, v, cos_i = n[lit], v[lit], cos_i[lit]
-    kt = -(ell - cos_i[:, None] * n)                  # tangential part of k_i = −ℓ
-    vt = v - _dot(n, v)[:, None] * n
-    fallback = np.where(np.linalg.norm(vt, axis=-1)[:, None] > _TINY, vt,
-                        np.cross(n, np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])))
-    x = np.where(np.linalg.norm(kt, axis=-1)[:, None] > _TINY, kt, fallback)
+    theta_i, phi, s_out = incidence_angles(n[lit], v[lit], np.broadcast_to(ell, n[lit].shape))
+    return SunGeometry(lit, theta_i, geom.theta_v[lit], phi, s_out)
+
+
+def incidence_angles(n, v, ell):
+    """Model angles (θi, φ) and scattered s axis of light arriving from ``ell`` (unit vectors
+    ``(..., 3)`` pointing at the source, n·ℓ ≥ 0) and leaving along ``v`` at normal ``n``.
+
+    Local x̂ is the tangential part of the incident propagation vector −ℓ, ŷ = n × x̂,
+    φ = atan2(v·ŷ, v·x̂) (φ = 0 the specular side, DESIGN §3); ``s_out = −sin φ x̂ + cos φ ŷ`` is
+    the model's scattered s axis (= unit(n × v) wherever θr > 0). Where ℓ ∥ n the tangential part
+    of v (or, at normal view as well, any tangent) stands in for x̂: φ is then immaterial.
+    """
+    cos_i = _dot(n, ell)
+    kt = -(ell - cos_i[..., None] * n)                # tangential part of k_i = −ℓ
+    vt = v - _dot(n, v)[..., None] * n
+    other = np.where(np.abs(n[..., :1]) < 0.9, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
+    fallback = np.where(np.linalg.norm(vt, axis=-1)[..., None] > _TINY, vt, np.cross(n, other))
+    x = np.where(np.linalg.norm(kt, axis=-1)[..., None] > _TINY, kt, fallback)
     x = _unit(x)
     y = np.cross(n, x)
     phi = np.arctan2(_dot(v, y), _dot(v, x))
-    s_out = -np.sin(phi)[:, None] * x + np.cos(phi)[:, None] * y
-    return SunGeometry(lit, np.arccos(np.clip(cos_i, 0.0, 1.0)), geom.theta_v[lit], phi, s_out)
+    s_out = -np.sin(phi)[..., None] * x + np.cos(phi)[..., None] * y
+    return np.arccos(np.clip(cos_i, 0.0, 1.0)), phi, s_out
 
 
 def rotation_angle(s_from, p_target):

@@ -138,6 +138,22 @@ def _pngs(images):
     return out
 
 
+def _self_image_summary(images):
+    """What scene.json says about the sphere's image in the mirror (:mod:`.selfimage`)."""
+    rec = getattr(images, "self_image", None)
+    if rec is None:
+        from .spec import KINDS
+
+        why = ("effect 'sky' not requested" if KINDS[images.spec.kind].mirror
+               else f"kind {images.spec.kind!r} has no mirror")
+        return {"included": False, "reason": why}
+    keys = ("included", "polarization", "cone_rule_pixel", "cone_rule_field", "field_grid",
+            "iteration_tol", "iterations", "remaining_change", "converged", "samples_with_image",
+            "first_order_max", "max_abs", "cone_quadrature_error", "field_error",
+            "field_error_estimate", "brdf_evaluations", "seconds")
+    return {k: rec[k] for k in keys}
+
+
 def write_scene(images, folder) -> dict:
     """Write PNGs, ``.npy`` arrays and ``scene.json`` of ``images`` into ``folder``.
 
@@ -176,6 +192,7 @@ def write_scene(images, folder) -> dict:
     if images.emission_dolp is not None:
         summary["dolp_above_one_pixels"] = int(images.dolp_above_one.any(axis=0).sum())
         summary["emission_nonpositive_pixels"] = int(images.emission_nonpositive.any(axis=0).sum())
+    summary["self_image"] = _self_image_summary(images)
     spec = images.spec
     caption = (f"{spec.name}: {spec.kind}, effects {list(spec.effects)}, {spec.polarization}, "
                f"view zenith {spec.view_zenith_deg:g}°, material {images.material}")

@@ -55,7 +55,9 @@ class SceneImages:
         Of the rendered Stokes image, where ``polarization_defined`` (S0 > 0), else 0; None for
         ``s0`` scenes. AoP in radians from image-right towards image-up.
     virtual_dhr : (n_λ, H, W) or None
-        S0 of the sky-only render (DHR(θv) on sphere pixels, 1 on sky/ground pixels); available
+        DHR(θv) on sphere pixels read off the θ table, 1 on sky/ground pixels: the S0 of a
+        sky-only render without the sphere's self-image (for ``mirror_sphere`` the rendered S0 is
+        lower than it where the normal faces the mirror, :mod:`.selfimage`); available
         when the θ table was built (effects sky or emission), else None.
     above_one : (n_λ, H, W) bool or None
         Sphere pixels whose virtual DHR exceeds 1 + :data:`ABOVE_ONE_TOL`.
@@ -70,7 +72,11 @@ class SceneImages:
     table_theta_deg : (n_θ,) or None, table_error : float
         The θ table's nodes and its largest quadrature error estimate.
     timings : dict
-        ``table_s`` (building the θ table) and ``total_s``.
+        ``table_s`` (building the θ table), ``self_image_s`` (where computed) and ``total_s``.
+    self_image : dict or None
+        The record of the self-image correction (:func:`pbrdf_fit.scene.selfimage.self_image`:
+        iterations, accuracy, what polarization it leaves out) where the scene's kind has a mirror
+        and effect sky is asked; None elsewhere (nothing to correct).
     """
 
     spec: SceneSpec
@@ -91,6 +97,7 @@ class SceneImages:
     table_theta_deg: np.ndarray | None = None
     table_error: float = 0.0
     timings: dict = field(default_factory=dict)
+    self_image: dict | None = None
 
     def component(self, j: int):
         """S_j images (n_λ, H, W); None for j > 0 in an ``s0`` scene."""
@@ -166,6 +173,7 @@ def render(material, spec: SceneSpec, *, table_nodes: int = 181, rtol: float = 1
         out.dolp, out.aop, out.polarization_defined = dolp_aop(img)
     if ctx._table is not None:
         _table_products(out, ctx)
+    out.self_image = ctx.self_image
     out.timings = dict(ctx.timings, total_s=time.perf_counter() - t0)
     return out
 

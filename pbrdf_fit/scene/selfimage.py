@@ -1,0 +1,394 @@
+"""The sphere's own image in the mirror: the self-image correction of the ``sky`` effect.
+
+The ``sky`` effect gives every sphere point of ``mirror_sphere`` radiance 1 from its whole
+hemisphere. A point x whose normal faces the mirror (n_z < 0; the image sphere is out of sight of
+the tangent plane exactly when n_z ≥ 0, since max over the image of n·(p − x) = −2 n_z) also sees
+the image of the sphere — the unit sphere centred at C' = (0, 0, −1) — in the mirror, whose
+radiance is the sphere's own, not the sky's. The correction replaces the sky by it there:
+
+    ΔL_j(x, ωv) = ∫_{Ω_self(x)} F_j0(ωi → ωv) cos θi (L_img(ωi) − 1) dωi
+
+Ω_self(x) is the cone from x towards the image sphere (axis unit(C' − x), half-angle
+arcsin(1 / |x − C'|)) cut by the local horizon n·ωi > 0. The cut is the real sphere's blocking: a
+cone direction below the horizon goes into the sphere. Every cone direction crosses z = 0 before
+it reaches the image (the image lies in z ≤ 0, x in z ≥ 0), and a direction above the horizon
+never meets the convex real sphere on its way down, so nothing else is blocked. The unfolded hit
+y' = x + t ωi on the image sphere is the mirror image of the real point y that is seen; the light
+leaves y towards the mirror along d = (−ωx, −ωy, ωz) at the view angle θh = arccos(−ωi·n'(y')).
+
+L_img is the radiance of y along d. The perfect mirror reflects S0 with reflectance 1. The
+first-order solution takes L_img = r_0(θh) (the uncorrected sky-only radiance, the same θ table);
+the full solution adds the correction at y itself, which is the same integral one bounce further:
+the series converges as (albedo × projected cone fraction)^k. It is iterated on a *field table*
+ΔL(γ, θ, φ) of S0 over the lower hemisphere of the sphere — γ the polar angle of the point from
+the bottom (γ ≤ 90°: n_z ≤ 0; the field is 0 above; nodes uniform in sqrt γ), θ, φ the direction's local zenith and its
+azimuth from the downward meridian (φ ∈ [0, π] by the scene's mirror symmetry about the point's
+meridian plane) — trilinearly interpolated, until no node changes by more than ``ITERATION_TOL``
+(below the display accuracy). The pixels then use the exact per-pixel cone quadrature with
+L_img = r_0(θh) + ΔL_field(y, d).
+
+Quadrature (a fixed product rule, :data:`CONE_RULES`): Gauss–Legendre in u = cos β (β the polar
+angle about the cone axis, u ∈ [cos α, 1]) × Gauss–Legendre in the azimuth ψ about the axis over
+the arc above the local horizon, |ψ| ≤ ψmax(u) (found in closed form: n·ωi = u a·n +
+sin β |n_⊥| cos ψ), so the integrand vanishes at the arc's ends instead of being clipped.
+
+Polarization — what is and is not included. The image light is taken as *unpolarized*: L_img is
+S0 only, so ΔL_j uses the first column F_j0 of the Mueller BRDF (in the local basis
+s = unit(n × v), the sky term's; the model's scattered s axis is exactly that wherever θv > 0),
+and the field table is S0. Reflected sky light is partially polarized, so the terms
+Σ_{k≥1} F_0k L_img,k (second order in the material's diattenuation × the image's DoLP) are left
+out, in S0 as in S1–S3. ``info["polarization"]`` and ``scene.json`` say so.
+
+Accuracy is measured on every render and recorded in ``info`` (:func:`self_image`): the cone rule
+against a rule of twice the nodes in each direction on a subsample of pixels, and the field
+table's error (its interpolated value at the pixels' own coordinates against their exact
+quadrature), with the estimate of what it propagates to the pixels.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .geometry import incidence_angles
+
+__all__ = ["CONE_RULES", "FIELD_GRID", "ITERATION_TOL", "MAX_ITERATIONS", "ImageCone",
+           "image_cone", "cone_max_theta", "self_image"]
+
+#: (polar, azimuth) Gauss–Legendre nodes of the cone rule: ``pixel`` for the image pixels,
+#: ``field`` for the nodes of the field table (it only enters one bounce later)
+CONE_RULES = {"pixel": (12, 24), "field": (8, 12)}
+#: nodes of the field table in γ ∈ [0, 90°], θ ∈ [0, 90°], φ ∈ [0, 180°]
+FIELD_GRID = (33, 10, 9)
+#: the iteration stops when the remaining change of every field node, estimated from the last
+#: change δ_k and the contraction q = δ_k / δ_(k−1) as δ_k q / (1 − q), is below this (S0; display
+#: accuracy)
+ITERATION_TOL = 1e-4
+MAX_ITERATIONS = 200
+#: pixels of the accuracy check of the cone rule (a deterministic subsample)
+CHECK_PIXELS = 48
+_IMAGE_CENTRE = np.array([0.0, 0.0, -1.0])
+_TINY = 1e-12
+_CHUNK = 32768      # BRDF evaluations per call (a fixed shape: jit compiles once)
+
+
+def _dot(a, b):
+    return np.sum(a * b, axis=-1)
+
+
+@dataclass
+class ImageCone:
+    """Quadrature of Ω_self at m samples (those with a non-empty cone), q nodes each.
+
+    Attributes
+    ----------
+    sel : (m,) int
+        Indices of the samples (into the points given to :func:`image_cone`).
+    omega : (m, q, 3)
+        Unit directions ωi from x towards the image.
+    cos_i : (m, q)
+        n·ωi ≥ 0.
+    weight : (m, q)
+        Solid-angle weights (sr); Σ weight cos_i is the projected solid angle of the cone.
+    theta_h : (m, q)
+        View angle at the point y seen in the mirror, of the light leaving it towards the mirror.
+    hit_normal, hit_dir : (m, q, 3)
+        Normal of y (real sphere) and the direction d in which the light leaves it.
+    """
+
+    sel: np.ndarray
+    omega: np.ndarray
+    cos_i: np.ndarray
+    weight: np.ndarray
+    theta_h: np.ndarray
+    hit_normal: np.ndarray
+    hit_dir: np.ndarray
+
+
+def image_cone(points, normals, rule) -> ImageCone:
+    """The product rule ``rule = (n_polar, n_azimuth)`` over Ω_self at each point (module
+    docstring). Samples with n_z ≥ 0 see no image and are left out."""
+    sel = np.flatnonzero(normals[:, 2] < 0.0)
+    x, n = points[sel], normals[sel]
+    a = _IMAGE_CENTRE - x
+    dist = np.linalg.norm(a, axis=-1)
+    a = a / dist[:, None]
+    cos_alpha = np.sqrt(np.maximum(1.0 - 1.0 / dist ** 2, 0.0))
+    tu, wu = np.polynomial.legendre.leggauss(rule[0])
+    tp, wp = np.polynomial.legendre.leggauss(rule[1])
+    half = 0.5 * (1.0 - cos_alpha)[:, None]
+    u = cos_alpha[:, None] + half * (tu + 1.0)                          # (m, nu)
+    sb = np.sqrt(np.maximum(1.0 - u * u, 0.0))
+    an = _dot(a, n)
+    perp = n - an[:, None] * a
+    nt = np.linalg.norm(perp, axis=-1)
+    other = np.where(np.abs(a[:, :1]) < 0.9, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))
+    e1 = np.where(nt[:, None] > _TINY, perp / np.maximum(nt, _TINY)[:, None], np.cross(a, other))
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    e2 = np.cross(a, e1)
+    # n·ω = u (a·n) + sin β |n⊥| cos ψ > 0  ⇔  cos ψ > −u (a·n) / (sin β |n⊥|)
+    den = sb * nt[:, None]
+    c = np.where(den > _TINY, -u * an[:, None] / np.where(den > _TINY, den, 1.0),
+                 np.where(u * an[:, None] > 0, -1.0, 1.0))
+    psi_max = np.arccos(np.clip(c, -1.0, 1.0))                          # (m, nu)
+    psi = psi_max[:, :, None] * tp                                      # (m, nu, np)
+    w = (half * wu)[:, :, None] * (psi_max[:, :, None] * wp)
+    cp, sp = np.cos(psi), np.sin(psi)
+    omega = (u[:, :, None, None] * a[:, None, None, :]
+             + sb[:, :, None, None] * (cp[..., None] * e1[:, None, None, :]
+                                       + sp[..., None] * e2[:, None, None, :]))
+    m, q = sel.size, rule[0] * rule[1]
+    omega = omega.reshape(m, q, 3)
+    w = w.reshape(m, q)
+    cos_i = np.clip(_dot(omega, n[:, None, :]), 0.0, 1.0)
+    oc = (x - _IMAGE_CENTRE)[:, None, :]
+    b = _dot(omega, oc)
+    disc = np.maximum(b * b - (dist ** 2 - 1.0)[:, None], 0.0)
+    t = -b - np.sqrt(disc)
+    n_img = x[:, None, :] + t[..., None] * omega - _IMAGE_CENTRE        # normal at y' (image)
+    theta_h = np.arccos(np.clip(-_dot(omega, n_img), 0.0, 1.0))
+    flip = np.array([1.0, 1.0, -1.0])
+    return ImageCone(sel, omega, cos_i, w, theta_h, n_img * flip, -omega * flip)
+
+
+def cone_max_theta(points, normals) -> float:
+    """Largest θh that any rule of :func:`self_image` meets at these samples or at the field
+    nodes (the θ table must reach it; the spline must not extrapolate).
+
+    θh depends on a direction only through its angle β from the cone axis: by the sine rule in
+    the triangle x, C', y' (radius 1), sin θh = |x − C'| sin β. The largest β of a rule is its
+    outermost Gauss–Legendre polar node."""
+    fx, fn, _ = _field_nodes(FIELD_GRID)
+    top = 0.0
+    for (pts, nrm), rule in (((points, normals), CONE_RULES["pixel"]),
+                             ((points, normals), tuple(2 * r for r in CONE_RULES["pixel"])),
+                             ((fx, fn), CONE_RULES["field"])):
+        facing = nrm[:, 2] < 0.0
+        if not facing.any():
+            continue
+        dist = np.linalg.norm(pts[facing] - _IMAGE_CENTRE, axis=-1)
+        cos_alpha = np.sqrt(np.maximum(1.0 - 1.0 / dist ** 2, 0.0))
+        u = cos_alpha + 0.5 * (1.0 - cos_alpha) * (np.polynomial.legendre.leggauss(rule[0])[0][0] + 1)
+        sin_h = np.clip(dist * np.sqrt(np.maximum(1.0 - u * u, 0.0)), 0.0, 1.0)
+        top = max(top, float(np.max(np.arcsin(sin_h))))
+    return top
+
+
+# ------------------------------------------------------------------------------- the field table
+def field_coordinates(normal, d):
+    """(γ, θ, φ) of light leaving a sphere point with ``normal`` along ``d`` (module docstring):
+    γ = arccos(−n_z), θ = arccos(n·d), φ the azimuth of d from the downward meridian
+    unit(−z + n_z n) in [0, π] (at the bottom pole, where that is undefined, the field does not
+    depend on φ)."""
+    nz = normal[..., 2]
+    gamma = np.arccos(np.clip(-nz, -1.0, 1.0))
+    cos_t = np.clip(_dot(normal, d), -1.0, 1.0)
+    ref = nz[..., None] * normal
+    ref[..., 2] -= 1.0
+    ref_norm = np.linalg.norm(ref, axis=-1)
+    dt = d - cos_t[..., None] * normal
+    dt_norm = np.linalg.norm(dt, axis=-1)
+    ok = (ref_norm > _TINY) & (dt_norm > _TINY)
+    cos_p = np.where(ok, _dot(ref, dt) / np.where(ok, ref_norm * dt_norm, 1.0), 1.0)
+    return gamma, np.arccos(np.clip(cos_t, 0.0, 1.0)), np.arccos(np.clip(cos_p, -1.0, 1.0))
+
+
+def _field_axes(grid):
+    """Uniform axes in (σ, θ, φ), σ = sqrt(γ / 90°): the nodes crowd towards the contact point
+    with the mirror, where the field falls steeply (to −1 + … : the contact point sees nothing but
+    itself)."""
+    return (np.linspace(0.0, 1.0, grid[0]), np.linspace(0.0, 0.5 * np.pi, grid[1]),
+            np.linspace(0.0, np.pi, grid[2]))
+
+
+def _sigma(gamma):
+    return np.sqrt(np.maximum(gamma, 0.0) / (0.5 * np.pi))
+
+
+def _field_nodes(grid):
+    """Points, normals and view directions of the field nodes (azimuth 0 around z: the field
+    is the same at every azimuth)."""
+    g, t, p = np.meshgrid(*_field_axes(grid), indexing="ij")
+    g, t, p = 0.5 * np.pi * g.ravel() ** 2, t.ravel(), p.ravel()
+    n = np.stack([np.sin(g), np.zeros_like(g), -np.cos(g)], -1)
+    ref = np.stack([-np.cos(g), np.zeros_like(g), -np.sin(g)], -1)      # unit(−z + n_z n)
+    side = np.cross(n, ref)
+    v = (np.cos(t)[:, None] * n + np.sin(t)[:, None] * (np.cos(p)[:, None] * ref
+                                                         + np.sin(p)[:, None] * side))
+    return n + np.array([0.0, 0.0, 1.0]), n, v
+
+
+def _trilinear(grid, coords):
+    """Corner indices and weights ``(..., 8)`` of trilinear interpolation on the field grid;
+    zero weights above the equator (γ > 90°), where the field is 0."""
+    axes = _field_axes(grid)
+    idx, frac = [], []
+    for ax, c in zip(axes, (_sigma(coords[0]),) + tuple(coords[1:]), strict=True):
+        h = ax[1] - ax[0]
+        f = np.clip((c - ax[0]) / h, 0.0, ax.size - 1.0)
+        i = np.minimum(np.floor(f).astype(np.int64), ax.size - 2)
+        idx.append(i)
+        frac.append(f - i)
+    flat, weight = [], []
+    for corner in range(8):
+        bits = [(corner >> k) & 1 for k in range(3)]
+        flat.append(np.ravel_multi_index(tuple(i + b for i, b in zip(idx, bits, strict=True)), grid))
+        weight.append(np.prod([fr if b else 1.0 - fr for fr, b in zip(frac, bits, strict=True)],
+                              axis=0))
+    w = np.stack(weight, -1) * (coords[0] <= 0.5 * np.pi + 1e-12)[..., None]
+    return np.stack(flat, -1), w
+
+
+# ------------------------------------------------------------------------------- the integrals
+def _brdf_weights(material, cone, normals, views, theta_v, k, lam, s0_only, counts):
+    """F_j0(ωi → v) cos θi dωi ``(m, q, n_c)`` at the cone nodes, S1/S2 in the local basis
+    unit(n × v) (rotated from the model's s axis where θv → 0, elsewhere it is the same)."""
+    m, q = cone.cos_i.shape
+    n = np.broadcast_to(normals[cone.sel][:, None, :], (m, q, 3))
+    v = np.broadcast_to(views[cone.sel][:, None, :], (m, q, 3))
+    theta_i, phi, s_out = incidence_angles(n, v, cone.omega)
+    tr = np.broadcast_to(theta_v[cone.sel][:, None], (m, q))
+    flat = [a.reshape(-1) for a in (theta_i, tr, phi)]
+    nc = 1 if s0_only else 4
+    col = np.empty((m * q, nc))
+    for lo in range(0, m * q, _CHUNK):
+        part = [a[lo:lo + _CHUNK] for a in flat]
+        size = part[0].size
+        pad = [np.pad(a, (0, _CHUNK - size), mode="edge") for a in part]
+        got = material.first_column(*pad, k, lam, s0_only, {"brdf_evaluations": 0})
+        col[lo:lo + size] = got[:size]
+        counts["brdf_evaluations"] += size
+    col = col.reshape(m, q, nc) * (cone.cos_i * cone.weight)[..., None]
+    if not s0_only:
+        s_loc = np.cross(n, v)
+        norm = np.linalg.norm(s_loc, axis=-1)
+        s_loc = np.where(norm[..., None] > _TINY, s_loc / np.maximum(norm, _TINY)[..., None], s_out)
+        eta = np.arctan2(_dot(s_out, np.cross(v, s_loc)), _dot(s_out, s_loc))
+        c2, s2 = np.cos(2 * eta), np.sin(2 * eta)
+        s1_, s2_ = col[..., 1].copy(), col[..., 2].copy()
+        col[..., 1], col[..., 2] = c2 * s1_ - s2 * s2_, s2 * s1_ + c2 * s2_
+    return col
+
+
+@dataclass
+class _Field:
+    """The converged S0 field table of one wavelength and how it got there."""
+
+    values: np.ndarray
+    iterations: int
+    remaining: float
+    first_order_max: float
+    converged: bool
+
+
+def _solve_field(material, r0, k, lam, counts, grid):
+    """Iterate ΔL_field = Σ W (r_0(θh) + ΔL_field(hit) − 1) from ΔL = 0 (module docstring)."""
+    x, n, v = _field_nodes(grid)
+    cone = image_cone(x, n, CONE_RULES["field"])
+    theta_v = np.arccos(np.clip(_dot(n, v), 0.0, 1.0))
+    w = _brdf_weights(material, cone, n, v, theta_v, k, lam, True, counts)[..., 0]
+    base = r0(cone.theta_h) - 1.0
+    idx, iw = _trilinear(grid, field_coordinates(cone.hit_normal, cone.hit_dir))
+    field = np.zeros(int(np.prod(grid)))
+    first, change, remaining, it = 0.0, np.inf, np.inf, 0
+    while remaining > ITERATION_TOL and it < MAX_ITERATIONS:
+        img = base + np.sum(iw * field[idx], axis=-1)
+        new = np.zeros_like(field)
+        new[cone.sel] = np.sum(w * img, axis=-1)
+        prev, change = change, float(np.max(np.abs(new - field)))
+        field, it = new, it + 1
+        q = change / prev if 0.0 < prev < np.inf else 1.0          # no estimate after one step
+        remaining = change * q / (1.0 - q) if q < 1.0 else np.inf
+        if it == 1:
+            first = float(np.max(np.abs(field)))
+        if change == 0.0:
+            remaining = 0.0
+    return _Field(field, it, remaining, first, remaining <= ITERATION_TOL)
+
+
+def _r0_spline(ctx, k):
+    theta, r, _ = ctx.table()
+    return CubicSpline(theta, r[:, k, 0])
+
+
+def self_image(ctx):
+    """The correction ``(n_λ, n_c, n)`` at every sphere sample of ``ctx`` and its record.
+
+    ``info`` holds: ``included`` (True), ``polarization`` (what is left out), the rules and grid,
+    ``iterations`` and ``remaining_change`` (the estimated change still to come) per wavelength,
+    ``converged`` (False where MAX_ITERATIONS ran out: a material reflecting more than it receives
+    makes the series diverge; the image is then the last iterate, finite), ``first_order_max`` and ``max_abs`` (the
+    largest |ΔS0| before and after iterating), ``cone_quadrature_error`` (max |ΔS0| difference to a
+    rule of twice the nodes on ≤ CHECK_PIXELS pixels), ``field_error`` (max |ΔL_field − exact|
+    at the pixels' own coordinates) and ``field_error_estimate`` (its effect on the pixels: that
+    error × the largest Σ F00 cos dω over the cone — an estimate, not a bound: the hits also
+    sample the field nearer the contact point, where it is less accurate; measured against a
+    Lambertian brute force it holds at ρ = 0.7, and is exceeded ~2× at ρ = 0.95), ``seconds``.
+    """
+    t0 = time.perf_counter()
+    geom, spec = ctx.geom, ctx.spec
+    s0_only = not spec.stokes
+    nl, nc = spec.wavelengths.size, ctx.ncomp
+    out = np.zeros((nl, nc, geom.n_samples))
+    points = geom.normal + np.array([0.0, 0.0, 1.0])
+    cone = image_cone(points, geom.normal, CONE_RULES["pixel"])
+    check = cone.sel[np.linspace(0, cone.sel.size - 1, min(CHECK_PIXELS, cone.sel.size)).astype(int)] \
+        if cone.sel.size else cone.sel
+    fine = image_cone(points[check], geom.normal[check],
+                      tuple(2 * r for r in CONE_RULES["pixel"]))
+    hit_idx, hit_w = _trilinear(FIELD_GRID, field_coordinates(cone.hit_normal, cone.hit_dir))
+    own_idx, own_w = _trilinear(FIELD_GRID, field_coordinates(geom.normal[cone.sel],
+                                                              geom.view[cone.sel]))
+    evaluations_before = ctx.counts["brdf_evaluations"]
+    info = {"included": True,
+            "polarization": ("image light treated as unpolarized: S0 of the image only, through "
+                             "the first column F_j0; the image's own polarization (F_0k L_k, "
+                             "k >= 1) is left out" if not s0_only else
+                             "S0 render: F00 times the image's S0; the image's polarization "
+                             "(F_0k L_k, k >= 1) is left out"),
+            "cone_rule_pixel": list(CONE_RULES["pixel"]), "cone_rule_field": list(CONE_RULES["field"]),
+            "field_grid": list(FIELD_GRID), "iteration_tol": ITERATION_TOL,
+            "samples_with_image": int(cone.sel.size), "converged": True, "iterations": [], "remaining_change": [],
+            "first_order_max": 0.0, "max_abs": 0.0, "cone_quadrature_error": 0.0,
+            "field_error": 0.0, "field_error_estimate": 0.0}
+    for k, lam in enumerate(spec.wavelengths):
+        if not cone.sel.size:
+            info["iterations"].append(0)
+            info["remaining_change"].append(0.0)
+            continue
+        r0 = _r0_spline(ctx, k)
+        field = _solve_field(ctx.material, r0, k, lam, ctx.counts, FIELD_GRID)
+        w = _brdf_weights(ctx.material, cone, geom.normal, geom.view, geom.theta_v, k, lam,
+                          s0_only, ctx.counts)
+        img = r0(cone.theta_h) - 1.0 + np.sum(hit_w * field.values[hit_idx], axis=-1)
+        delta = np.einsum("mqc,mq->cm", w, img)
+        out[k][:, cone.sel] = delta
+        own = np.sum(own_w * field.values[own_idx], axis=-1)
+        info["iterations"].append(field.iterations)
+        info["remaining_change"].append(field.remaining)
+        info["converged"] = info["converged"] and field.converged
+        info["first_order_max"] = max(info["first_order_max"], field.first_order_max)
+        info["max_abs"] = max(info["max_abs"], float(np.max(np.abs(delta[0]))))
+        info["field_error"] = max(info["field_error"], float(np.max(np.abs(own - delta[0]))))
+        info["field_error_estimate"] = max(info["field_error_estimate"], info["field_error"]
+                                           * float(np.max(np.sum(w[..., 0], axis=-1))))
+        info["cone_quadrature_error"] = max(info["cone_quadrature_error"], _rule_error(
+            ctx, fine, cone, check, r0, k, lam))
+    info["brdf_evaluations"] = ctx.counts["brdf_evaluations"] - evaluations_before
+    info["seconds"] = time.perf_counter() - t0
+    return out, info
+
+
+def _rule_error(ctx, fine, cone, check, r0, k, lam):
+    """max |first-order ΔS0(pixel rule) − ΔS0(doubled rule)| at the ``check`` samples."""
+    geom = ctx.geom
+    pos = np.searchsorted(cone.sel, check)
+    sub = ImageCone(np.arange(check.size), cone.omega[pos], cone.cos_i[pos], cone.weight[pos],
+                    cone.theta_h[pos], cone.hit_normal[pos], cone.hit_dir[pos])
+    args = (geom.normal[check], geom.view[check], geom.theta_v[check], k, lam, True, ctx.counts)
+    coarse = np.sum(_brdf_weights(ctx.material, sub, *args)[..., 0] * (r0(sub.theta_h) - 1), -1)
+    ref = np.sum(_brdf_weights(ctx.material, fine, *args)[..., 0] * (r0(fine.theta_h) - 1), -1)
+    return float(np.max(np.abs(coarse - ref), initial=0.0))
