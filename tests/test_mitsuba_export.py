@@ -398,14 +398,15 @@ def test_unphysical_control_shows_its_above_one_region_in_both(mi, tmp_path):
 
 
 @pytest.mark.slow
-def test_mirror_sphere_in_mitsuba_measures_the_self_image_that_ours_leaves_out(mi, exported):
+def test_mirror_sphere_in_mitsuba_matches_ours_with_its_self_image(mi, exported):
     """The paper's scene: the sphere on a perfect mirror (Mitsuba: a conductor 'none' plane) under
     the uniform sky, 32 px, 128 spp, direct and mirror-image pixels as pbrdf_fit.scene.geometry
-    traces them. pbrdf_fit.scene's mirror_sphere gives every sphere point radiance 1 from its
-    whole hemisphere; a point facing the mirror also sees the sphere's own image there (radiance
-    ≈ DHR < 1), which Mitsuba's path tracer includes. Measured (seed 5): where the normal points
-    up (n_z > 0.3) all pixels agree within 3σ (ratio 1.001); facing the mirror (n_z < −0.5)
-    Mitsuba is 16–18% darker (aggregate z ≈ −7 direct, −18 mirror image)."""
+    traces them. A point facing the mirror sees the sphere's own image there (radiance ≈ DHR < 1),
+    which Mitsuba's path tracer includes and pbrdf_fit.scene.selfimage now adds to the sky
+    effect. Target: |z| < 3 on ≥ 99% of all 404 sphere pixels and, over the 86 pixels facing the
+    mirror (n_z < −0.5), an aggregate |z| < 3. Measured (seed 5): 99.5% within 3σ (max |z| 3.13,
+    mean z −0.08); facing the mirror Mitsuba/ours = 0.997, aggregate z = −0.30 — against the
+    sky-only S0 (the virtual DHR image, ours before the correction) 0.840 and z = −20.0."""
     from pbrdf_fit.scene import render, scene_spec_from_dict
     from pbrdf_fit.scene.geometry import H_CAMERA, camera_direction, trace
 
@@ -413,6 +414,7 @@ def test_mirror_sphere_in_mitsuba_measures_the_self_image_that_ours_leaves_out(m
     img = render(_material(), scene_spec_from_dict({
         "name": "m", "kind": "mirror_sphere", "effects": ["sky"], "polarization": "s0",
         "wavelengths_um": [0.55], "size": size, "view_zenith_deg": zen}))
+    assert img.self_image["included"] and img.self_image["converged"]
     scene = mi.load_dict({
         "type": "scene", "integrator": {"type": "path", "max_depth": 16},
         "env": {"type": "constant", "radiance": {"type": "uniform", "value": 1.0}},
@@ -438,9 +440,14 @@ def test_mirror_sphere_in_mitsuba_measures_the_self_image_that_ours_leaves_out(m
             out[j, s] = integ.sample(scene, sampler, ray)[0][0, 0][0]
     mean, se = out.mean(1), out.std(1, ddof=1) / np.sqrt(spp)
     ours = img.stokes[0, 0].ravel()[g.index]
+    before = img.virtual_dhr[0].ravel()[g.index]                # the sky-only S0 (no image)
     z = (mean - ours) / se
-    upper = g.normal[:, 2] > 0.3
-    assert np.mean(np.abs(z[upper]) < 3) >= 0.99, np.mean(np.abs(z[upper]) < 3)
     facing = g.normal[:, 2] < -0.5
-    agg = (mean[facing].mean() - ours[facing].mean()) / (np.sqrt(np.sum(se[facing] ** 2)) / facing.sum())
-    assert agg < -5.0 and mean[facing].mean() / ours[facing].mean() < 0.9, (agg, facing.sum())
+
+    def aggregate(model):
+        return ((mean[facing].mean() - model[facing].mean())
+                / (np.sqrt(np.sum(se[facing] ** 2)) / facing.sum()))
+
+    assert np.mean(np.abs(z) < 3) >= 0.99, (np.mean(np.abs(z) < 3), np.abs(z).max())
+    assert abs(aggregate(ours)) < 3.0, (aggregate(ours), facing.sum())
+    assert aggregate(before) < -5.0                 # the check can tell the two apart

@@ -25,7 +25,7 @@ from pbrdf_fit.scene import (
     write_scene,
 )
 from pbrdf_fit.scene.effects import EFFECTS, planck_radiance
-from pbrdf_fit.scene.geometry import REGIONS
+from pbrdf_fit.scene.geometry import REGIONS, trace
 from pbrdf_fit.scene.images import MARK_COLOURS
 from pbrdf_fit.scene.png import decode_png
 from pbrdf_fit.scene.spec import EFFECT_NAMES
@@ -87,14 +87,22 @@ def glossy_emission():
 
 
 # 1 ------------------------------------------------------------------------------------------
-def test_lambertian_sphere_on_mirror_is_uniform_and_unpolarized():
-    """ρ = 0.7 Lambertian under a uniform sky: DHR ≡ 0.7, so every sphere pixel (direct and in
-    the mirror) has S0 = 0.7 and no polarization; the ground mirrors the sky (S0 = 1)."""
+def test_lambertian_sphere_on_mirror_is_unpolarized_and_darker_where_it_sees_itself():
+    """ρ = 0.7 Lambertian under a uniform sky: DHR ≡ 0.7, so the virtual DHR is 0.7 on every
+    sphere pixel (direct and in the mirror) and S0 is 0.7 where the sphere cannot see its image
+    (n_z ≥ 0); where it can, the image (radiance < 1) replaces part of the sky and S0 < 0.7
+    (values: test_self_image_of_a_lambertian_sphere_matches_a_brute_force_solution). No
+    polarization; the ground mirrors the sky (S0 = 1)."""
     im = rend((LAMBERTIAN, {"rho_L": 0.7}), spec())
     sphere = im.sphere_mask
     assert (im.region == REGIONS["sphere"]).sum() > 500
     assert (im.region == REGIONS["mirror_image"]).sum() > 300
-    np.testing.assert_allclose(im.s0[0][sphere], 0.7, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(im.virtual_dhr[0][sphere], 0.7, rtol=0, atol=1e-9)
+    g = trace(SIZE, 60.0, True)
+    s0 = im.s0[0].ravel()[g.index]
+    up = g.normal[:, 2] >= 0
+    np.testing.assert_allclose(s0[up], 0.7, rtol=0, atol=1e-9)
+    assert np.all(s0[~up] < 0.7) and s0[~up].min() < 0.5
     np.testing.assert_allclose(im.s0[0][~sphere], 1.0, rtol=0, atol=1e-12)
     for s in (im.s1, im.s2, im.s3):
         assert np.all(s == 0.0)
@@ -230,13 +238,17 @@ def test_virtual_dhr_curve_agrees_with_direct_integral(facet_none):
 # 5 ------------------------------------------------------------------------------------------
 def test_effects_are_computed_on_demand_and_counted():
     s0 = rend((FACET_SMITH, ALUMINIUM), spec(polarization="s0"))
-    assert s0.counts == {"brdf_evaluations": 0, "table_integrals": TABLE_NODES,
+    self_image = s0.self_image["brdf_evaluations"]          # the mirror's self-image (sky only)
+    assert self_image == _self_image_evaluations(s0.self_image)
+    assert s0.counts == {"brdf_evaluations": self_image, "table_integrals": TABLE_NODES,
                          "mueller_products": 0, "stokes_rotations": 0}
+    alone = rend((FACET_SMITH, ALUMINIUM), spec(polarization="s0", kind="sphere"))
+    assert alone.self_image is None and alone.counts["brdf_evaluations"] == 0
     assert s0.s1 is None and s0.dolp is None and s0.stokes.shape == (1, 1, SIZE, SIZE)
     full = rend((FACET_SMITH, ALUMINIUM), spec())
     n_sphere = int(full.sphere_mask.sum())
     n_mirror = int((full.region == REGIONS["mirror_image"]).sum())
-    assert full.counts == {"brdf_evaluations": 0, "table_integrals": TABLE_NODES,
+    assert full.counts == {"brdf_evaluations": self_image, "table_integrals": TABLE_NODES,
                            "mueller_products": n_mirror, "stokes_rotations": n_sphere}
     np.testing.assert_allclose(s0.s0, full.s0, rtol=0, atol=1e-15)   # S0 needs no polarization
     shared = as_scene_material((FACET_SMITH, ALUMINIUM), [0.55])      # one table, two renders
@@ -247,7 +259,7 @@ def test_effects_are_computed_on_demand_and_counted():
     np.testing.assert_array_equal(again.s0, s0.s0)
     emission = rend((FACET_SMITH, ALUMINIUM), spec(effects=["emission"], temperature_k=500.0,
                                                    polarization="s0"))
-    assert emission.counts["brdf_evaluations"] == 0
+    assert emission.counts["brdf_evaluations"] == 0 and emission.self_image is None
     assert emission.counts["table_integrals"] == TABLE_NODES
 
     lam = (LAMBERTIAN, {"rho_L": 0.6})
@@ -263,6 +275,20 @@ def test_effects_are_computed_on_demand_and_counted():
     assert both.counts["brdf_evaluations"] - sky.counts["brdf_evaluations"] == lit
     np.testing.assert_allclose(both.s0, sky.s0 + sun_only.s0, rtol=0, atol=1e-14)
     assert sun_only.s0.max() <= 0.6 / np.pi + 1e-15
+
+
+def _self_image_evaluations(rec):
+    """BRDF evaluations the self-image correction should have made per wavelength × n_λ: the
+    pixel rule at each sample that sees the image, the field rule at each field node below the
+    equator, and the pixel and doubled rules at the accuracy-check samples."""
+    from pbrdf_fit.scene import selfimage as si
+
+    npix, nfield = (int(np.prod(r)) for r in (si.CONE_RULES["pixel"], si.CONE_RULES["field"]))
+    _, n, _ = si._field_nodes(si.FIELD_GRID)
+    below = int(np.sum(n[:, 2] < 0))
+    check = min(si.CHECK_PIXELS, rec["samples_with_image"])
+    per = rec["samples_with_image"] * npix + below * nfield + check * 5 * npix
+    return per * len(rec["iterations"])
 
 
 def test_sun_glint_sits_at_the_specular_direction():
@@ -422,3 +448,158 @@ def test_write_scene_round_trip(facet_none, glossy_emission, tmp_path):
     assert json.loads(epaths["scene.json"].read_text())["summary"]["dolp_colour_map"] == "viridis on [0, 1]"
     assert "srgb.png" not in epaths                                    # 10 µm has no colour
     assert not any(p.name.startswith(".") for p in (tmp_path / "emission").iterdir())
+
+
+# 8 ------------------------------------------------------------------------ the mirror self-image
+_CENTRE = np.array([0.0, 0.0, 1.0])
+
+
+def _hit_real_sphere(o, d):
+    """Nearest t > 0 of o + t d on the real sphere (inf for a miss): written here, not imported."""
+    oc = o - _CENTRE
+    b = np.sum(oc * d, -1)
+    disc = b * b - (np.sum(oc * oc, -1) - 1.0)
+    t = -b - np.sqrt(np.maximum(disc, 0.0))
+    return np.where((disc > 0) & (t > 1e-9), t, np.inf)
+
+
+def _trace_via_mirror(x, d):
+    """Follow rays from x along d (unit, (N, 3)) as they are: into the real sphere (blocked), down
+    to the mirror z = 0, reflected, and on to the real sphere. Returns (blocked, seen, y, leave):
+    ``seen`` the rays that end on the sphere after the bounce, y the point reached and ``leave``
+    the direction in which its light leaves towards the mirror."""
+    blocked = np.isfinite(_hit_real_sphere(np.broadcast_to(x, d.shape), d))
+    down = (d[:, 2] < 0) & ~blocked
+    tg = np.where(down, -x[2] / np.where(down, d[:, 2], -1.0), 0.0)
+    g = x + tg[:, None] * d
+    r = d * np.array([1.0, 1.0, -1.0])
+    t2 = np.where(down, _hit_real_sphere(g, r), np.inf)
+    seen = np.isfinite(t2)
+    y = g[seen] + t2[seen, None] * r[seen]
+    return blocked, seen, y, -r[seen]
+
+
+def test_self_image_cone_matches_ray_traced_mirror_paths():
+    """The cone rule (unfolded onto the image sphere) against rays traced through the mirror:
+    from points of the lower half (γ from the contact point 5°…85°, and one above the equator)
+    10⁶ uniform hemisphere directions each; the fraction that reaches the sphere after the bounce
+    gives its solid angle Ω, its cos θi-weighted mean the projected solid angle, and the mean of
+    cos θh and of the seen point's n_z over them test the hit geometry. Tolerance 4σ (binomial /
+    sample standard errors) plus the rule's own error (doubled rule, below 1e-4 here); no ray of
+    the hemisphere is blocked by the sphere itself."""
+    from pbrdf_fit.scene import selfimage as si
+
+    rng = np.random.default_rng(11)
+    n_mc = 1_000_000
+    for gamma_deg in (5.0, 30.0, 60.0, 85.0, 100.0):
+        gm = np.radians(gamma_deg)
+        n = np.array([np.sin(gm) * np.cos(0.3), np.sin(gm) * np.sin(0.3), -np.cos(gm)])
+        x = _CENTRE + n
+        cone = si.image_cone(x[None], n[None], si.CONE_RULES["pixel"])
+        fine = si.image_cone(x[None], n[None], tuple(2 * r for r in si.CONE_RULES["pixel"]))
+        if gamma_deg > 90.0:
+            assert cone.sel.size == 0                 # above the equator: no image in sight
+        d = rng.normal(size=(n_mc, 3))
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        d *= np.sign(d @ n)[:, None]                  # uniform on the hemisphere around n
+        blocked, seen, y, leave = _trace_via_mirror(x, d)
+        assert not blocked.any()
+        cos_i = d[seen] @ n
+        frac = seen.mean()
+        if gamma_deg > 90.0:
+            assert frac == 0.0
+            continue
+        two_pi = 2.0 * np.pi
+        n_y = y - _CENTRE
+        cos_h = np.sum(n_y * leave, -1)
+        pairs = ((np.ones(seen.sum()), cone.weight[0], fine.weight[0]),
+                 (cos_i, (cone.weight * cone.cos_i)[0], (fine.weight * fine.cos_i)[0]),
+                 (cos_i * cos_h, (cone.weight * cone.cos_i * np.cos(cone.theta_h))[0],
+                  (fine.weight * fine.cos_i * np.cos(fine.theta_h))[0]),
+                 (cos_i * n_y[:, 2], (cone.weight * cone.cos_i * cone.hit_normal[..., 2])[0],
+                  (fine.weight * fine.cos_i * fine.hit_normal[..., 2])[0]))
+        assert 0.0 < frac < 1.0
+        for f, w, w_fine in pairs:
+            full = np.zeros(n_mc)
+            full[seen] = f
+            mc, se = two_pi * full.mean(), two_pi * full.std() / np.sqrt(n_mc)
+            rule_err = abs(w.sum() - w_fine.sum())
+            assert rule_err < 1e-4, (gamma_deg, rule_err)
+            assert se < 4e-3                                      # a few 1e-3: sharp
+            assert abs(w.sum() - mc) < 4 * se + rule_err, (gamma_deg, w.sum(), mc, se)
+
+
+def _lambertian_brute_force(rho, gammas, n_theta=200, n_phi=400):
+    """S0 of a Lambertian sphere (albedo ρ) on the mirror as a function of γ (polar angle from the
+    contact point), solved independently of pbrdf_fit.scene: L(γ) = ρ [1 − P(γ) + ⟨L(γ_y)⟩], P
+    and ⟨·⟩ over a cosine-weighted midpoint grid of n_theta × n_phi directions traced through the
+    mirror (:func:`_trace_via_mirror`), L linear in γ between the nodes, iterated to 1e-10."""
+    mu = (np.arange(n_theta) + 0.5) / n_theta
+    ph = (np.arange(n_phi) + 0.5) / n_phi * 2 * np.pi
+    ct, pp = np.meshgrid(np.sqrt(mu), ph, indexing="ij")              # cos θ = sqrt(ξ)
+    st = np.sqrt(1 - ct ** 2)
+    local = np.stack([st * np.cos(pp), st * np.sin(pp), ct], -1).reshape(-1, 3)
+    hits = []
+    for gm in gammas:
+        n = np.array([np.sin(gm), 0.0, -np.cos(gm)])
+        e1 = np.cross(n, [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(n, e1)
+        d = local[:, :1] * e1 + local[:, 1:2] * e2 + local[:, 2:] * n
+        _, _, y, _ = _trace_via_mirror(_CENTRE + n, d)
+        hits.append(np.arccos(np.clip(_CENTRE[2] - y[:, 2], -1.0, 1.0)))
+    L = np.full(gammas.size, rho)
+    for _ in range(2000):
+        new = np.array([rho * (1.0 - h.size / local.shape[0]
+                               + np.sum(np.interp(h, gammas, L, right=rho)) / local.shape[0])
+                        for h in hits])
+        change, L = np.max(np.abs(new - L)), new
+        if change < 1e-10:
+            return L
+    raise AssertionError("the brute-force iteration did not converge")
+
+
+#: the brute force's own error: γ interpolation on 160 nodes (h ≲ 1.2°; h²/8 |L''| ≲ 3e-5 with
+#: |L''| ≲ 1.3e-3 /deg² measured) and the midpoint grid's (~ (1/283)^1.5 ≈ 2e-5)
+BRUTE_FORCE_TOL = 1e-4
+
+
+def test_self_image_of_a_lambertian_sphere_matches_a_brute_force_solution():
+    """ρ = 0.7: every sphere pixel (S0 render) against :func:`_lambertian_brute_force` within the
+    render's own recorded accuracy (field-table estimate + cone rule) + BRUTE_FORCE_TOL. The
+    correction is large (down to ≈ 0.38 near the contact point), converged to ITERATION_TOL,
+    and its recorded accuracy is sharp (< 1e-3). The Stokes render gives the same S0 and no
+    polarization (a Lambertian's F_j0 = 0 for j > 0)."""
+    from pbrdf_fit.scene import selfimage as si
+
+    size = 48
+    im = rend((LAMBERTIAN, {"rho_L": 0.7}), spec(polarization="s0", size=size))
+    rec = im.self_image
+    assert rec["included"] and rec["converged"] and rec["remaining_change"][0] <= si.ITERATION_TOL
+    g = trace(size, 60.0, True)
+    gp = np.arccos(np.clip(-g.normal[:, 2], -1.0, 1.0))
+    gammas = 0.5 * np.pi * np.linspace(0.01, 1.0, 160) ** 2
+    brute = _lambertian_brute_force(0.7, gammas)
+    want = np.where(gp <= 0.5 * np.pi, np.interp(gp, gammas, brute), 0.7)
+    got = im.s0[0].ravel()[g.index]
+    tol = rec["field_error_estimate"] + rec["cone_quadrature_error"] + BRUTE_FORCE_TOL
+    assert rec["field_error_estimate"] < 1e-3
+    assert np.max(np.abs(got - want)) <= tol, (np.max(np.abs(got - want)), tol)
+    assert 0.7 - want.min() > 0.25 and rec["max_abs"] > 0.25       # far beyond the tolerance
+    stokes = rend((LAMBERTIAN, {"rho_L": 0.7}), spec(size=size))
+    np.testing.assert_allclose(stokes.s0, im.s0, rtol=0, atol=1e-14)
+    assert np.all(stokes.stokes[:, 1:] == 0.0)
+
+
+def test_scene_json_records_the_self_image(tmp_path):
+    """scene.json says whether the self-image is in the render and how accurate it is."""
+    im = rend((LAMBERTIAN, {"rho_L": 0.5}), spec(polarization="s0", size=32))
+    rec = json.loads(write_scene(im, tmp_path / "a")["scene.json"].read_text())["summary"]["self_image"]
+    assert rec["included"] is True and rec["converged"] is True
+    assert rec["iterations"] == im.self_image["iterations"] and rec["iterations"][0] > 1
+    assert "unpolarized" not in rec["polarization"] and "left out" in rec["polarization"]
+    for key in ("cone_quadrature_error", "field_error_estimate", "remaining_change"):
+        assert key in rec
+    alone = rend((LAMBERTIAN, {"rho_L": 0.5}), spec(polarization="s0", size=32, kind="sphere"))
+    rec = json.loads(write_scene(alone, tmp_path / "b")["scene.json"].read_text())["summary"]
+    assert rec["self_image"] == {"included": False, "reason": "kind 'sphere' has no mirror"}

@@ -317,16 +317,23 @@ def _r0_spline(ctx, k):
 def self_image(ctx):
     """The correction ``(n_λ, n_c, n)`` at every sphere sample of ``ctx`` and its record.
 
-    ``info`` holds: ``included`` (True), ``polarization`` (what is left out), the rules and grid,
-    ``iterations`` and ``remaining_change`` (the estimated change still to come) per wavelength,
-    ``converged`` (False where MAX_ITERATIONS ran out: a material reflecting more than it receives
-    makes the series diverge; the image is then the last iterate, finite), ``first_order_max`` and ``max_abs`` (the
-    largest |ΔS0| before and after iterating), ``cone_quadrature_error`` (max |ΔS0| difference to a
-    rule of twice the nodes on ≤ CHECK_PIXELS pixels), ``field_error`` (max |ΔL_field − exact|
-    at the pixels' own coordinates) and ``field_error_estimate`` (its effect on the pixels: that
-    error × the largest Σ F00 cos dω over the cone — an estimate, not a bound: the hits also
-    sample the field nearer the contact point, where it is less accurate; measured against a
-    Lambertian brute force it holds at ρ = 0.7, and is exceeded ~2× at ρ = 0.95), ``seconds``.
+    ``info`` holds:
+
+    * ``included`` (True) and ``polarization`` (what is left out);
+    * ``cone_rule_pixel``, ``cone_rule_field``, ``field_grid``, ``iteration_tol``;
+    * ``iterations`` and ``remaining_change`` (the estimated change still to come) per
+      wavelength, ``converged`` (False where MAX_ITERATIONS ran out: a material reflecting more
+      than it receives makes the series diverge; the image is then the last iterate, finite);
+    * ``first_order_max`` (largest |ΔS0| of the field table after its first, first-order pass)
+      and ``max_abs`` (largest |ΔS0| on the pixels, all orders);
+    * ``cone_quadrature_error``: max |first-order ΔS0| difference to a rule of twice the nodes
+      in each direction, on ≤ CHECK_PIXELS pixels;
+    * ``field_error``: max |ΔL_field − exact quadrature| at the pixels' own coordinates, and
+      ``field_error_estimate``: its effect on the pixels, that error × the largest Σ F00 cos dω
+      over a cone. An estimate, not a bound: the hits also sample the field nearer the contact
+      point, where it is less accurate; against a Lambertian brute force it holds at ρ = 0.7 and
+      is exceeded ~2× at ρ = 0.95;
+    * ``brdf_evaluations`` (this correction's part of the render's count) and ``seconds``.
     """
     t0 = time.perf_counter()
     geom, spec = ctx.geom, ctx.spec
