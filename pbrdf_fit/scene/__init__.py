@@ -5,6 +5,8 @@ Public names::
     spec = scene_spec_from_dict({"name": "vdhr", "effects": ["sky"], "wavelengths_um": [0.55]})
     spec = load_scene_spec("scene.yaml")
     images = render((model, params), spec)          # or an InterpolatedMaterial
+    images.self_image                               # mirror_sphere + sky: the sphere's image in
+                                                    # the mirror (iterations, accuracy), else None
     shared = as_scene_material((model, params), spec.wavelengths_um)   # reuses its θ tables
     curve = virtual_dhr_curve(images)               # binned DHR(θv) read off the sphere
     paths = write_scene(images, "out/scene")        # PNGs + .npy + scene.json, atomically

@@ -2,22 +2,27 @@
 
 Every sphere point sees a uniform unpolarized environment of radiance 1: the sky above and, for
 ``mirror_sphere``, the mirror below, which reflects the same sky (diag(1, 1, −1, −1) leaves
-unpolarized light unpolarized). The sphere's occlusion of its own environment (and of the mirror
-under it) is ignored, as in the paper's virtual-DHR construction (DESIGN §8: "each visible point
-sees a uniform hemisphere"); the mirror image of the sun and sun glints on the mirror are not
-rendered.
+unpolarized light unpolarized) — except, for ``mirror_sphere`` with effect ``sky``, where a point
+facing the mirror sees the sphere's own image in it: :mod:`.selfimage` replaces the sky by the
+image there (S0 of the image through the first column F_j0; the image's own polarization is left
+out). The virtual DHR image stays the sky-only DHR(θv) of the paper's construction. The mirror
+image of the sun, sun glints on the mirror, and the self-image under ``emission`` or ``sun``
+(the sphere's emitted or sunlit radiance seen in the mirror) are not rendered.
 
 * ``sky``: by reciprocity the reflected Stokes radiance towards ``v`` is the exact column form
   L_j = ∫ F_j0(ωi → ωv) cos θi dΩi = δ_j0 − e_j(θv) = q_j r_j(θv), q = (1, 1, −1, 1) (Kirchhoff,
-  :mod:`pbrdf_fit.hemisphere.emissivity`), in the local basis ``s = unit(n × v)``. Sky and ground
-  pixels add radiance 1 (S0 only).
+  :mod:`pbrdf_fit.hemisphere.emissivity`), in the local basis ``s = unit(n × v)``, plus for
+  ``mirror_sphere`` the self-image correction (per-pixel cone quadrature: BRDF evaluations, counted
+  in ``brdf_evaluations``). Sky and ground pixels add radiance 1 (S0 only).
 * ``emission``: L_j = B(λ, T) e_j(θv), e_j = δ_j0 − q_j r_j, B the Planck radiance in
   W m⁻² sr⁻¹ µm⁻¹ (the sky's radiance 1 is in the same unit). The mirror emits nothing.
 * ``sun``: a collimated unpolarized source of irradiance 1: L_j = F_j0(θi → θv, φ) cos θi at lit
   samples — the one effect that evaluates the BRDF per pixel (F00 alone for ``s0`` renders).
 
-``sky`` and ``emission`` need only r_j(θ) on one θ table per wavelength, which every pixel looks
-up (:meth:`RenderContext.lookup`); no per-pixel integral and no per-pixel BRDF evaluation.
+``sky`` (for kind ``sphere``) and ``emission`` need only r_j(θ) on one θ table per wavelength,
+which every pixel looks up (:meth:`RenderContext.lookup`); no per-pixel integral and no per-pixel
+BRDF evaluation. ``sky`` on ``mirror_sphere`` adds the self-image's cone integrals (DESIGN §8:
+computed only where the kind has a mirror and the sky is asked).
 """
 
 from __future__ import annotations
@@ -95,15 +100,17 @@ class RenderContext:
         """(θ nodes (rad), r (n_θ, n_λ, 4), max error): built once, on the first request.
 
         The nodes are uniform on [0, θ_top], θ_top the largest view angle of any sphere sample
-        (< 90°) — or of any quadrature node of the self-image correction, when it is wanted — so
-        grazing divergences of G = 1 models exactly at 90° never enter the spline."""
+        (< 90°), so grazing divergences of G = 1 models exactly at 90° never enter the spline.
+        Where the self-image is wanted (:attr:`wants_self_image`) and its quadrature meets larger
+        view angles θh (< 90°) at the points seen in the mirror, nodes no further apart continue
+        to the largest θh; the nodes up to θ_top stay where they were."""
         if self._table is None:
             t0 = time.perf_counter()
             top = max(float(np.max(self.geom.theta_v, initial=0.0)), np.radians(1.0))
-            if self.wants_self_image:
-                top = max(top, cone_max_theta(self.geom.normal + np.array([0.0, 0.0, 1.0]),
-                                              self.geom.normal))
             theta = np.linspace(0.0, top, self.table_nodes)
+            if self.wants_self_image:
+                theta = _extend(theta, cone_max_theta(
+                    self.geom.normal + np.array([0.0, 0.0, 1.0]), self.geom.normal))
             r, err = self.material.cached_first_row(theta, self.spec.wavelengths, self.counts,
                                                     rtol=self.rtol, order=self.order)
             self._table = (theta, r, err)
@@ -128,6 +135,15 @@ class RenderContext:
         delta = np.zeros(self.ncomp)
         delta[0] = 1.0
         return delta[None, :, None] - q * r
+
+
+def _extend(theta, top):
+    """``theta`` (uniform) continued to ``top`` by nodes no further apart than its own."""
+    if top <= theta[-1]:
+        return theta
+    h = theta[1] - theta[0]
+    n = int(np.ceil((top - theta[-1]) / h))
+    return np.concatenate([theta, theta[-1] + (top - theta[-1]) * np.arange(1, n + 1) / n])
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,11 @@ where it is done (``SceneImages.counts``):
 ``table_integrals``   hemispherical first-row integrals r_j(θ) (one per θ node, per wavelength
                       for λ-dependent parameters; per reference λ and term group for an
                       interpolated material)
-``brdf_evaluations``  point evaluations of the BRDF outside those integrals (the ``sun`` effect,
-                      one per lit sphere sample and wavelength); 0 for sky/emission scenes
+``brdf_evaluations``  point evaluations of the BRDF outside those integrals: the ``sun`` effect
+                      (one per lit sphere sample and wavelength) and the self-image correction of
+                      ``sky`` on ``mirror_sphere`` (its cone quadrature nodes, per wavelength;
+                      ``SceneImages.self_image["brdf_evaluations"]``); 0 for emission scenes and
+                      sky on kind ``sphere``
 ``stokes_rotations``  Stokes vectors rotated from the local to the target frame
 ``mueller_products``  4×4 Mueller–Stokes products (the mirror bounce of mirror-image samples)
 

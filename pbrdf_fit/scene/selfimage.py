@@ -68,6 +68,8 @@ FIELD_GRID = (33, 10, 9)
 #: accuracy)
 ITERATION_TOL = 1e-4
 MAX_ITERATIONS = 200
+#: the iteration stops as diverging after this many steps in a row whose change did not shrink
+DIVERGED_AFTER = 5
 #: pixels of the accuracy check of the cone rule (a deterministic subsample)
 CHECK_PIXELS = 48
 _IMAGE_CENTRE = np.array([0.0, 0.0, -1.0])
@@ -161,7 +163,7 @@ def cone_max_theta(points, normals) -> float:
     θh depends on a direction only through its angle β from the cone axis: by the sine rule in
     the triangle x, C', y' (radius 1), sin θh = |x − C'| sin β. The largest β of a rule is its
     outermost Gauss–Legendre polar node."""
-    fx, fn, _ = _field_nodes(FIELD_GRID)
+    fx, fn, _ = _field_nodes(FIELD_GRID, 0.5 * np.pi)        # the points do not depend on θ
     top = 0.0
     for (pts, nrm), rule in (((points, normals), CONE_RULES["pixel"]),
                              ((points, normals), tuple(2 * r for r in CONE_RULES["pixel"])),
@@ -196,11 +198,12 @@ def field_coordinates(normal, d):
     return gamma, np.arccos(np.clip(cos_t, 0.0, 1.0)), np.arccos(np.clip(cos_p, -1.0, 1.0))
 
 
-def _field_axes(grid):
+def _field_axes(grid, theta_top):
     """Uniform axes in (σ, θ, φ), σ = sqrt(γ / 90°): the nodes crowd towards the contact point
-    with the mirror, where the field falls steeply (to −1 + … : the contact point sees nothing but
-    itself)."""
-    return (np.linspace(0.0, 1.0, grid[0]), np.linspace(0.0, 0.5 * np.pi, grid[1]),
+    with the mirror, where the field falls steeply (the contact point sees nothing but itself).
+    θ ends at ``theta_top``, the θ table's end (< 90°: the largest view angle of a pixel or of a
+    cone node's hit), so that no node sits at the grazing 90° where G = 1 models diverge."""
+    return (np.linspace(0.0, 1.0, grid[0]), np.linspace(0.0, theta_top, grid[1]),
             np.linspace(0.0, np.pi, grid[2]))
 
 
@@ -208,10 +211,10 @@ def _sigma(gamma):
     return np.sqrt(np.maximum(gamma, 0.0) / (0.5 * np.pi))
 
 
-def _field_nodes(grid):
+def _field_nodes(grid, theta_top):
     """Points, normals and view directions of the field nodes (azimuth 0 around z: the field
     is the same at every azimuth)."""
-    g, t, p = np.meshgrid(*_field_axes(grid), indexing="ij")
+    g, t, p = np.meshgrid(*_field_axes(grid, theta_top), indexing="ij")
     g, t, p = 0.5 * np.pi * g.ravel() ** 2, t.ravel(), p.ravel()
     n = np.stack([np.sin(g), np.zeros_like(g), -np.cos(g)], -1)
     ref = np.stack([-np.cos(g), np.zeros_like(g), -np.sin(g)], -1)      # unit(−z + n_z n)
@@ -221,10 +224,10 @@ def _field_nodes(grid):
     return n + np.array([0.0, 0.0, 1.0]), n, v
 
 
-def _trilinear(grid, coords):
+def _trilinear(grid, theta_top, coords):
     """Corner indices and weights ``(..., 8)`` of trilinear interpolation on the field grid;
     zero weights above the equator (γ > 90°), where the field is 0."""
-    axes = _field_axes(grid)
+    axes = _field_axes(grid, theta_top)
     idx, frac = [], []
     for ax, c in zip(axes, (_sigma(coords[0]),) + tuple(coords[1:]), strict=True):
         h = ax[1] - ax[0]
@@ -284,17 +287,17 @@ class _Field:
     converged: bool
 
 
-def _solve_field(material, r0, k, lam, counts, grid):
+def _solve_field(material, r0, k, lam, counts, grid, theta_top):
     """Iterate ΔL_field = Σ W (r_0(θh) + ΔL_field(hit) − 1) from ΔL = 0 (module docstring)."""
-    x, n, v = _field_nodes(grid)
+    x, n, v = _field_nodes(grid, theta_top)
     cone = image_cone(x, n, CONE_RULES["field"])
     theta_v = np.arccos(np.clip(_dot(n, v), 0.0, 1.0))
     w = _brdf_weights(material, cone, n, v, theta_v, k, lam, True, counts)[..., 0]
     base = r0(cone.theta_h) - 1.0
-    idx, iw = _trilinear(grid, field_coordinates(cone.hit_normal, cone.hit_dir))
+    idx, iw = _trilinear(grid, theta_top, field_coordinates(cone.hit_normal, cone.hit_dir))
     field = np.zeros(int(np.prod(grid)))
-    first, change, remaining, it = 0.0, np.inf, np.inf, 0
-    while remaining > ITERATION_TOL and it < MAX_ITERATIONS:
+    first, change, remaining, it, growing = 0.0, np.inf, np.inf, 0, 0
+    while remaining > ITERATION_TOL and it < MAX_ITERATIONS and growing < DIVERGED_AFTER:
         img = base + np.sum(iw * field[idx], axis=-1)
         new = np.zeros_like(field)
         new[cone.sel] = np.sum(w * img, axis=-1)
@@ -302,6 +305,7 @@ def _solve_field(material, r0, k, lam, counts, grid):
         field, it = new, it + 1
         q = change / prev if 0.0 < prev < np.inf else 1.0          # no estimate after one step
         remaining = change * q / (1.0 - q) if q < 1.0 else np.inf
+        growing = growing + 1 if it > 2 and q >= 1.0 else 0
         if it == 1:
             first = float(np.max(np.abs(field)))
         if change == 0.0:
@@ -322,8 +326,9 @@ def self_image(ctx):
     * ``included`` (True) and ``polarization`` (what is left out);
     * ``cone_rule_pixel``, ``cone_rule_field``, ``field_grid``, ``iteration_tol``;
     * ``iterations`` and ``remaining_change`` (the estimated change still to come) per
-      wavelength, ``converged`` (False where MAX_ITERATIONS ran out: a material reflecting more
-      than it receives makes the series diverge; the image is then the last iterate, finite);
+      wavelength, ``converged`` (False where MAX_ITERATIONS ran out or the change grew
+      DIVERGED_AFTER times in a row: a material reflecting more than it receives, such as an
+      unshadowed facet metal, makes the series diverge; the image is then the last iterate);
     * ``first_order_max`` (largest |ΔS0| of the field table after its first, first-order pass)
       and ``max_abs`` (largest |ΔS0| on the pixels, all orders);
     * ``cone_quadrature_error``: max |first-order ΔS0| difference to a rule of twice the nodes
@@ -346,8 +351,9 @@ def self_image(ctx):
         if cone.sel.size else cone.sel
     fine = image_cone(points[check], geom.normal[check],
                       tuple(2 * r for r in CONE_RULES["pixel"]))
-    hit_idx, hit_w = _trilinear(FIELD_GRID, field_coordinates(cone.hit_normal, cone.hit_dir))
-    own_idx, own_w = _trilinear(FIELD_GRID, field_coordinates(geom.normal[cone.sel],
+    top = float(ctx.table()[0][-1])
+    hit_idx, hit_w = _trilinear(FIELD_GRID, top, field_coordinates(cone.hit_normal, cone.hit_dir))
+    own_idx, own_w = _trilinear(FIELD_GRID, top, field_coordinates(geom.normal[cone.sel],
                                                               geom.view[cone.sel]))
     evaluations_before = ctx.counts["brdf_evaluations"]
     info = {"included": True,
@@ -367,7 +373,7 @@ def self_image(ctx):
             info["remaining_change"].append(0.0)
             continue
         r0 = _r0_spline(ctx, k)
-        field = _solve_field(ctx.material, r0, k, lam, ctx.counts, FIELD_GRID)
+        field = _solve_field(ctx.material, r0, k, lam, ctx.counts, FIELD_GRID, top)
         w = _brdf_weights(ctx.material, cone, geom.normal, geom.view, geom.theta_v, k, lam,
                           s0_only, ctx.counts)
         img = r0(cone.theta_h) - 1.0 + np.sum(hit_w * field.values[hit_idx], axis=-1)
