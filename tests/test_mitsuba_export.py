@@ -404,7 +404,9 @@ def test_mirror_sphere_in_mitsuba_matches_ours_with_its_self_image(mi, exported)
     traces them. A point facing the mirror sees the sphere's own image there (radiance ≈ DHR < 1),
     which Mitsuba's path tracer includes and pbrdf_fit.scene.selfimage now adds to the sky
     effect. Target: |z| < 3 on ≥ 99% of all 404 sphere pixels and, over the 86 pixels facing the
-    mirror (n_z < −0.5), an aggregate |z| < 3. Measured (seed 5): 99.5% within 3σ (max |z| 3.13,
+    mirror (n_z < −0.5), an aggregate |z| < 3. Measured (seed 5, on the correction's first
+    version; the final one, with its θ table extended and its albedo bound, passes the same
+    asserts — its numbers were not re-printed): 99.5% within 3σ (max |z| 3.13,
     mean z −0.08); facing the mirror Mitsuba/ours = 0.997, aggregate z = −0.30 — against the
     sky-only S0 (the virtual DHR image, ours before the correction) 0.840 and z = −20.0."""
     from pbrdf_fit.scene import render, scene_spec_from_dict

@@ -149,6 +149,7 @@ def _self_image_summary(images):
         return {"included": False, "reason": why}
     keys = ("included", "polarization", "cone_rule_pixel", "cone_rule_field", "field_grid",
             "iteration_tol", "iterations", "remaining_change", "converged", "samples_with_image",
+            "scaled_pixels", "scaled_field_nodes",
             "first_order_max", "max_abs", "cone_quadrature_error", "field_error",
             "field_error_estimate", "brdf_evaluations", "seconds")
     return {k: rec[k] for k in keys}

@@ -39,6 +39,10 @@ and the field table is S0. Reflected sky light is partially polarized, so the te
 Σ_{k≥1} F_0k L_img,k (second order in the material's diattenuation × the image's DoLP) are left
 out, in S0 as in S1–S3. ``info["polarization"]`` and ``scene.json`` say so.
 
+A fixed rule cannot resolve a glossy lobe at grazing views (F00 ~ 1/cos θv on a narrow peak):
+there its sum over the cone may exceed the albedo r_0(θv) that bounds it; such rows are scaled to
+that bound (counted in ``info``), which keeps the iteration a contraction.
+
 Accuracy is measured on every render and recorded in ``info`` (:func:`self_image`): the cone rule
 against a rule of twice the nodes in each direction on a subsample of pixels, and the field
 table's error (its interpolated value at the pixels' own coordinates against their exact
@@ -276,6 +280,17 @@ def _brdf_weights(material, cone, normals, views, theta_v, k, lam, s0_only, coun
     return col
 
 
+def _albedo_bound(w, albedo):
+    """``w`` ``(m, q, n_c)`` scaled where its S0 sum over the cone exceeds ``albedo`` (m,) = r_0(θv),
+    the integral over the whole hemisphere, which bounds the cone's part (F00 ≥ 0). A fixed rule
+    overshoots it at grazing views of a glossy lobe (F00 ~ 1/cos θv over a narrow peak); scaled,
+    every row sums to ≤ the albedo and the iteration contracts. Returns (w, rows scaled)."""
+    total = w[..., 0].sum(-1)
+    over = total > albedo
+    scale = np.where(over, albedo / np.where(over, total, 1.0), 1.0)
+    return w * scale[:, None, None], int(over.sum())
+
+
 @dataclass
 class _Field:
     """The converged S0 field table of one wavelength and how it got there."""
@@ -285,6 +300,7 @@ class _Field:
     remaining: float
     first_order_max: float
     converged: bool
+    scaled: int
 
 
 def _solve_field(material, r0, k, lam, counts, grid, theta_top):
@@ -292,7 +308,9 @@ def _solve_field(material, r0, k, lam, counts, grid, theta_top):
     x, n, v = _field_nodes(grid, theta_top)
     cone = image_cone(x, n, CONE_RULES["field"])
     theta_v = np.arccos(np.clip(_dot(n, v), 0.0, 1.0))
-    w = _brdf_weights(material, cone, n, v, theta_v, k, lam, True, counts)[..., 0]
+    w, scaled = _albedo_bound(_brdf_weights(material, cone, n, v, theta_v, k, lam, True, counts),
+                              r0(theta_v[cone.sel]))
+    w = w[..., 0]
     base = r0(cone.theta_h) - 1.0
     idx, iw = _trilinear(grid, theta_top, field_coordinates(cone.hit_normal, cone.hit_dir))
     field = np.zeros(int(np.prod(grid)))
@@ -310,7 +328,7 @@ def _solve_field(material, r0, k, lam, counts, grid, theta_top):
             first = float(np.max(np.abs(field)))
         if change == 0.0:
             remaining = 0.0
-    return _Field(field, it, remaining, first, remaining <= ITERATION_TOL)
+    return _Field(field, it, remaining, first, remaining <= ITERATION_TOL, scaled)
 
 
 def _r0_spline(ctx, k):
@@ -338,6 +356,9 @@ def self_image(ctx):
       over a cone. An estimate, not a bound: the hits also sample the field nearer the contact
       point, where it is less accurate; against a Lambertian brute force it holds at ρ = 0.7 and
       is exceeded ~2× at ρ = 0.95;
+    * ``scaled_pixels``, ``scaled_field_nodes``: rows whose rule sum exceeded the albedo bound
+      and were scaled to it (:func:`_albedo_bound`; summed over wavelengths) — where they are
+      many, the rule does not resolve the material's lobe at grazing views;
     * ``brdf_evaluations`` (this correction's part of the render's count) and ``seconds``.
     """
     t0 = time.perf_counter()
@@ -364,7 +385,8 @@ def self_image(ctx):
                              "(F_0k L_k, k >= 1) is left out"),
             "cone_rule_pixel": list(CONE_RULES["pixel"]), "cone_rule_field": list(CONE_RULES["field"]),
             "field_grid": list(FIELD_GRID), "iteration_tol": ITERATION_TOL,
-            "samples_with_image": int(cone.sel.size), "converged": True, "iterations": [], "remaining_change": [],
+            "samples_with_image": int(cone.sel.size), "converged": True,
+            "scaled_pixels": 0, "scaled_field_nodes": 0, "iterations": [], "remaining_change": [],
             "first_order_max": 0.0, "max_abs": 0.0, "cone_quadrature_error": 0.0,
             "field_error": 0.0, "field_error_estimate": 0.0}
     for k, lam in enumerate(spec.wavelengths):
@@ -374,8 +396,11 @@ def self_image(ctx):
             continue
         r0 = _r0_spline(ctx, k)
         field = _solve_field(ctx.material, r0, k, lam, ctx.counts, FIELD_GRID, top)
-        w = _brdf_weights(ctx.material, cone, geom.normal, geom.view, geom.theta_v, k, lam,
-                          s0_only, ctx.counts)
+        w, scaled = _albedo_bound(_brdf_weights(ctx.material, cone, geom.normal, geom.view,
+                                                geom.theta_v, k, lam, s0_only, ctx.counts),
+                                  r0(geom.theta_v[cone.sel]))
+        info["scaled_pixels"] += scaled
+        info["scaled_field_nodes"] += field.scaled
         img = r0(cone.theta_h) - 1.0 + np.sum(hit_w * field.values[hit_idx], axis=-1)
         delta = np.einsum("mqc,mq->cm", w, img)
         out[k][:, cone.sel] = delta
