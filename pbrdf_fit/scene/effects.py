@@ -2,22 +2,27 @@
 
 Every sphere point sees a uniform unpolarized environment of radiance 1: the sky above and, for
 ``mirror_sphere``, the mirror below, which reflects the same sky (diag(1, 1, −1, −1) leaves
-unpolarized light unpolarized). The sphere's occlusion of its own environment (and of the mirror
-under it) is ignored, as in the paper's virtual-DHR construction (DESIGN §8: "each visible point
-sees a uniform hemisphere"); the mirror image of the sun and sun glints on the mirror are not
-rendered.
+unpolarized light unpolarized) — except, for ``mirror_sphere`` with effect ``sky``, where a point
+facing the mirror sees the sphere's own image in it: :mod:`.selfimage` replaces the sky by the
+image there (S0 of the image through the first column F_j0; the image's own polarization is left
+out). The virtual DHR image stays the sky-only DHR(θv) of the paper's construction. The mirror
+image of the sun, sun glints on the mirror, and the self-image under ``emission`` or ``sun``
+(the sphere's emitted or sunlit radiance seen in the mirror) are not rendered.
 
 * ``sky``: by reciprocity the reflected Stokes radiance towards ``v`` is the exact column form
   L_j = ∫ F_j0(ωi → ωv) cos θi dΩi = δ_j0 − e_j(θv) = q_j r_j(θv), q = (1, 1, −1, 1) (Kirchhoff,
-  :mod:`pbrdf_fit.hemisphere.emissivity`), in the local basis ``s = unit(n × v)``. Sky and ground
-  pixels add radiance 1 (S0 only).
+  :mod:`pbrdf_fit.hemisphere.emissivity`), in the local basis ``s = unit(n × v)``, plus for
+  ``mirror_sphere`` the self-image correction (per-pixel cone quadrature: BRDF evaluations, counted
+  in ``brdf_evaluations``). Sky and ground pixels add radiance 1 (S0 only).
 * ``emission``: L_j = B(λ, T) e_j(θv), e_j = δ_j0 − q_j r_j, B the Planck radiance in
   W m⁻² sr⁻¹ µm⁻¹ (the sky's radiance 1 is in the same unit). The mirror emits nothing.
 * ``sun``: a collimated unpolarized source of irradiance 1: L_j = F_j0(θi → θv, φ) cos θi at lit
   samples — the one effect that evaluates the BRDF per pixel (F00 alone for ``s0`` renders).
 
-``sky`` and ``emission`` need only r_j(θ) on one θ table per wavelength, which every pixel looks
-up (:meth:`RenderContext.lookup`); no per-pixel integral and no per-pixel BRDF evaluation.
+``sky`` (for kind ``sphere``) and ``emission`` need only r_j(θ) on one θ table per wavelength,
+which every pixel looks up (:meth:`RenderContext.lookup`); no per-pixel integral and no per-pixel
+BRDF evaluation. ``sky`` on ``mirror_sphere`` adds the self-image's cone integrals (DESIGN §8:
+computed only where the kind has a mirror and the sky is asked).
 """
 
 from __future__ import annotations
@@ -33,7 +38,8 @@ from ..hemisphere.emissivity import Q_SIGNS
 from ..registry import Registry
 from .geometry import REGIONS, SceneGeometry, sun_geometry
 from .material import SceneMaterial
-from .spec import SceneSpec
+from .selfimage import cone_max_theta, self_image
+from .spec import KINDS, SceneSpec
 
 __all__ = ["Effect", "EFFECTS", "RenderContext", "Contribution", "planck_radiance"]
 
@@ -71,12 +77,19 @@ class RenderContext:
     rtol: float
     order: int | None
     timings: dict = field(default_factory=dict)
+    self_image: dict | None = None
     _table: tuple | None = None
     _lookup: np.ndarray | None = None
 
     @property
     def ncomp(self) -> int:
         return 4 if self.spec.stokes else 1
+
+    @property
+    def wants_self_image(self) -> bool:
+        """True where the sky effect must add the sphere's image in the mirror
+        (:mod:`.selfimage`): the kind has a mirror and effect 'sky' is asked."""
+        return KINDS[self.spec.kind].mirror and "sky" in self.spec.effects
 
     @property
     def background_index(self) -> np.ndarray:
@@ -87,11 +100,17 @@ class RenderContext:
         """(θ nodes (rad), r (n_θ, n_λ, 4), max error): built once, on the first request.
 
         The nodes are uniform on [0, θ_top], θ_top the largest view angle of any sphere sample
-        (< 90°), so grazing divergences of G = 1 models exactly at 90° never enter the spline."""
+        (< 90°), so grazing divergences of G = 1 models exactly at 90° never enter the spline.
+        Where the self-image is wanted (:attr:`wants_self_image`) and its quadrature meets larger
+        view angles θh (< 90°) at the points seen in the mirror, nodes no further apart continue
+        to the largest θh; the nodes up to θ_top stay where they were."""
         if self._table is None:
             t0 = time.perf_counter()
             top = max(float(np.max(self.geom.theta_v, initial=0.0)), np.radians(1.0))
             theta = np.linspace(0.0, top, self.table_nodes)
+            if self.wants_self_image:
+                theta = _extend(theta, cone_max_theta(
+                    self.geom.normal + np.array([0.0, 0.0, 1.0]), self.geom.normal))
             r, err = self.material.cached_first_row(theta, self.spec.wavelengths, self.counts,
                                                     rtol=self.rtol, order=self.order)
             self._table = (theta, r, err)
@@ -118,6 +137,15 @@ class RenderContext:
         return delta[None, :, None] - q * r
 
 
+def _extend(theta, top):
+    """``theta`` (uniform) continued to ``top`` by nodes no further apart than its own."""
+    if top <= theta[-1]:
+        return theta
+    h = theta[1] - theta[0]
+    n = int(np.ceil((top - theta[-1]) / h))
+    return np.concatenate([theta, theta[-1] + (top - theta[-1]) * np.arange(1, n + 1) / n])
+
+
 @dataclass(frozen=True)
 class Effect:
     """A named effect: its contribution function and whether it needs the θ table or per-pixel
@@ -133,7 +161,12 @@ class Effect:
 def _sky(ctx: RenderContext) -> Contribution:
     q = np.asarray(Q_SIGNS[: ctx.ncomp])[None, :, None]
     nl = ctx.spec.wavelengths.size
-    return Contribution(q * ctx.lookup(), np.ones((nl, ctx.background_index.size)))
+    local = q * ctx.lookup()
+    if ctx.wants_self_image:
+        delta, ctx.self_image = self_image(ctx)
+        local = local + delta
+        ctx.timings["self_image_s"] = ctx.self_image["seconds"]
+    return Contribution(local, np.ones((nl, ctx.background_index.size)))
 
 
 def _emission(ctx: RenderContext) -> Contribution:
