@@ -83,7 +83,8 @@ requires_scatmech = pytest.mark.skipif(
 # need it waits for the first to finish computing it)
 SLOW_FILES_FIRST = ("test_batch.py", "test_fit.py", "test_mitsuba_export.py", "test_run.py",
                     "test_compare.py", "test_exchange.py", "test_subsurface.py",
-                    "test_model_properties.py", "test_report.py", "test_stability_sweep.py",
+                    "test_model_properties.py", "test_report.py", "test_audit.py",
+                    "test_stability_sweep.py",
                     "test_spectral.py", "test_hemisphere.py")
 
 
