@@ -1,0 +1,93 @@
+"""The public ``pf.mueller_brdf`` against a jitted ``Model.evaluate``, side by side in one run.
+
+Issue "Accuracy that matches its use", item 4: the public path (validation of names, domains and
+angles at the Python boundary) must stay within 1.2× of the jitted evaluation at 1e6 geometries,
+on one core. This script re-executes itself pinned to one core (``taskset``, XLA told to use one
+thread) and times, alternately and ``--repeats`` times each, on the same random 1e6 geometries:
+
+- ``jitted``: ``jax.jit(model.evaluate)`` (no validation), result blocked until ready;
+- ``public``: ``pf.mueller_brdf(model, params, θi, θr, φ, λ)``, the same blocked.
+
+Writes ``reports/benchmarks/public_api.json`` (medians, the ratio, per preset).
+Usage: ``python benchmarks/public_api.py [--n 1000000] [--repeats 9]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "reports" / "benchmarks" / "public_api.json"
+PRESETS = {"priest_germer": dict(n=1.5, k=0.02, sigma=0.2),
+           "ggx_smith": dict(n=1.5, k=0.02, alpha=0.25),
+           "priest_germer_shadowed": dict(n=1.5, k=0.02, sigma=0.2, rho_L=0.3)}
+
+
+def _child(n, repeats):
+    import jax
+    import numpy as np
+
+    import pbrdf_fit as pf
+
+    pf.enable_x64()
+    rng = np.random.default_rng(0)
+    ti, tr = rng.uniform(0, np.pi / 2, (2, n))
+    ph = rng.uniform(-np.pi, np.pi, n)
+    out = {}
+    for preset, params in PRESETS.items():
+        m = pf.model(preset)
+        jitted = jax.jit(m.evaluate)
+        jp = {k: np.float64(v) for k, v in params.items()}
+        runs = {"jitted": lambda: jitted(jp, ti, tr, ph, 0.6328).block_until_ready(),
+                "public": lambda: pf.mueller_brdf(m, params, ti, tr, ph, 0.6328).block_until_ready()}
+        for fn in runs.values():
+            fn()                                               # compile and warm up
+        times = {k: [] for k in runs}
+        for _ in range(repeats):
+            for k, fn in runs.items():                          # alternate: the same noise for both
+                t = time.perf_counter()
+                fn()
+                times[k].append(time.perf_counter() - t)
+        med = {k: statistics.median(v) for k, v in times.items()}
+        out[preset] = {"median_s": med, "ratio_public_over_jitted": med["public"] / med["jitted"],
+                       "times_s": times}
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=10**6)
+    ap.add_argument("--repeats", type=int, default=9)
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(_child(args.n, args.repeats)))
+        return
+    env = dict(os.environ, XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1",
+               OMP_NUM_THREADS="1")
+    cmd = ["taskset", "-c", "0", sys.executable, __file__, "--child", "--n", str(args.n),
+           "--repeats", str(args.repeats)]
+    res = json.loads(subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
+                     .strip().splitlines()[-1])
+    worst = max(r["ratio_public_over_jitted"] for r in res.values())
+    doc = {"benchmark": "public_api", "n_geometries": args.n, "repeats": args.repeats,
+           "pinned": "one core (taskset -c 0, XLA one thread)", "python": platform.python_version(),
+           "target": "public within 1.2x of jitted", "worst_ratio": worst,
+           "target_met": worst <= 1.2, "results": res}
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps(doc, indent=1) + "\n")
+    for p, r in res.items():
+        print(f"{p}: jitted {r['median_s']['jitted']:.3f} s, public {r['median_s']['public']:.3f} s, "
+              f"ratio {r['ratio_public_over_jitted']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
