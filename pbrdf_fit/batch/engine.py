@@ -42,7 +42,10 @@ def local_cluster(workers=None):
     from distributed import Client, LocalCluster
 
     n = int(workers or _cores())
+    # no dashboard; the scheduler's HTTP server (health routes) on a free port, not 8787, so two
+    # local clusters at once (two batches or audits, two test workers) never collide
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": ":0"},
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         yield client
 
