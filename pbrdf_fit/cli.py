@@ -204,6 +204,17 @@ COMMANDS = {"audit": _cmd_audit, "batch": _cmd_batch, "plan": _cmd_plan, "demo":
             "check": _cmd_check, "init": _cmd_init, "report": _cmd_report, "export": _cmd_export}
 
 
+def _dask_options(parser, serial_help):
+    """--scheduler, --workers, --serial, --no-progress: the options of every verb that runs its
+    tasks on the batch engine (pbrdf_fit.batch.engine.run_tasks)."""
+    parser.add_argument("--scheduler", default=None, help="address of a running Dask scheduler "
+                        "(tcp://host:8786); default: a local cluster")
+    parser.add_argument("--workers", type=int, default=None, help="local cluster: worker "
+                        "processes (default: one per core)")
+    parser.add_argument("--serial", action="store_true", help=serial_help)
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="pbrdf-fit", description=_plain(__doc__),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -255,13 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("inputs", nargs="+", help="a catalogue file (YAML with 'materials:') or run files")
     b.add_argument("--out", default=None, help="output folder (default: the catalogue's 'output', "
                    "or ./batch for run files)")
-    b.add_argument("--scheduler", default=None, help="address of a running Dask scheduler "
-                   "(tcp://host:8786); default: a local cluster")
-    b.add_argument("--workers", type=int, default=None, help="local cluster: worker processes "
-                   "(default: one per core)")
-    b.add_argument("--serial", action="store_true", help="run the materials one by one in this "
-                   "process, without Dask")
-    b.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _dask_options(b, "run the materials one by one in this process, without Dask")
     a = sub.add_parser("audit", help="T0-T3 on materials this project did not fit: material "
                        "tables (CSV/YAML), .mat or .params files, folders of them")
     a.add_argument("paths", nargs="+", help="material tables (.csv, .yaml: one row per material "
@@ -272,13 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "inputs (a table names its own per material)")
     a.add_argument("--index", default=None, help="literature range for T0 of the file inputs, "
                    "e.g. n=1.33:1.38,k=0:0.001")
-    a.add_argument("--scheduler", default=None, help="address of a running Dask scheduler "
-                   "(default: a local cluster)")
-    a.add_argument("--workers", type=int, default=None, help="local cluster: worker processes "
-                   "(default: one per core)")
-    a.add_argument("--serial", action="store_true", help="audit in this process, without Dask")
     a.add_argument("--no-images", action="store_true", help="draw no emission-DoLP pictures")
-    a.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _dask_options(a, "audit in this process, without Dask")
     pl = sub.add_parser("plan", help="rank the measurements to make next (geometries at the laser "
                         "lines) for a finished run folder")
     pl.add_argument("run", help="a finished run folder")

@@ -107,7 +107,7 @@ def read_sources(paths, *, constituent=None, index_literature=None):
             rejected.append(Rejected(str(path), f"unknown kind of input {path.suffix!r}; allowed "
                                      f"a table ({', '.join(TABLE_SUFFIXES)}), a .mat, a .params "
                                      "or a folder of them"))
-    _unique_names(items, rejected)
+    _unique_names(items)
     return items, rejected
 
 
@@ -138,7 +138,7 @@ def _named_params(mat):
     return set()
 
 
-def _unique_names(items, rejected):
+def _unique_names(items):
     """Two materials of one name would share their image files: the later ones are renamed
     ``name~2`` … and the rename is not silent (their source says so)."""
     seen = {}

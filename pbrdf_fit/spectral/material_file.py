@@ -73,9 +73,7 @@ def material_from_params(path):
 def _from_params(path, p):
     try:
         model = from_spec(p["MODEL"])
-    except (TypeError, ValueError) as e:     # unknown options of a known preset
-        raise DataError(f"{str(path)!r}: MODEL = {quote(p['MODEL'])}: {e}") from e
-    except PbrdfError as e:
+    except (TypeError, ValueError, PbrdfError) as e:     # TypeError: unknown options of a preset
         raise DataError(f"{str(path)!r}: MODEL = {quote(p['MODEL'])}: {e}") from e
     gain = p["gain"]
     theta = p.get("THETA_LAB_DEG")

@@ -39,7 +39,8 @@ def check_material(material, dhr=None, theta_deg=None, wavelengths=None, tol=1e-
     refined = {"T2": None, "T3": None}
     if refine and theta_deg.size > 1:
         for code, score in (("T2", t2_scores), ("T3", dolp_of_rows)):
-            s = np.where(np.isfinite(score(r)), score(r), np.inf)
+            s = score(r)
+            s = np.where(np.isfinite(s), s, np.inf)
             it, il = np.unravel_index(int(np.argmax(s)), s.shape)
             if np.isfinite(s[it, il]):
                 refined[code] = refine_worst(theta_deg, it, lambda local, il=il, score=score: score(
