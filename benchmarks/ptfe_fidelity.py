@@ -1,6 +1,7 @@
 """NIST sintered PTFE: how well physical, constrained models predict held-out measurements.
 
     .venv/bin/python benchmarks/ptfe_fidelity.py [--models baseline,recommended] [--lines 0.532,...]
+    .venv/bin/python benchmarks/ptfe_fidelity.py --posterior --models recommended --lines 0.532
 
 For each model and laser line: the constrained MAP (the physical bound on the continuum by the
 exchange loop, accurate T2/T3 afterwards) on NIST's regular grid; at 0.532 µm it predicts NIST's
@@ -11,6 +12,12 @@ against PTFE's literature range (``configs/ptfe_nist.yaml``: n 1.30–1.38, k �
 surface and the bulk), parameters pinned on a prior bound, and times. NIST's own Zernike expansion
 (hundreds of coefficients, not physical) on the same held-out set is quoted from
 ``../shared/data/README.md`` (scored there through pySCATMECH): rms log F00 0.015, elements 0.033.
+
+``--posterior`` samples the posterior of a case that is already in the JSON (its MAP is the
+start of a one-start refinement and of the exchange loop, so the multistart screen is not redone)
+and runs the accurate T2/T3 on ``--draws`` posterior draws (the issue's target: ≥ 99% pass). It
+records the sampler's convergence (R-hat, bulk ESS, steps, stop reason) beside the pass fraction,
+so an unconverged chain is reported as such.
 
 Writes ``reports/benchmarks/ptfe_fidelity.json`` and ``reports/fidelity.md``.
 """
@@ -72,18 +79,59 @@ def _index_check(res):
     return out, bool(ok)
 
 
+#: the posterior run (``--posterior``): the adaptive independence proposal, the only move set of
+#: benchmarks/fit_moves.py that converged on PTFE (R-hat 1.01 at 7,100 steps)
+POSTERIOR = {"moves": "independence_t", "adapt_steps": 600, "max_steps": 8000, "check_every": 250,
+             "r_hat_below": 1.01, "max_seconds": 2400.0}
+
+
+def _split(wl, table, random):
+    rows = table[np.abs(table["wavelength_um"] - wl) < 1e-9]
+    if abs(wl - 0.532) < 1e-9:
+        return rows, random, "NIST random-geometry file"
+    out = np.abs(rows["theta_i_deg"] - LEAVE_OUT_THETA_I) < 1e-6
+    return rows[~out], rows[out], f"θi = {LEAVE_OUT_THETA_I:g}° left out"
+
+
+def run_posterior(case, table, random, n_draws, sampler):
+    """The posterior of a recorded MAP case, and T2/T3 on ``n_draws`` of its draws."""
+    import pbrdf_fit as pf
+    from pbrdf_fit.fit import fit
+
+    spec = MODELS[case["model"]]
+    wl = case["wavelength_um"]
+    train, _, _ = _split(wl, table, random)
+    start = [case["map_params"][e][0] for e in _labels(spec, case)]
+    t0 = time.perf_counter()
+    res = fit(train, pf.model(spec["preset"], **spec["options"]), spec["parameters"],
+              wavelengths=[wl], likelihood={"dhr": "none", "use_elements": True},
+              optimizer={"start": start, "n_starts": 1}, sampler=dict(sampler),
+              n_check_draws=n_draws, progress=True)
+    conv = res.convergence
+    return {"sampler": dict(sampler), "steps": res.sampling["steps"],
+            "walkers": res.sampling["walkers"], "stopped_by": res.sampling["stopped_by"],
+            "converged": bool(res.sampling["converged"]),
+            "max_r_hat": max(v["r_hat"] for v in conv.values()),
+            "min_ess_bulk": min(v["ess_bulk"] for v in conv.values()), "draws_checked": res.draw_checks["n"],
+            "draw_pass_fraction": res.draw_checks["pass_fraction"],
+            "draw_per_test": res.draw_checks["per_test"],
+            "map_T2": res.suitability.only("T2").results[0].worst_value,
+            "sample_s": res.timings["sample_s"],
+            "draw_checks_s": res.timings.get("suitability_draws_s"),
+            "seconds": time.perf_counter() - t0}
+
+
+def _labels(spec, case):
+    return [p for p in spec["parameters"] if p in case["map_params"]]
+
+
 def run_case(name, wl, table, random):
     import pbrdf_fit as pf
     from pbrdf_fit.fit import fit
     from pbrdf_fit.fit.compare import held_out_residuals, pinned_parameters
 
     spec = MODELS[name]
-    rows = table[np.abs(table["wavelength_um"] - wl) < 1e-9]
-    if abs(wl - 0.532) < 1e-9:
-        train, held, how = rows, random, "NIST random-geometry file"
-    else:
-        out = np.abs(rows["theta_i_deg"] - LEAVE_OUT_THETA_I) < 1e-6
-        train, held, how = rows[~out], rows[out], f"θi = {LEAVE_OUT_THETA_I:g}° left out"
+    train, held, how = _split(wl, table, random)
     t0 = time.perf_counter()
     res = fit(train, pf.model(spec["preset"], **spec["options"]), spec["parameters"],
               wavelengths=[wl], likelihood={"dhr": "none", "use_elements": True},
@@ -104,6 +152,7 @@ def run_case(name, wl, table, random):
             "added_angles_deg": [a for r in res.map["exchange"] for a in r["added_deg"]],
             "indices": idx, "indices_in_literature_range": idx_ok,
             "pinned": [p["label"] + " at " + p["bound"] for p in pinned_parameters(res)],
+            "map_termination": res.map["termination"], "map_evaluations": res.map["n_evaluations"],
             "seconds": seconds}
 
 
@@ -124,6 +173,22 @@ def _markdown(doc):
                      f"({c['T2']['worst']:.5g}) | {'pass' if c['T3']['passed'] else 'FAIL'} "
                      f"({c['T3']['worst']:.4g}) | {'yes' if c['indices_in_literature_range'] else 'no'}"
                      f" ({idx}) | {', '.join(c['pinned']) or '–'} | {c['seconds']:.0f} |")
+    post = [c for c in doc["cases"] if c.get("posterior")]
+    if post:
+        lines += ["", "Posterior (`--posterior`; target: accurate T2 and T3 pass on ≥ 99% of draws; "
+                  "convergence rule R-hat < 1.01 and bulk ESS ≥ 400):", "",
+                  "| model | λ (µm) | moves | steps × walkers | stopped by | converged | max R-hat | "
+                  "min bulk ESS | draws checked | T2 pass | T3 pass | all pass | sampling s | checks s |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for c in post:
+            q = c["posterior"]
+            pt = q["draw_per_test"]
+            lines.append(f"| {c['model']} | {c['wavelength_um']:g} | {q['sampler']['moves']} | "
+                         f"{q['steps']} × {q['walkers']} | {q['stopped_by']} | "
+                         f"{'yes' if q['converged'] else '**no**'} | {q['max_r_hat']:.3g} | "
+                         f"{q['min_ess_bulk']:.0f} | {q['draws_checked']} | {pt.get('T2', float('nan')):.1%} | "
+                         f"{pt.get('T3', float('nan')):.1%} | {q['draw_pass_fraction']:.1%} | "
+                         f"{q['sample_s']:.0f} | {q['draw_checks_s'] or 0:.0f} |")
     lines += ["", "NIST's Zernike expansion at 0.532 µm (from `../shared/data/README.md`, scored "
               "through pySCATMECH there): rms log F00 0.015 on the random set, normalized elements "
               "0.033.", ""]
@@ -134,6 +199,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--models", default="baseline,recommended")
     ap.add_argument("--lines", default=",".join(str(x) for x in LINES))
+    ap.add_argument("--posterior", action="store_true",
+                    help="sample the posterior of recorded cases and check T2/T3 on its draws")
+    ap.add_argument("--draws", type=int, default=200, help="posterior draws checked (--posterior)")
     args = ap.parse_args(argv)
     import pbrdf_fit as pf
     from pbrdf_fit._io_util import write_text_atomic
@@ -148,6 +216,17 @@ def main(argv=None):
         doc["cases"] = json.loads(OUT.read_text())["cases"]
     for name in args.models.split(","):
         for wl in (float(x) for x in args.lines.split(",")):
+            if args.posterior:
+                case = next((c for c in doc["cases"] if (c["model"], c["wavelength_um"]) == (name, wl)),
+                            None)
+                if case is None:
+                    raise SystemExit(f"--posterior: no recorded MAP for {name} at {wl} µm; run "
+                                     "the benchmark without --posterior for it first")
+                case["posterior"] = run_posterior(case, table, random, args.draws, POSTERIOR)
+                print(json.dumps({"model": name, "wavelength_um": wl, **case["posterior"]}), flush=True)
+                write_text_atomic(OUT, json.dumps(doc, indent=1) + "\n")
+                write_text_atomic(MD, _markdown(doc))
+                continue
             case = run_case(name, wl, table, random)
             doc["cases"] = [c for c in doc["cases"]
                             if (c["model"], c["wavelength_um"]) != (name, wl)] + [case]

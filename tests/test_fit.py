@@ -281,6 +281,50 @@ def test_map_skips_inactive_constraints_and_enforces_active_ones():
     assert mp.max_violation > -1e-6                                  # on the constraint
 
 
+def test_stall_rule_counts_only_feasible_gains_above_its_threshold():
+    """SLSQP creeping on an active bound (NIST PTFE at 1.064 µm: 3e-4 nats over 70 evaluations,
+    heading for 3,000) is stopped: the best *feasible* value must gain more than ``nats`` within
+    ``window`` evaluations. Infeasible points never count, whatever their value."""
+    from pbrdf_fit.fit.optimize import _Stall
+
+    st = _Stall(np.zeros(1), constrained=True, constraint_tol=1e-9, nats=1e-3, window=5)
+    for i in range(20):                          # far better but infeasible: never the best
+        u = np.array([float(i)])
+        st.violation(u, 1e-3)
+        st.value(u, 1e6 + i)
+    assert not st.stalled and st.f == -np.inf
+    st.value(np.array([100.0]), 10.0)            # value first, then constraint (either order)
+    st.violation(np.array([100.0]), -1.0)
+    for i in range(5):                           # creeping: 1e-4 nats per feasible evaluation
+        u = np.array([200.0 + i])
+        st.violation(u, 0.0)
+        st.value(u, 10.0 + 1e-4 * (i + 1))
+        assert not st.stalled
+    u = np.array([300.0])
+    st.violation(u, 0.0)
+    st.value(u, 10.0 + 6e-4)
+    assert st.stalled and st.u[0] == 300.0 and st.f == pytest.approx(10.0006)
+    st.violation(np.array([400.0]), 0.0)         # a real gain starts the window again
+    st.value(np.array([400.0]), 11.0)
+    assert not st.stalled
+    free = _Stall(np.zeros(1), constrained=False, constraint_tol=1e-9, nats=1e-3, window=2)
+    for i in range(4):                           # unconstrained: the value alone decides
+        free.value(np.array([float(i)]), 1.0)
+    assert free.stalled and free.f == 1.0
+
+
+def test_stalled_local_run_returns_its_best_feasible_point():
+    """The stall stop goes through nlopt's forced stop: the run ends early, says so, and returns
+    the best feasible point it evaluated (an active DHR constraint, SLSQP from the start)."""
+    pinned = _two_wavelength_objective(dict(bound=False, dhr="constraint"), dhr=(0.45, 0.45))
+    full = find_map(pinned, n_starts=1, unconstrained_first=False)
+    cut = find_map(pinned, n_starts=1, unconstrained_first=False, stall_nats=1e9, stall_window=3)
+    assert "stalled" not in full.termination and "stalled" in cut.termination
+    assert cut.feasible and cut.n_evaluations < full.n_evaluations
+    assert cut.logpost <= full.logpost + 1e-9 * abs(full.logpost)
+    np.testing.assert_allclose(cut.logpost, pinned.logpost(cut.u)[0], rtol=1e-12)
+
+
 class _GaussianObjective:
     """A correlated 2-D Gaussian posterior in the sampler's interface (closed-form moments)."""
 

@@ -90,7 +90,8 @@ CONSTRAINTS = {
         "n_screen": Int(0, MAX_EVALS),
         "algorithm": Str(_nlopt_local, what="nlopt local algorithm"), "xtol_rel": Float(0, lower_open=True),
         "ftol_rel": Float(0), "maxeval": Int(1, MAX_EVALS), "constraint_tol": Float(0, lower_open=True),
-        "unconstrained_first": Bool(),
+        "unconstrained_first": Bool(), "stall_nats": Float(0, lower_open=True),
+        "stall_window": Int(1, MAX_EVALS),
     },
     "LikelihoodOptions": {
         "f00_residual": Str(lambda: _lik("F00_RESIDUALS")), "noise": Str(lambda: _lik("NOISE")),

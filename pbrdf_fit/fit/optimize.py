@@ -11,6 +11,15 @@ continues from it and maximizes the natural-space log posterior in the prior's
 coordinates. The returned point is the best *feasible* local result; :attr:`MapResult.feasible` says
 whether it satisfies every constraint to ``constraint_tol`` — nlopt can stop on an infeasible point,
 and the result never hides that.
+
+A local run also stops when it creeps (``stall_nats``, ``stall_window``): SLSQP on an active bound
+can alternate between points just inside and just outside the constraint tolerance, gaining
+~1e-3 nats an iteration, and ``ftol_rel`` (relative to a log posterior of ~4e4) never fires.
+Measured on NIST PTFE at 1.064 µm (GGX + ``subsurface_hg``, 8 bound angles): the best feasible
+log posterior moved by 3e-4 nats over 70 evaluations after reaching its optimum, and the start ran
+towards ``maxeval`` (3,000 evaluations, ~45 min). A gain below 1e-3 nats locates the MAP to about
+0.05 σ along every direction (½ δᵀHδ = 1e-3), far inside any posterior width; the stop is
+recorded as ``"stalled"``.
 """
 
 from __future__ import annotations
@@ -33,6 +42,8 @@ RESULT_CODES = {
     nlopt.OUT_OF_MEMORY: "out of memory", nlopt.ROUNDOFF_LIMITED: "roundoff limited",
     nlopt.FORCED_STOP: "forced stop",
 }
+#: the termination recorded when the stall rule stopped a local run (module docstring)
+STALLED = "stalled"
 
 
 # nlopt ≥ 2.8 raises its own ``nlopt.runtime_error`` (not a RuntimeError) for a generic failure
@@ -76,12 +87,50 @@ class MapResult:
         return cls(**d)
 
 
+class _Stall:
+    """The best feasible log posterior of one local run, and whether it has stopped improving.
+
+    nlopt calls the objective and the constraints at the same points (in either order); a point
+    counts once both are known. ``stalled`` is true once ``window`` evaluations passed without
+    the best feasible value gaining more than ``nats``.
+    """
+
+    def __init__(self, u0, constrained, constraint_tol, nats, window):
+        self.u, self.f = np.array(u0, dtype=np.float64), -np.inf
+        self.constrained, self.tol, self.nats, self.window = constrained, constraint_tol, nats, window
+        self.pending, self.n, self.last_gain = {}, 0, 0
+
+    def _seen(self, u, key, value):
+        entry = self.pending.setdefault(u.tobytes(), {})
+        entry[key] = value
+        if "f" in entry and ("c" in entry or not self.constrained):
+            del self.pending[u.tobytes()]
+            if entry.get("c", -np.inf) <= self.tol and entry["f"] > self.f:
+                if entry["f"] > self.f + self.nats:
+                    self.last_gain = self.n
+                self.u, self.f = np.array(u), entry["f"]
+        if len(self.pending) > 8:               # points nlopt evaluated one way only
+            self.pending.pop(next(iter(self.pending)))
+
+    def value(self, u, f):
+        self.n += 1
+        self._seen(u, "f", f)
+
+    def violation(self, u, c):
+        self._seen(u, "c", c)
+
+    @property
+    def stalled(self) -> bool:
+        return np.isfinite(self.f) and self.n - self.last_gain > self.window
+
+
 def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constraint_tol,
-           constrained=True):
+           stall_nats, stall_window, constrained=True):
     n = objective.space.ndim
     opt = nlopt.opt(getattr(nlopt, algorithm), n)
     count = {"f": 0}
-    best = {"u": np.array(u0, dtype=np.float64), "f": -np.inf}
+    constrained = bool(constrained and objective.n_constraints)
+    best = _Stall(u0, constrained, constraint_tol, stall_nats, stall_window)
     # SLSQP starts from an identity Hessian, so its first step is the raw gradient: with a log
     # posterior of ~1e4 and gradients of ~1e5 (1,824 PTFE points) it leaves the box, the line
     # search fails and it stops after one evaluation claiming "ftol reached" at the start. The
@@ -101,16 +150,18 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
             return -1e300
         if grad.size:
             grad[:] = np.nan_to_num(g) / scale
-        if val > best["f"]:
-            best["u"], best["f"] = np.array(u), val
+        best.value(u, float(val))
+        if best.stalled:
+            opt.force_stop()
         return val / scale
 
     opt.set_max_objective(f)
     opt.set_lower_bounds(np.where(np.isfinite(lo), lo, -np.inf))
     opt.set_upper_bounds(np.where(np.isfinite(hi), hi, np.inf))
-    if constrained and objective.n_constraints:
+    if constrained:
         def c(result, u, grad):
             val, jac = objective.constraints(u)
+            best.violation(u, float(np.max(val, initial=-np.inf)))
             result[:] = val
             if grad.size:
                 grad[:] = jac
@@ -122,7 +173,9 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
         u = opt.optimize(np.clip(u0, lo, hi))
         code = opt.last_optimize_result()
     except nlopt.RoundoffLimited:  # nlopt drops x here: keep the best point it evaluated
-        u, code = best["u"], nlopt.ROUNDOFF_LIMITED
+        u, code = best.u, nlopt.ROUNDOFF_LIMITED
+    except nlopt.ForcedStop:       # the stall rule: the best feasible point it evaluated
+        return best.u, nlopt.FORCED_STOP, count["f"], STALLED
     except _NLOPT_FAILURES as e:  # nlopt.Failure and invalid-argument cases
         return np.asarray(u0), nlopt.FAILURE, count["f"], str(e) or type(e).__name__
     return np.asarray(u), code, count["f"], ""
@@ -130,7 +183,8 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
 
 def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SLSQP",
              xtol_rel=1e-9, ftol_rel=1e-12, maxeval=3000, constraint_tol=1e-9, seed=0,
-             unconstrained_first=True, progress=False) -> MapResult:
+             unconstrained_first=True, stall_nats=1e-3, stall_window=50,
+             progress=False) -> MapResult:
     """Find the MAP of ``objective`` (a :class:`~pbrdf_fit.fit.likelihood.Objective`).
 
     Parameters
@@ -147,6 +201,9 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
         that optimum satisfies every constraint it is the constrained optimum too (all
         multipliers zero) and the constraint Jacobian is never evaluated. Otherwise
         ``algorithm`` continues from it with the constraints.
+    stall_nats, stall_window : float, int
+        A local run stops once its best feasible log posterior gained less than ``stall_nats``
+        over the last ``stall_window`` evaluations (module docstring); termination ``"stalled"``.
     """
     t0 = time.perf_counter()
     space = objective.space
@@ -182,7 +239,8 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
     runs = []
     from tqdm import tqdm
 
-    tol = dict(xtol_rel=xtol_rel, ftol_rel=ftol_rel, maxeval=maxeval, constraint_tol=constraint_tol)
+    tol = dict(xtol_rel=xtol_rel, ftol_rel=ftol_rel, maxeval=maxeval, constraint_tol=constraint_tol,
+               stall_nats=stall_nats, stall_window=stall_window)
     for u0 in tqdm(starts, desc="MAP starts", leave=False, disable=not progress):
         u, code, nev, msg, alg = _refine(objective, u0, lo, hi, algorithm, unconstrained_first, tol)
         val, _ = objective.logpost(u)
@@ -200,7 +258,13 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
         algorithm=pick["alg"], n_evaluations=int(sum(r["n"] for r in runs)),
         seconds=time.perf_counter() - t0,
         starts=[{"logpost": float(r["logpost"]), "max_violation": r["violation"],
-                 "termination": RESULT_CODES.get(r["code"], str(r["code"]))} for r in runs])
+                 "termination": RESULT_CODES.get(r["code"], str(r["code"]))
+                 + (f" ({r['msg']})" if r["msg"] else "")} for r in runs])
+
+
+def _finished(code, msg) -> bool:
+    """A local run that ended on its own tolerances or on the stall rule (not on a failure)."""
+    return code > 0 or msg == STALLED
 
 
 def _refine(objective, u0, lo, hi, algorithm, unconstrained_first, tol):
@@ -208,9 +272,9 @@ def _refine(objective, u0, lo, hi, algorithm, unconstrained_first, tol):
     nev0, label = 0, algorithm
     if unconstrained_first and objective.n_constraints:
         u, code, nev0, msg = _local(objective, u0, lo, hi, "LD_LBFGS", constrained=False, **tol)
-        if code > 0 and np.max(objective.constraint_values(u)) <= tol["constraint_tol"]:
+        if _finished(code, msg) and np.max(objective.constraint_values(u)) <= tol["constraint_tol"]:
             return u, code, nev0, msg, "LD_LBFGS (constraints inactive)"
-        if code > 0 and np.isfinite(objective.logpost(u)[0]):
+        if _finished(code, msg) and np.isfinite(objective.logpost(u)[0]):
             u0, label = u, f"LD_LBFGS->{algorithm}"
     u, code, nev, msg = _local(objective, u0, lo, hi, algorithm, **tol)
     if code == nlopt.FAILURE and algorithm != "LD_MMA":
