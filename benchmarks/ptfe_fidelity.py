@@ -65,6 +65,18 @@ MODELS = {
         "n_b": {"prior": "uniform", "lower": 1.30, "upper": 1.38},
         "omega_b": {"prior": "uniform", "lower": 0.0, "upper": 1.0},
         "g_hg": {"prior": "uniform", "lower": -0.95, "upper": 0.95}}),
+    # literature indices, and a facet coverage ρs ∈ [0, 1] (rho_s: free): a porous sintered
+    # surface whose smooth facets cover only part of it, so the facet lobe can be weaker than
+    # n = 1.35 alone makes it
+    "literature_index_facet_coverage": dict(
+        preset="ggx_smith", options={"bulk": ["subsurface_hg"], "rho_s": "free"}, parameters={
+            "n": {"prior": "uniform", "lower": 1.30, "upper": 1.38},
+            "k": {"prior": "uniform", "lower": 0.0, "upper": 1e-3},
+            "alpha": {"prior": "log_uniform", "lower": 0.01, "upper": 2.0},
+            "rho_s": {"prior": "uniform", "lower": 0.0, "upper": 1.0},
+            "n_b": {"prior": "uniform", "lower": 1.30, "upper": 1.38},
+            "omega_b": {"prior": "uniform", "lower": 0.0, "upper": 1.0},
+            "g_hg": {"prior": "uniform", "lower": -0.95, "upper": 0.95}}),
 }
 
 

@@ -24,6 +24,7 @@ from pbrdf_fit.scene import (
     virtual_dhr_curve,
     write_scene,
 )
+from pbrdf_fit.scene.render import ABOVE_ONE_TOL, DECISION, DISPLAY
 from pbrdf_fit.scene.effects import EFFECTS, planck_radiance
 from pbrdf_fit.scene.geometry import REGIONS, trace
 from pbrdf_fit.scene.images import MARK_COLOURS
@@ -158,7 +159,15 @@ def test_unshadowed_facet_metal_shows_virtual_dhr_above_one_at_the_limb(facet_no
     assert above.sum() > 10
     assert np.all(im.sphere_mask[above])
     assert im.theta_v_deg[above].min() > 60.0                       # near the limb only
-    np.testing.assert_array_equal(above, im.sphere_mask & (im.virtual_dhr[0] > 1 + 1e-9))
+    # the mask is judged against the table's own error, per pixel (the spline's is large only
+    # at the diverging grazing end): every pixel above 1 + that error is marked, none at or
+    # below 1, and those between are the undecided ones
+    acc = im.accuracy
+    naive = im.sphere_mask & (im.virtual_dhr[0] > 1 + ABOVE_ONE_TOL)
+    sure = im.sphere_mask & (im.virtual_dhr[0] > 1 + ABOVE_ONE_TOL + acc["table_error"]
+                             + acc["spline_error"])
+    assert np.all(above <= naive) and np.all(sure <= above)
+    assert naive.sum() - above.sum() <= acc["undecided_pixels"] < 0.1 * naive.sum()
     # the brightest pixel agrees with the direct integral at its view angle: DHR > 1 there
     i = np.unravel_index(np.argmax(np.where(im.sphere_mask, im.virtual_dhr[0], 0)), above.shape)
     direct = pf.hemispherical_reflectance(FACET, ALUMINIUM, np.radians([im.theta_v_deg[i]]), 0.55,
@@ -217,6 +226,49 @@ def test_glossy_paint_of_design_7_shows_dolp_above_one(glossy_emission):
     assert not np.any(above & nonpos)
     e = pf.emissivity(GLOSSY_PAINT, GLOSSY_PARAMS, np.radians([80.0]), 10.0, order=ORDER)
     assert float(dolp(np.asarray(e.value))[0]) == pytest.approx(1.66, abs=0.01)
+
+
+def test_default_render_is_at_display_accuracy_and_its_error_estimate_holds():
+    """Default render(): the θ table to 1e-4 on 65 nodes (DISPLAY), recorded; against the table
+    at the suitability tests' accuracy (DECISION) every pixel of the virtual DHR differs by less
+    than the recorded error (quadrature + spline estimate). A material whose emission DoLP
+    crosses 1 on the sphere (DESIGN §7's paint) has pixels within any error of the threshold:
+    it is redone at DECISION accuracy, and its masks are those of the DECISION render."""
+    s = spec(effects=["sky", "emission"], temperature_k=300.0, wavelengths_um=[10.0])
+    shown = render((FACET_SMITH, ALUMINIUM), s)
+    exact = render((FACET_SMITH, ALUMINIUM), s, **DECISION)
+    acc = shown.accuracy
+    assert (acc["rtol"], acc["table_nodes"]) == (DISPLAY["rtol"], DISPLAY["table_nodes"])
+    assert not acc["refined"] and acc["undecided_pixels"] == 0
+    assert exact.accuracy["rtol"] == DECISION["rtol"] and not exact.accuracy["refined"]
+    m = shown.sphere_mask
+    tol = ABOVE_ONE_TOL + acc["table_error"] + acc["spline_error"]
+    dv = np.abs(shown.virtual_dhr[0][m] - exact.virtual_dhr[0][m])
+    assert 0 < dv.max() <= tol + exact.accuracy["table_error"], (dv.max(), tol)
+    assert tol < 1e-3                                  # far below an 8-bit grey level (0.004)
+    np.testing.assert_array_equal(shown.dolp_above_one, exact.dolp_above_one)
+    paint = render((GLOSSY_PAINT, GLOSSY_PARAMS), s)
+    assert paint.accuracy["refined"] and paint.accuracy["undecided_at_display"] > 0
+    assert paint.accuracy["rtol"] == DECISION["rtol"]
+    again = render((GLOSSY_PAINT, GLOSSY_PARAMS), s, **DECISION)
+    np.testing.assert_array_equal(paint.dolp_above_one, again.dolp_above_one)
+    np.testing.assert_array_equal(paint.emission_nonpositive, again.emission_nonpositive)
+    assert paint.dolp_above_one.sum() > 10
+
+
+def test_a_verdict_within_the_display_error_is_refined():
+    """A white Lambertian sphere (ρ = 1: virtual DHR exactly 1, e0 exactly 0) cannot be decided
+    at any accuracy: the render is redone at DECISION accuracy, says so, and marks nothing above
+    one; at ρ = 0.9 every pixel is decided at display accuracy."""
+    s = spec(effects=["sky", "emission"], temperature_k=300.0, wavelengths_um=[10.0])
+    white = render((LAMBERTIAN, {"rho_L": 1.0}), s)
+    acc = white.accuracy
+    assert acc["refined"] and acc["undecided_at_display"] == white.sphere_mask.sum()
+    assert (acc["rtol"], acc["table_nodes"]) == (DECISION["rtol"], DECISION["table_nodes"])
+    assert not white.above_one.any() and not white.dolp_above_one.any()
+    grey = render((LAMBERTIAN, {"rho_L": 0.9}), s)
+    assert not grey.accuracy["refined"] and grey.accuracy["undecided_pixels"] == 0
+    assert grey.accuracy["rtol"] == DISPLAY["rtol"]
 
 
 # 4 ------------------------------------------------------------------------------------------

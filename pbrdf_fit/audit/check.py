@@ -31,9 +31,6 @@ __all__ = ["audit_item", "IMAGE_SIZE", "TEMPERATURE_K"]
 
 IMAGE_SIZE = 96          # pixels of the emission-DoLP sphere image of a failure
 TEMPERATURE_K = 300.0    # its temperature (DoLP does not depend on it; e0's sign neither)
-#: the picture is computed to display accuracy (an 8-bit colour step is 1/255 of DoLP 0…1), not
-#: to the checks' 1e-6: its θ table integrals to 1e-4 relative on 65 nodes (spline error ~1e-6)
-IMAGE_RTOL, IMAGE_TABLE_NODES = 1e-4, 65
 
 
 def _material(item):
@@ -96,7 +93,9 @@ def _image(material, name, wavelength, folder, size):
                                  "temperature_k": TEMPERATURE_K, "wavelengths_um": [wavelength],
                                  "size": size})
     Path(folder).mkdir(parents=True, exist_ok=True)
-    images = render(material, spec, rtol=IMAGE_RTOL, table_nodes=IMAGE_TABLE_NODES)
+    # display accuracy (an 8-bit colour step is 1/255 of DoLP 0…1), redone at the checks'
+    # accuracy only where a pixel's DoLP > 1 verdict lies within the table's error
+    images = render(material, spec)
     return write_png(images, "emission_dolp.png",
                      Path(folder) / f"{name}_emission_dolp.png")
 

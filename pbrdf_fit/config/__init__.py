@@ -14,7 +14,7 @@ A run file (see ``configs/*.yaml`` and ``pbrdf-fit init``)::
       wavelengths: null                    # a subset of the laser lines (µm)
       dhr: {path: ../data/white_paint/dhr.txt, format: two-column, theta_i_deg: 8,
             specular_included: true}
-      held_out: []                         # reserved (model comparison): goniometer files
+      held_out: []                         # goniometer files predicted, not fitted (held-out rms)
     model: {preset: priest_germer_shadowed, options: {bulk: [polarized_bulk]}}
     parameters: {n: {prior: uniform, lower: 1.2, upper: 2.5}, ...}
     fit:
@@ -26,8 +26,8 @@ A run file (see ``configs/*.yaml`` and ``pbrdf-fit init``)::
     export: {enabled: true, force: false, material_id: 1}
     report: {enabled: true}                # <output>/report.html
     scenes: []                             # scene specs (pbrdf_fit.scene), rendered into the report
-    compare: []                            # reserved: [{name, model: {preset, options}, parameters}]
-    index_literature: null                 # reserved: {n: [lo, hi], k: [lo, hi]}
+    compare: []                            # candidate models ranked beside model: [{name, model, parameters}]
+    index_literature: null                 # T0 of every fitted index: {n: [lo, hi], k: [lo, hi]}
 
 The allowed keys and values are read from the code (:mod:`pbrdf_fit.config.schema`). Unknown keys
 are errors naming the nearest valid key and the line; types are checked without coercion (``"12"``

@@ -8,7 +8,8 @@ on the default grid (0, 40, 60, 75, 84, 88, 89.9°) broke it at θ ≈ 68–74°
 So after each solve the accurate adaptive integral looks for the worst angle of every wavelength
 on the continuum (:func:`~pbrdf_fit.checks.suitability.worst_bound`: a 92-angle grid, then local
 refinement). Every worst angle whose bound exceeds 1 − ``margin``/2 and that is not yet in the
-set is added to the constraint angles, and the MAP is solved again from the previous one. The loop
+set is added to the constraint angles, and the MAP is solved again from the previous one, with the
+constrained algorithm directly (no unconstrained first pass). The loop
 ends when no wavelength has such an angle (the accurate bound then holds with half the margin to
 spare, everywhere the refinement can see), or after ``max_exchange_rounds`` added rounds. Each
 round is recorded (``FitResult.map["exchange"]``) and the final angle set is the one the sampler's
@@ -38,7 +39,12 @@ def exchange_map(obj, mp, *, seed=0, optimizer=None, progress=False, rtol=1e-6):
     the previous MAP alone (no new screen).
     """
     opts = obj.options
+    # the previous MAP is feasible on the previous angles and close to the new optimum: the
+    # constrained algorithm starts from it directly (an unconstrained L-BFGS first would walk to
+    # the far, infeasible unconstrained optimum — on NIST PTFE at literature indices SLSQP then
+    # ended 0.014 over the bound and the loop stopped on an infeasible MAP)
     kw = {k: v for k, v in dict(optimizer or {}).items() if k not in ("start", "n_starts", "progress")}
+    kw["unconstrained_first"] = False
     rounds = []
     for k in range(opts.max_exchange_rounds + 1):
         t0 = time.perf_counter()

@@ -277,10 +277,30 @@ def _refine(objective, u0, lo, hi, algorithm, unconstrained_first, tol):
         if _finished(code, msg) and np.isfinite(objective.logpost(u)[0]):
             u0, label = u, f"LD_LBFGS->{algorithm}"
     u, code, nev, msg = _local(objective, u0, lo, hi, algorithm, **tol)
-    if code == nlopt.FAILURE and algorithm != "LD_MMA":
-        u, code, nev2, msg = _local(objective, u0, lo, hi, "LD_MMA", **tol)
+    if algorithm != "LD_MMA" and (code == nlopt.FAILURE or _violation(objective, u) > tol["constraint_tol"]):
+        # SLSQP failed, or stopped outside the constraints (e.g. "roundoff limited" from an
+        # infeasible start: NIST PTFE at literature indices ended 0.014 over the bound). MMA's
+        # conservative steps keep a feasible point feasible; the better feasible result is kept.
+        u2, code2, nev2, msg2 = _local(objective, u0, lo, hi, "LD_MMA", **tol)
         nev, label = nev + nev2, f"{label}->LD_MMA"
+        if code == nlopt.FAILURE or _better(objective, u2, u, tol["constraint_tol"]):
+            u, code, msg = u2, code2, msg2
     return u, code, nev0 + nev, msg, label
+
+
+def _violation(objective, u) -> float:
+    return float(np.max(objective.constraint_values(u), initial=-np.inf))
+
+
+def _better(objective, a, b, constraint_tol) -> bool:
+    """Whether point ``a`` beats ``b``: feasible over infeasible, then the higher log posterior
+    (or, both infeasible, the smaller violation)."""
+    va, vb = _violation(objective, a), _violation(objective, b)
+    if (va <= constraint_tol) != (vb <= constraint_tol):
+        return va <= constraint_tol
+    if va > constraint_tol:
+        return va < vb
+    return float(objective.logpost(a)[0]) > float(objective.logpost(b)[0])
 
 
 def start_coordinates(space, start=None) -> np.ndarray:

@@ -117,6 +117,22 @@ class RenderContext:
             self.timings["table_s"] = time.perf_counter() - t0
         return self._table
 
+    def spline_error(self) -> np.ndarray:
+        """Estimated error of the cubic spline at every sphere sample ``(n,)``, from the θ
+        table alone: the spline on every other node, evaluated at the nodes it skips, against
+        their values (worst component and wavelength), divided by 2⁴ (the error falls as h⁴) and
+        doubled for safety; each sample takes the estimate of the nearest skipped nodes on
+        either side (a steep grazing end does not inflate the error at smaller angles)."""
+        theta, r, _ = self.table()
+        if theta.size < 9:
+            return np.zeros(self.geom.n_samples)
+        flat = r.reshape(theta.size, -1)
+        coarse = CubicSpline(theta[::2], flat[::2], axis=0)
+        node_err = 2.0 * np.max(np.abs(coarse(theta[1::2]) - flat[1::2]), axis=1) / 16.0
+        mid = theta[1::2]
+        k = np.clip(np.searchsorted(mid, self.geom.theta_v), 1, mid.size - 1)
+        return np.maximum(node_err[k - 1], node_err[k])
+
     def lookup(self) -> np.ndarray:
         """r_j(θv) ``(n_λ, n_c, n)`` at every sphere sample (cubic spline in θ; r_0 alone for
         ``s0`` renders)."""

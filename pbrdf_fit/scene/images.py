@@ -209,7 +209,8 @@ def write_scene(images, folder) -> dict:
     caption = (f"{spec.name}: {spec.kind}, effects {list(spec.effects)}, {spec.polarization}, "
                f"view zenith {spec.view_zenith_deg:g}°, material {images.material}")
     meta = {"spec": spec.to_dict(), "material": images.material, "counts": images.counts,
-            "table_error": images.table_error, "timings": images.timings, "summary": summary,
+            "table_error": images.table_error, "accuracy": images.accuracy, "timings": images.timings,
+            "summary": summary,
             "files": sorted(paths) + ["scene.json"], "caption": caption,
             # the layout the HTML report reads (pbrdf_fit.report.inputs): kind → PNG path
             "png": {Path(n).stem: str(p.resolve()) for n, p in paths.items() if n.endswith(".png")},

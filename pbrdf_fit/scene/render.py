@@ -34,10 +34,18 @@ from .material import as_scene_material
 from .spec import KINDS, SceneSpec
 from .stokes import MIRROR, apply_mueller, dolp_aop, new_counts, rotate
 
-__all__ = ["SceneImages", "VirtualDHRCurve", "render", "virtual_dhr_curve", "ABOVE_ONE_TOL"]
+__all__ = ["SceneImages", "VirtualDHRCurve", "render", "virtual_dhr_curve", "ABOVE_ONE_TOL",
+           "DISPLAY", "DECISION"]
 
-#: a virtual DHR or an emission DoLP counts as "above one" beyond 1 + ABOVE_ONE_TOL
+#: a virtual DHR or an emission DoLP counts as "above one" beyond 1 + ABOVE_ONE_TOL + the
+#: table's own error (:func:`render`)
 ABOVE_ONE_TOL = 1e-9
+#: the θ table of a picture (issue #20): integrals to 1e-4 relative — a 40th of an 8-bit grey
+#: level — on 65 spline nodes (spline error ~1e-6 on the test materials)
+DISPLAY = {"rtol": 1e-4, "table_nodes": 65}
+#: the θ table when a display-accuracy mask could flip within its error (a virtual DHR or an
+#: emission DoLP that close to 1): the accuracy of the suitability tests
+DECISION = {"rtol": 1e-6, "table_nodes": 181}
 
 
 @dataclass
@@ -74,6 +82,12 @@ class SceneImages:
         Work counters (module docstring).
     table_theta_deg : (n_θ,) or None, table_error : float
         The θ table's nodes and its largest quadrature error estimate.
+    accuracy : dict
+        How the θ table was computed and why: ``rtol``, ``table_nodes``, ``table_error`` (largest
+        quadrature error estimate), ``spline_error`` (largest estimate of the cubic spline's error
+        at a sphere sample; each pixel is judged with its own), ``undecided_pixels`` (sphere pixels whose above-one or e0 ≤ 0 verdict lies within
+        those errors) and ``refined`` (True when a display-accuracy render had undecided pixels
+        and was redone at :data:`DECISION` accuracy).
     timings : dict
         ``table_s`` (building the θ table), ``self_image_s`` (where computed) and ``total_s``.
     self_image : dict or None
@@ -101,6 +115,7 @@ class SceneImages:
     table_error: float = 0.0
     timings: dict = field(default_factory=dict)
     self_image: dict | None = None
+    accuracy: dict = field(default_factory=dict)
 
     def component(self, j: int):
         """S_j images (n_λ, H, W); None for j > 0 in an ``s0`` scene."""
@@ -123,9 +138,16 @@ def _scatter(values, index, shape, fill=0.0):
     return out.reshape(values.shape[:-1] + tuple(shape))
 
 
-def render(material, spec: SceneSpec, *, table_nodes: int = 181, rtol: float = 1e-6,
+def render(material, spec: SceneSpec, *, table_nodes: int | None = None, rtol: float | None = None,
            order: int | None = None) -> SceneImages:
     """Render ``spec`` with ``material``.
+
+    By default the θ table is computed to display accuracy (:data:`DISPLAY`) and every mask
+    verdict (virtual DHR above one, emission DoLP above one, e0 ≤ 0) is judged against the
+    table's error: a pixel whose value lies within that error of its threshold is *undecided*,
+    and then the whole render is redone at :data:`DECISION` accuracy (``accuracy["refined"]``),
+    so a mask never flips on integration error. Given ``rtol`` or ``table_nodes``, that accuracy
+    is used as is (undecided pixels are still counted in ``accuracy``).
 
     Parameters
     ----------
@@ -133,11 +155,10 @@ def render(material, spec: SceneSpec, *, table_nodes: int = 181, rtol: float = 1
         See :mod:`pbrdf_fit.scene.material`; a ``SceneMaterial`` from ``as_scene_material``
         reuses its θ tables across renders of the same geometry.
     spec : SceneSpec
-    table_nodes : int
+    table_nodes : int, optional
         Nodes of the θ table (uniform on [0, θ_top]; cubic spline between them), ≥ 8. The spline
         error falls as h⁴: on the test materials the emission DoLP read off the table differs from
-        the direct integral by ~1e-6 at 65 nodes, ~1e-8 at 129 and ~1e-9 at 257; the default 181
-        keeps it far below the quadrature tolerance.
+        the direct integral by ~1e-6 at 65 nodes, ~1e-8 at 129 and ~1e-9 at 257.
     rtol, order : float, int or None
         Accuracy of the table integrals (``pf.hemispherical_reflectance``); a fixed ``order``
         (``(model, params)`` materials only) skips the adaptive ladder.
@@ -149,10 +170,25 @@ def render(material, spec: SceneSpec, *, table_nodes: int = 181, rtol: float = 1
     if not isinstance(spec, SceneSpec):
         raise ModelError(f"spec must be a SceneSpec (scene_spec_from_dict), got "
                          f"{type(spec).__name__}")
-    if isinstance(table_nodes, bool) or not isinstance(table_nodes, int) or table_nodes < 8:
+    if table_nodes is not None and (isinstance(table_nodes, bool) or not isinstance(table_nodes, int)
+                                    or table_nodes < 8):
         raise ModelError(f"table_nodes = {table_nodes!r}; allowed an integer ≥ 8")
     t0 = time.perf_counter()
     mat = as_scene_material(material, spec.wavelengths_um)
+    display = rtol is None and table_nodes is None and order is None
+    first = DISPLAY if display else {"rtol": DECISION["rtol"] if rtol is None else rtol,
+                                     "table_nodes": table_nodes or DECISION["table_nodes"]}
+    out = _render(mat, spec, first["table_nodes"], first["rtol"], order)
+    if display and out.accuracy.get("undecided_pixels"):
+        undecided = out.accuracy["undecided_pixels"]
+        out = _render(mat, spec, DECISION["table_nodes"], DECISION["rtol"], order)
+        out.accuracy.update(refined=True, undecided_at_display=undecided)
+    out.timings["total_s"] = time.perf_counter() - t0
+    return out
+
+
+def _render(mat, spec, table_nodes, rtol, order) -> SceneImages:
+    t0 = time.perf_counter()
     geom = trace(spec.size, spec.view_zenith_deg, KINDS[spec.kind].mirror)
     ctx = RenderContext(spec, geom, mat, new_counts(), table_nodes, rtol, order)
     nl, shape = spec.wavelengths.size, geom.shape
@@ -174,6 +210,7 @@ def render(material, spec: SceneSpec, *, table_nodes: int = 181, rtol: float = 1
                       _scatter(np.degrees(geom.theta_v), geom.index, shape), ctx.counts, mat.label)
     if spec.stokes:
         out.dolp, out.aop, out.polarization_defined = dolp_aop(img)
+    out.accuracy = {"rtol": rtol, "table_nodes": table_nodes, "order": order, "refined": False}
     if ctx._table is not None:
         _table_products(out, ctx)
     out.self_image = ctx.self_image
@@ -186,20 +223,29 @@ def _table_products(out: SceneImages, ctx: RenderContext) -> None:
     geom, shape = ctx.geom, ctx.geom.shape
     theta, _, err = ctx.table()
     out.table_theta_deg, out.table_error = np.degrees(theta), err
+    spline_err = ctx.spline_error()
+    # absolute error of every r_j (and so of every e_j = δ_j0 − r_j) read off the table, per sample
+    tol = ABOVE_ONE_TOL + err + spline_err
     r0 = ctx.lookup()[:, 0]
+    undecided = np.abs(r0 - 1.0) <= tol
     vd = _scatter(r0, geom.index, shape, fill=0.0).reshape(r0.shape[0], -1)
     vd[:, ctx.background_index] = 1.0
     out.virtual_dhr = vd.reshape((r0.shape[0],) + shape)
-    sphere = out.sphere_mask[None]
-    out.above_one = sphere & (out.virtual_dhr > 1.0 + ABOVE_ONE_TOL)
+    out.above_one = _scatter(r0 > 1.0 + tol, geom.index, shape, fill=False)
     if "emission" in ctx.spec.effects and ctx.spec.stokes:
         e = ctx.emissivity()
         pos = e[:, 0] > 0
         d = np.where(pos, np.hypot(e[:, 1], e[:, 2]) / np.where(pos, e[:, 0], 1.0), 0.0)
+        # |δd| ≤ (|δe_lin| + d |δe0|) / e0 with |δe_j| ≤ tol (|δe_lin| ≤ √2 tol)
+        d_err = np.where(pos, (np.sqrt(2.0) + d) * tol / np.where(pos, e[:, 0], 1.0), np.inf)
+        undecided |= np.abs(e[:, 0]) <= tol                         # the sign of e0
+        undecided |= pos & (np.abs(d - 1.0) <= d_err)
         out.emission_dolp = _scatter(d, geom.index, shape)
         out.emission_nonpositive = _scatter(~pos, geom.index, shape, fill=False)
-        out.dolp_above_one = _scatter(pos & (d > 1.0 + ABOVE_ONE_TOL), geom.index, shape,
-                                      fill=False)
+        out.dolp_above_one = _scatter(pos & (d > 1.0 + d_err), geom.index, shape, fill=False)
+    out.accuracy.update(table_error=float(err),
+                        spline_error=float(np.max(spline_err, initial=0.0)),
+                        undecided_pixels=int(np.count_nonzero(undecided.any(axis=0))))
 
 
 @dataclass
