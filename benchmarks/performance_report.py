@@ -184,8 +184,23 @@ def scene(d):
     return lines + _table(["material", "mode", "median (s)", "θ table (s)"], rows)
 
 
+def scene_accuracy(d):
+    lines = ["## Scenes at display accuracy (`benchmarks/scene_accuracy.py`)", "",
+             f"The default render (θ table to 1e-4 on 65 nodes; masks judged against the table's "
+             f"error, redone at 1e-6 on 181 nodes where a verdict is undecided) against the render "
+             f"at decision accuracy, {d['size']} px, fresh θ table each, medians of {d['repeats']} "
+             "interleaved.", ""]
+    rows = [[r["material"], r["scene"], r["display_s"], r["decision_s"], r["ratio"],
+             "yes" if r["accuracy"].get("refined") else "no", r["max_diff_virtual_dhr"],
+             r["accuracy"].get("table_error", 0.0) + r["accuracy"].get("spline_error", 0.0),
+             "yes" if r["masks_equal"] else "**no**"] for r in d["rows"]]
+    return lines + _table(["material", "scene", "display (s)", "decision (s)", "saved ×",
+                           "redone", "max |Δ virtual DHR|", "recorded error", "masks equal"], rows)
+
+
 SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline", fit_baseline),
-            ("scaling", scaling), ("stability", stability), ("batch", batch), ("scene", scene)]
+            ("scaling", scaling), ("stability", stability), ("batch", batch), ("scene", scene),
+            ("scene_accuracy", scene_accuracy)]
 
 
 def main():

@@ -133,6 +133,20 @@ def run_posterior(case, table, random, n_draws, sampler):
             "seconds": time.perf_counter() - t0}
 
 
+def loglik_at_map(case, table, random):
+    """The log likelihood at a recorded MAP (cases recorded before ``map_loglik`` was kept): the
+    same objective as :func:`run_case`, evaluated once at ``map_params``."""
+    from pbrdf_fit.fit import prepare
+
+    spec = MODELS[case["model"]]
+    train, _, _ = _split(case["wavelength_um"], table, random)
+    obj = prepare(train, spec["preset"], spec["parameters"], model_options=spec["options"],
+                  wavelengths=[case["wavelength_um"]],
+                  likelihood={"dhr": "none", "use_elements": True, "bound": False})
+    x = [case["map_params"][e.param][0] for e in obj.space.entries]
+    return obj.loglik(obj.space.to_u(np.asarray(x)))
+
+
 def _labels(spec, case):
     return [p for p in spec["parameters"] if p in case["map_params"]]
 
@@ -165,7 +179,37 @@ def run_case(name, wl, table, random):
             "indices": idx, "indices_in_literature_range": idx_ok,
             "pinned": [p["label"] + " at " + p["bound"] for p in pinned_parameters(res)],
             "map_termination": res.map["termination"], "map_evaluations": res.map["n_evaluations"],
+            "map_logpost": res.map["logpost"], "map_loglik": res.map["loglik"],
             "seconds": seconds}
+
+
+def _index_section(doc):
+    """What holding every index to PTFE's literature range costs, per line where both ran."""
+    by = {(c["model"], c["wavelength_um"]): c for c in doc["cases"]}
+    rows = []
+    for (name, wl), c in sorted(by.items(), key=lambda kv: kv[0][1]):
+        free = by.get(("recommended", wl))
+        if name == "recommended" or free is None or not name.startswith(("recommended_literature",
+                                                                          "literature")):
+            continue
+        dlp = (f"{free['map_loglik'] - c['map_loglik']:.0f}"
+               if "map_loglik" in c and "map_loglik" in free else "–")
+        rows.append(f"| {wl:g} | {name} | {c['rms_log_f00_held_out']:.4f} (wide: "
+                    f"{free['rms_log_f00_held_out']:.4f}) | {c['rms_elements_held_out']:.4f} (wide: "
+                    f"{free['rms_elements_held_out']:.4f}) | {c['rms_log_f00_in_sample']:.4f} (wide: "
+                    f"{free['rms_log_f00_in_sample']:.4f}) | {dlp} | "
+                    f"{', '.join(c['pinned']) or '–'} |")
+    if not rows:
+        return []
+    return ["", "## Physical indices: what the data say", "",
+            "With wide priors the recommended model puts the facet index on its lower bound "
+            "(n → 1.0001, k ≈ 0.2) and the bulk index near 1.04; PTFE's is n ≈ 1.35, k ≈ 0. The "
+            "rows below refit with every index (n, k, n_b) held to the literature range "
+            "(n 1.30–1.38, k ≤ 1e-3). Δ log likelihood is the wide fit's at its MAP minus this "
+            "one's (same data, same noise model): how strongly the measurement prefers the "
+            "unphysical indices within this model family.", "",
+            "| λ (µm) | model | held-out rms log F00 | held-out elements | in-sample F00 | "
+            "Δ log likelihood (nats) | pinned |", "|---|---|---|---|---|---|---|", *rows]
 
 
 def _markdown(doc):
@@ -201,10 +245,27 @@ def _markdown(doc):
                          f"{q['min_ess_bulk']:.0f} | {q['draws_checked']} | {pt.get('T2', float('nan')):.1%} | "
                          f"{pt.get('T3', float('nan')):.1%} | {q['draw_pass_fraction']:.1%} | "
                          f"{q['sample_s']:.0f} | {q['draw_checks_s'] or 0:.0f} |")
+    lines += _index_section(doc)
     lines += ["", "NIST's Zernike expansion at 0.532 µm (from `../shared/data/README.md`, scored "
               "through pySCATMECH there): rms log F00 0.015 on the random set, normalized elements "
               "0.033.", ""]
     return "\n".join(lines)
+
+
+def _merge(doc, name, wl, update):
+    """Write ``doc`` with the case (name, wl) replaced by ``update(old case or None)``, merged into
+    the JSON as it is on disk now (two runs of this script may share the file: each rewrites only
+    its own cases)."""
+    from pbrdf_fit._io_util import write_text_atomic
+
+    if OUT.is_file():
+        doc = {**doc, "cases": json.loads(OUT.read_text())["cases"]}
+    key = (name, wl)
+    old = next((c for c in doc["cases"] if (c["model"], c["wavelength_um"]) == key), None)
+    doc["cases"] = [c for c in doc["cases"] if (c["model"], c["wavelength_um"]) != key] + [update(old)]
+    write_text_atomic(OUT, json.dumps(doc, indent=1) + "\n")
+    write_text_atomic(MD, _markdown(doc))
+    return doc
 
 
 def main(argv=None):
@@ -214,9 +275,10 @@ def main(argv=None):
     ap.add_argument("--posterior", action="store_true",
                     help="sample the posterior of recorded cases and check T2/T3 on its draws")
     ap.add_argument("--draws", type=int, default=200, help="posterior draws checked (--posterior)")
+    ap.add_argument("--backfill-loglik", action="store_true",
+                    help="add the log likelihood at the MAP to recorded cases that lack it")
     args = ap.parse_args(argv)
     import pbrdf_fit as pf
-    from pbrdf_fit._io_util import write_text_atomic
 
     pf.enable_x64()
     pf.enable_compile_cache()
@@ -226,6 +288,12 @@ def main(argv=None):
            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "cases": []}
     if OUT.is_file():      # cases of earlier runs stay unless this run redoes them
         doc["cases"] = json.loads(OUT.read_text())["cases"]
+    if args.backfill_loglik:
+        for c in doc["cases"]:
+            if "map_loglik" not in c and c["model"] in MODELS:
+                ll = loglik_at_map(c, table, random)
+                doc = _merge(doc, c["model"], c["wavelength_um"], lambda old, v=ll: {**old, "map_loglik": v})
+        return
     for name in args.models.split(","):
         for wl in (float(x) for x in args.lines.split(",")):
             if args.posterior:
@@ -234,20 +302,16 @@ def main(argv=None):
                 if case is None:
                     raise SystemExit(f"--posterior: no recorded MAP for {name} at {wl} µm; run "
                                      "the benchmark without --posterior for it first")
-                case["posterior"] = run_posterior(case, table, random, args.draws, POSTERIOR)
-                print(json.dumps({"model": name, "wavelength_um": wl, **case["posterior"]}), flush=True)
-                write_text_atomic(OUT, json.dumps(doc, indent=1) + "\n")
-                write_text_atomic(MD, _markdown(doc))
+                post = run_posterior(case, table, random, args.draws, POSTERIOR)
+                print(json.dumps({"model": name, "wavelength_um": wl, **post}), flush=True)
+                doc = _merge(doc, name, wl, lambda c: {**c, "posterior": post})
                 continue
             case = run_case(name, wl, table, random)
-            doc["cases"] = [c for c in doc["cases"]
-                            if (c["model"], c["wavelength_um"]) != (name, wl)] + [case]
+            doc = _merge(doc, name, wl, lambda c, new=case: new)
             print(json.dumps({k: case[k] for k in ("model", "wavelength_um", "rms_log_f00_held_out",
                                                    "rms_elements_held_out", "T2", "T3",
                                                    "indices_in_literature_range", "seconds")}),
                   flush=True)
-            write_text_atomic(OUT, json.dumps(doc, indent=1) + "\n")
-            write_text_atomic(MD, _markdown(doc))
 
 
 if __name__ == "__main__":
