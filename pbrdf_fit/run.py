@@ -158,6 +158,7 @@ def check_run(config) -> RunInputs:
         _check_walkers(cfg, plan, tables)
         _check_spectral(cfg, tables)
         _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
+        _check_held_out(cfg, tables)
     except ConfigError as e:
         raise ConfigError(f"{config}: {e}" if is_file else str(e)) from e
     return RunInputs(cfg, plan, tables, sd)
@@ -178,6 +179,23 @@ def _check_walkers(cfg, plan, tables):
         raise ConfigError(f"fit.sampler.nwalkers = {sampler['nwalkers']}: emcee needs at least "
                           f"2·ndim = {2 * ndim} walkers for this fit ({ndim} free coordinates "
                           f"over {len(wl)} wavelength(s)); allowed >= {2 * ndim}")
+
+
+def _check_held_out(cfg, tables):
+    """Held-out files are predicted by the fitted model: only at the fit's own wavelengths."""
+    import numpy as np
+
+    from .fit.data import fit_data
+
+    wl = fit_data(tables, cfg["data"]["wavelengths"]).wavelengths
+    for i, path in enumerate(cfg["data"].get("held_out") or []):
+        (table,), _ = load_run_data({**cfg["data"], "goniometer": [path], "dhr": {}})
+        lam = np.unique(table["wavelength_um"].to_numpy(np.float64))
+        bad = [float(x) for x in lam if np.min(np.abs(wl - x)) > 1e-9]
+        if bad:
+            raise ConfigError(f"data.held_out[{i}] = {str(path)!r}: wavelength(s) "
+                              f"{', '.join(f'{w:g}' for w in bad)} µm are not fitted; allowed: the "
+                              f"fit wavelengths {', '.join(f'{w:g}' for w in wl)} µm")
 
 
 def _check_spectral(cfg, tables):
@@ -503,7 +521,8 @@ def _steps(cfg, plan, tables, sd, out, timer, progress, echo) -> dict:
         with timer("scenes"):
             scenes = _render_scenes(plan.scenes, spectral.material, out, echo, progress)
     comparison = None
-    if cfg.get("compare"):
+    # held-out data alone (no candidates) still score the run's own model: never silently unused
+    if cfg.get("compare") or cfg["data"].get("held_out"):
         with timer("compare"):
             comparison = _compare_step(cfg, plan, tables, res, out, progress, echo)
     # T0/T1 judge the fitted model at the references; T2/T3 the interpolated material

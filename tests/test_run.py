@@ -3,6 +3,7 @@ configuration errors (exit code 2, nothing written)."""
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,6 +168,40 @@ def test_a_single_fit_wavelength_runs_with_approach_I_and_says_why(tmp_path, cap
     err = capsys.readouterr().err
     assert "spectral.approach = 'II' needs at least 2 fit wavelengths" in err and "0.325" in err, err
     assert not (tmp_path / "out2").exists()
+
+
+def test_held_out_data_alone_score_the_runs_model(tmp_path):
+    """``data.held_out`` without ``compare:`` candidates is not silently unused: the run's own
+    model is scored on it (compare.json, summary.json), here every 7th row of the white paint's
+    scalar file predicted by a fit of its scalar file (a file at other wavelengths, its Mueller file, is
+    refused before anything is written). The rms is recomputed independently from the MAP."""
+    raw = _absolute(_raw(output=str(tmp_path / "out")))
+    scalar, mueller = raw["data"]["goniometer"]
+    raw["data"]["goniometer"], raw["data"]["held_out"] = [scalar], [mueller]
+    raw["fit"]["sampler"], raw["fit"]["n_check_draws"] = False, 0
+    with pytest.raises(ConfigError, match=r"data\.held_out\[0\] = .*goniometer_mueller\.csv.*: "
+                       r"wavelength\(s\) 0\.6328, 1\.06, 10\.6 µm are not fitted; allowed: the "
+                       r"fit wavelengths 0\.325, 3\.39 µm"):
+        run(raw, progress=False, echo=lambda *a: None)
+    assert not (tmp_path / "out").exists()                            # nothing written
+    lines = Path(scalar).read_text().splitlines(keepends=True)        # a subset, same lines
+    part = tmp_path / "held.csv"
+    part.write_text("".join(lines[:2] + lines[2::7]))
+    raw["data"]["held_out"] = [str(part)]
+    raw["scenes"], raw["report"], raw["export"] = [], {"enabled": False}, {"enabled": False}
+    summary = run(raw, progress=False, echo=lambda *a: None)
+    rows = json.loads((tmp_path / "out" / "compare.json").read_text())["rows"]
+    assert [r["name"] for r in rows] == [r["name"] for r in summary["comparison"]["rows"]] == ["fast_diffuse"]
+    (held,) = rows[0]["held_out"]
+    import pbrdf_fit as pf
+
+    table = pf.load_goniometer(part)
+    wl = np.asarray(summary["wavelengths"])
+    rho = np.ravel(summary["map_params"]["rho_L"])[
+        np.argmin(np.abs(wl[None] - table["wavelength_um"].to_numpy()[:, None]), axis=1)]
+    want = np.sqrt(np.mean((np.log(rho / np.pi) - np.log(table["f00"].to_numpy())) ** 2))
+    assert held["n"] == len(table)
+    assert held["rms_log_f00"] == pytest.approx(want, rel=1e-9)
 
 
 def test_interrupted_run_leaves_no_material_and_resumes(tmp_path):
