@@ -209,7 +209,16 @@ def _index_section(doc):
             "one's (same data, same noise model): how strongly the measurement prefers the "
             "unphysical indices within this model family.", "",
             "| λ (µm) | model | held-out rms log F00 | held-out elements | in-sample F00 | "
-            "Δ log likelihood (nats) | pinned |", "|---|---|---|---|---|---|---|", *rows]
+            "Δ log likelihood (nats) | pinned |", "|---|---|---|---|---|---|---|", *rows, "",
+            "Reading: at the literature indices the fit pins k on its upper bound, n_b on its "
+            "lower one and ω on 1, and a free facet coverage ρs (the `literature_index_facet_"
+            "coverage` row, where present) goes to its upper bound 1, so a weaker facet lobe is "
+            "not what the data ask for. The measurement contradicts PTFE's index inside this "
+            "model family; the wide-prior indices (facets n → 1 with k ≈ 0.2, bulk n_b ≈ 1.03–1.05) "
+            "are effective parameters of a porous sintered surface — a volume lobe that sees "
+            "almost no Fresnel interface, and a weak, partly depolarizing facet lobe — not PTFE's "
+            "refractive index. T0 against the literature range therefore fails for the recommended "
+            "material, and `configs/ptfe_nist.yaml`'s report and summary say so."]
 
 
 def _markdown(doc):
@@ -221,7 +230,9 @@ def _markdown(doc):
              "| model | λ (µm) | held out | params | rms log F00 held-out | elements held-out | "
              "in-sample F00 | T2 | T3 | indices in range | pinned | s |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for c in doc["cases"]:
+    order = list(MODELS)
+    for c in sorted(doc["cases"], key=lambda c: (order.index(c["model"]) if c["model"] in order
+                                                  else len(order), c["wavelength_um"])):
         idx = ", ".join(f"{k} {v['value']:.4g}" for k, v in c["indices"].items())
         lines.append(f"| {c['model']} | {c['wavelength_um']:g} | {c['held_out']} | {c['n_parameters']} | "
                      f"{c['rms_log_f00_held_out']:.4f} | {c['rms_elements_held_out']:.4f} | "
