@@ -192,10 +192,17 @@ def scene_accuracy(d):
              "interleaved.", ""]
     rows = [[r["material"], r["scene"], r["display_s"], r["decision_s"], r["ratio"],
              "yes" if r["accuracy"].get("refined") else "no", r["max_diff_virtual_dhr"],
+             r.get("max_diff_virtual_dhr_all"), r.get("max_diff_emission_dolp"),
              r["accuracy"].get("table_error", 0.0) + r["accuracy"].get("spline_error", 0.0),
              "yes" if r["masks_equal"] else "**no**"] for r in d["rows"]]
     return lines + _table(["material", "scene", "display (s)", "decision (s)", "saved ×",
-                           "redone", "max |Δ virtual DHR|", "recorded error", "masks equal"], rows)
+                           "redone", "max |Δ virtual DHR| (shaded)", "(all pixels)",
+                           "max |Δ DoLP| (shaded)", "recorded error (largest)", "masks equal"],
+                          rows) + [
+        "", "Shaded: pixels the picture shows as a shade (value ≤ 1; above 1 is a flat marking "
+        "colour). The mirror-sphere scenes gain little: their time is the self-image correction, "
+        "not the θ table. Where |Δ| exceeds the recorded error, the estimate was low by that ratio "
+        "(it is an estimate, not a bound; the masks are what it decides)."]
 
 
 SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline", fit_baseline),

@@ -11,7 +11,9 @@ so its display render is always redone). Scenes: the run's ``mirror_sphere`` vir
 others). Every render builds its own θ table (a fresh material adapter), the two accuracies
 interleaved; medians of ``repeats`` after one warm-up each. Recorded: wall times, their ratio, the
 largest virtual-DHR and emission-DoLP difference between the two images against the display
-render's recorded error, whether it was refined, and its undecided pixels.
+render's recorded error — over the pixels the picture shades (values ≤ 1; above 1 is a flat
+marking colour) and, for the virtual DHR, over all sphere pixels — whether it was refined, and its
+undecided pixels.
 
 Writes ``reports/benchmarks/scene_accuracy.json``.
 """
@@ -57,6 +59,11 @@ def _diff(a, b, mask):
     return float(np.max(np.abs(a[:, mask] - b[:, mask]), initial=0.0))
 
 
+def _shown(values, mask):
+    """Pixels whose value the picture shows as a shade (≤ 1; above 1 is a flat marking colour)."""
+    return None if values is None else mask & np.all(values <= 1.0, axis=0)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -88,10 +95,12 @@ def main():
             row = {"material": mname, "scene": sname, "wavelength_um": wl,
                    "display_s": med["display"], "decision_s": med["decision"],
                    "ratio": med["decision"] / med["display"], "accuracy": shown.accuracy,
-                   "max_diff_virtual_dhr": _diff(shown.virtual_dhr, exact.virtual_dhr, m),
-                   "max_diff_emission_dolp": _diff(shown.emission_dolp, exact.emission_dolp,
-                                                   m & ~exact.emission_nonpositive[0]
-                                                   if exact.emission_nonpositive is not None else m),
+                   "max_diff_virtual_dhr": _diff(shown.virtual_dhr, exact.virtual_dhr,
+                                                 _shown(exact.virtual_dhr, m)),
+                   "max_diff_virtual_dhr_all": _diff(shown.virtual_dhr, exact.virtual_dhr, m),
+                   "max_diff_emission_dolp": None if exact.emission_dolp is None else _diff(
+                       shown.emission_dolp, exact.emission_dolp,
+                       _shown(exact.emission_dolp, m & ~exact.emission_nonpositive[0])),
                    "masks_equal": bool(np.array_equal(shown.above_one, exact.above_one)
                                        and (shown.dolp_above_one is None
                                             or np.array_equal(shown.dolp_above_one,
