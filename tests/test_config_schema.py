@@ -5,6 +5,7 @@ come from the code; the reserved model-comparison keys are validated and passed 
 import inspect
 import os
 import re
+from pathlib import Path
 
 import pytest
 import yaml
@@ -167,7 +168,10 @@ def test_a_valid_edit_still_validates(tmp_path, capsys):
                                                                    "shared": True},
                                       "rho_L": {"prior": "uniform", "lower": 0, "upper": 1}}}]
     raw["index_literature"] = {"n": [1.4, 1.6]}
-    raw["data"]["held_out"] = [raw["data"]["goniometer"].pop()]
+    # held-out rows at the fitted lines (a file at other wavelengths is refused: test_run)
+    lines = Path(raw["data"]["goniometer"][0]).read_text().splitlines(keepends=True)
+    (tmp_path / "held.csv").write_text("".join(lines[:2] + lines[2::9]))
+    raw["data"]["held_out"] = [str(tmp_path / "held.csv")]
     cfg = _write(tmp_path, raw)
     assert main(["validate", str(cfg)]) == 0, capsys.readouterr().err
     got = load_config(cfg)
