@@ -85,9 +85,10 @@ class SceneImages:
     accuracy : dict
         How the θ table was computed and why: ``rtol``, ``table_nodes``, ``table_error`` (largest
         quadrature error estimate), ``spline_error`` (largest estimate of the cubic spline's error
-        at a sphere sample; each pixel is judged with its own), ``undecided_pixels`` (sphere pixels whose above-one or e0 ≤ 0 verdict lies within
-        those errors) and ``refined`` (True when a display-accuracy render had undecided pixels
-        and was redone at :data:`DECISION` accuracy).
+        at a sphere sample; each pixel is judged with its own), ``undecided_pixels`` (sphere
+        pixels whose above-one or e0 ≤ 0 verdict lies within those errors) and ``refined`` (True
+        when a display-accuracy render had undecided pixels and was redone at :data:`DECISION`
+        accuracy; ``undecided_at_display`` then counts them).
     timings : dict
         ``table_s`` (building the θ table), ``self_image_s`` (where computed) and ``total_s``.
     self_image : dict or None
@@ -146,8 +147,9 @@ def render(material, spec: SceneSpec, *, table_nodes: int | None = None, rtol: f
     verdict (virtual DHR above one, emission DoLP above one, e0 ≤ 0) is judged against the
     table's error: a pixel whose value lies within that error of its threshold is *undecided*,
     and then the whole render is redone at :data:`DECISION` accuracy (``accuracy["refined"]``),
-    so a mask never flips on integration error. Given ``rtol`` or ``table_nodes``, that accuracy
-    is used as is (undecided pixels are still counted in ``accuracy``).
+    so a mask never flips on integration error. Given ``rtol``, ``table_nodes`` or ``order``,
+    that accuracy is used as is (the unset ones at :data:`DECISION`; undecided pixels are still
+    counted in ``accuracy``).
 
     Parameters
     ----------
