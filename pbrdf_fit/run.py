@@ -155,21 +155,22 @@ def check_run(config) -> RunInputs:
         problem = writable_folder_problem(cfg["output"])
         if problem:
             raise ConfigError(f"output = {cfg['output']!r}: {problem}")
-        _check_walkers(cfg, plan, tables)
-        _check_spectral(cfg, tables)
+        from .fit.data import fit_data
+
+        # the fit's wavelengths have data (the fit's own selection), computed once for the checks
+        wl = fit_data(tables, cfg["data"]["wavelengths"]).wavelengths
+        _check_walkers(cfg, plan, wl)
+        _check_spectral(cfg, wl)
         _check_scene_range(plan.scenes, tables, cfg["data"]["wavelengths"])
-        _check_held_out(cfg, tables)
+        _check_held_out(cfg, wl)
     except ConfigError as e:
         raise ConfigError(f"{config}: {e}" if is_file else str(e)) from e
     return RunInputs(cfg, plan, tables, sd)
 
 
-def _check_walkers(cfg, plan, tables):
-    """The fit's wavelengths have data (the fit's own :func:`~pbrdf_fit.fit.data.fit_data`), and
-    emcee gets at least 2·ndim walkers (ndim from the declarations and those wavelengths)."""
-    from .fit.data import fit_data
-
-    wl = fit_data(tables, cfg["data"]["wavelengths"]).wavelengths
+def _check_walkers(cfg, plan, wl):
+    """emcee gets at least 2·ndim walkers (ndim from the declarations and the fit wavelengths
+    ``wl``)."""
     sampler = cfg["fit"]["sampler"]
     if sampler is False or not sampler.get("nwalkers"):
         return
@@ -181,13 +182,10 @@ def _check_walkers(cfg, plan, tables):
                           f"over {len(wl)} wavelength(s)); allowed >= {2 * ndim}")
 
 
-def _check_held_out(cfg, tables):
-    """Held-out files are predicted by the fitted model: only at the fit's own wavelengths."""
+def _check_held_out(cfg, wl):
+    """Held-out files are predicted by the fitted model: only at the fit's wavelengths ``wl``."""
     import numpy as np
 
-    from .fit.data import fit_data
-
-    wl = fit_data(tables, cfg["data"]["wavelengths"]).wavelengths
     for i, path in enumerate(cfg["data"].get("held_out") or []):
         (table,), _ = load_run_data({**cfg["data"], "goniometer": [path], "dhr": {}})
         lam = np.unique(table["wavelength_um"].to_numpy(np.float64))
@@ -198,15 +196,13 @@ def _check_held_out(cfg, tables):
                               f"fit wavelengths {', '.join(f'{w:g}' for w in wl)} µm")
 
 
-def _check_spectral(cfg, tables):
+def _check_spectral(cfg, wl):
     """Approaches II and III solve gains over a wavelength range: one fit wavelength cannot."""
-    from .fit.data import fit_data
     from .spectral.interpolation import APPROACHES
 
     approach = cfg["spectral"]["approach"]
     if approach == "recommend" or APPROACHES[approach].min_references < 2:
         return
-    wl = fit_data(tables, cfg["data"]["wavelengths"]).wavelengths
     if len(wl) < APPROACHES[approach].min_references:
         raise ConfigError(f"spectral.approach = {approach!r} needs at least "
                           f"{APPROACHES[approach].min_references} fit wavelengths (its "
