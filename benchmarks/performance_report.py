@@ -205,9 +205,23 @@ def scene_accuracy(d):
         "(it is an estimate, not a bound; the masks are what it decides)."]
 
 
+def sampler_bound(d):
+    lines = ["## The sampler's boundary at reached angles (`benchmarks/sampler_bound.py`)", "",
+             f"One ensemble evaluation of the sampler density (one jitted call, walkers in a 1e-3 "
+             f"ball around the MAP) with the bound at every angle of the final set against the bound "
+             f"at the angles the posterior reaches (within 8 Laplace σ of the limit), medians of "
+             f"{d['repeats']} interleaved.", ""]
+    rows = [[r["case"], r["walkers"], len(r["angles_all_deg"]), ", ".join(f"{a:g}" for a in r["angles_kept_deg"]),
+             r["nearest_dropped_sigmas"], r["step_s_all"], r["step_s_active"], r["speedup"],
+             r["laplace_s"], r["max_abs_difference_where_both_finite"]] for r in d["cases"]]
+    return lines + _table(["problem", "walkers", "angles (all)", "kept (deg)", "nearest dropped (σ)",
+                           "step, all (s)", "step, kept (s)", "saved ×", "Laplace step (s)",
+                           "max |Δ log p|"], rows)
+
+
 SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline", fit_baseline),
             ("scaling", scaling), ("stability", stability), ("batch", batch), ("scene", scene),
-            ("scene_accuracy", scene_accuracy)]
+            ("scene_accuracy", scene_accuracy), ("sampler_bound", sampler_bound)]
 
 
 def main():

@@ -286,6 +286,8 @@ def main(argv=None):
     ap.add_argument("--posterior", action="store_true",
                     help="sample the posterior of recorded cases and check T2/T3 on its draws")
     ap.add_argument("--draws", type=int, default=200, help="posterior draws checked (--posterior)")
+    ap.add_argument("--max-seconds", type=float, default=POSTERIOR["max_seconds"],
+                    help="wall-time budget of the sampler (--posterior)")
     ap.add_argument("--backfill-loglik", action="store_true",
                     help="add the log likelihood at the MAP to recorded cases that lack it")
     args = ap.parse_args(argv)
@@ -313,7 +315,8 @@ def main(argv=None):
                 if case is None:
                     raise SystemExit(f"--posterior: no recorded MAP for {name} at {wl} µm; run "
                                      "the benchmark without --posterior for it first")
-                post = run_posterior(case, table, random, args.draws, POSTERIOR)
+                post = run_posterior(case, table, random, args.draws,
+                                     {**POSTERIOR, "max_seconds": args.max_seconds})
                 print(json.dumps({"model": name, "wavelength_um": wl, **post}), flush=True)
                 doc = _merge(doc, name, wl, lambda c: {**c, "posterior": post})
                 continue

@@ -323,3 +323,23 @@ def test_fit_computes_escape_integrals_once_per_distinct_angle():
     ti, tr, ph = np.radians(geo.T)
     ref = np.asarray(pf.mueller_brdf(m, truth, ti, tr, ph, 0.532))[:, 0, 0]
     np.testing.assert_allclose(np.asarray(f), ref, rtol=1e-12)
+
+
+def test_hemispherical_rule_computes_constants_once_per_parameter_set():
+    """A flat batch (several materials, many angles each: what the adaptive integral builds)
+    gives the rule each distinct parameter set once and each point its set's index; the result
+    equals the rule on the per-point parameters."""
+    from pbrdf_fit.hemisphere.dhr import _distinct_sets
+
+    sets = [(1.35, 0.99, 0.5), (1.1, 0.6, -0.3), (2.0, 1.0, 0.9)]
+    th = np.radians(np.tile(np.linspace(0.0, 89.9, 7), len(sets)))
+    p = {k: jnp.asarray(np.repeat([s[j] for s in sets], 7)) for j, k in
+         enumerate(("n_b", "omega_b", "g_hg"))}
+    direct = np.asarray(term_rule_jit(TERM, p, jnp.asarray(th), 16)[0])
+    distinct, index = _distinct_sets(TERM, p, th)
+    assert distinct["n_b"].shape == (16,)            # three sets, padded to the smallest bucket
+    assert sorted(np.unique(np.asarray(index)).tolist()) == [0, 1, 2]
+    via = np.asarray(term_rule_jit(TERM, distinct, jnp.asarray(th), 16, index)[0])
+    np.testing.assert_allclose(via, direct, rtol=1e-13, atol=1e-15)
+    assert _distinct_sets(TERM, {k: jnp.asarray(v) for k, v in zip(("n_b", "omega_b", "g_hg"),
+                                                                    sets[0])}, th)[1] is None

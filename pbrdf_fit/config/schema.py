@@ -71,6 +71,11 @@ def _lik(name):
     return getattr(likelihood, name)
 
 
+def _sampler_angles():
+    from ..fit.sampler_bound import SAMPLER_ANGLES
+    return SAMPLER_ANGLES
+
+
 #: the largest counts a run file may ask for: beyond them a typo (an extra zero or three) would
 #: exhaust memory or run for days instead of failing
 MAX_WALKERS, MAX_STEPS, MAX_STARTS, MAX_EVALS, MAX_ORDER = 100_000, 10_000_000, 10_000, 10**8, 1024
@@ -100,7 +105,8 @@ CONSTRAINTS = {
         "theta_grid_deg": List(Float(0.0, 90.0), min_len=1), "rule": Str(_rules),
         "dhr_rule": Str(_rules), "order": Int(1, MAX_ORDER), "sampler_order": Int(1, MAX_ORDER),
         "dhr_order": Int(1, MAX_ORDER), "margin": Float(0), "max_exchange_rounds": Int(0, 100),
-        "tempering": Float(0.0, 1.0),
+        "tempering": Float(0.0, 1.0), "sampler_angles": Str(_sampler_angles),
+        "sampler_sigmas": Float(0, lower_open=True),
     },
 }
 

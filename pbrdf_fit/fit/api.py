@@ -29,6 +29,7 @@ from .optimize import MapResult, find_map, start_coordinates
 from .parameters import ParameterSpace
 from .result import FitResult
 from .sample import sample_posterior
+from .sampler_bound import sampler_density
 
 __all__ = ["fit", "prepare", "suitability_of"]
 
@@ -126,7 +127,6 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
     timings["map_s"] = time.perf_counter() - t          # with the exchange rounds
     map_params = space.params_numpy(mp.u)
     calib = obj.calibrate_margin(mp.u) if obj.options.bound else None
-    density = obj.sampler_density(None if calib is None else calib.sampler_offset)
     integrals = {"inner": {"rule": obj.options.rule, "order": obj.options.order,
                            "sampler_order": obj.options.sampler_order, "margin": obj.options.margin,
                            "theta_grid_deg": list(obj.options.theta_grid_deg),
@@ -151,6 +151,10 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
         raise FitError(f"the MAP violates a constraint by {mp.max_violation:.3g} "
                        f"(termination: {mp.termination}); the posterior is not sampled from an "
                        "infeasible point. Loosen the priors or check the data.")
+    t = time.perf_counter()
+    density, integrals["sampler_bound"] = sampler_density(
+        obj, mp.u, None if calib is None else calib.sampler_offset, obj.options.sampler_angles)
+    timings["sampler_bound_s"] = time.perf_counter() - t
     smp = sample_posterior(density, mp.u, seed=seed, progress=progress, backend_path=backend_path,
                            **dict(sampler or {}))
     timings["sample_s"] = smp.seconds

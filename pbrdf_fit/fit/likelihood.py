@@ -43,6 +43,7 @@ from ..errors import FitError
 from ..hemisphere.dhr import first_row_fixed, hemispherical_reflectance
 from ..hemisphere.emissivity import polarized_bound
 from .data import FitData
+from .sampler_bound import SAMPLER_ANGLES
 
 __all__ = ["LikelihoodOptions", "Objective", "MarginCalibration", "SamplerDensity", "data_arrays",
            "bound_slots", "BOUND_SLOT_BUCKET"]
@@ -71,6 +72,8 @@ class LikelihoodOptions:
     sampler_order: int = 8     # cheaper prior boundary for emcee: error up to ~7e-3 (measured),
                                # corrected by its error at the MAP (calibrate_margin)
     margin: float = 1e-3
+    sampler_angles: str = "active"  # the sampler's bound: angles the posterior reaches, or "all"
+    sampler_sigmas: float = 8.0     # an angle is reached within this many Laplace σ of its limit
     continuum: bool = True     # enforce the bound on the continuum: exchange loop (fit/exchange.py)
     max_exchange_rounds: int = 6
     tempering: float = 1.0     # likelihood exponent β (0: the prior alone, e.g. to test a sampler)
@@ -92,6 +95,13 @@ class LikelihoodOptions:
             raise FitError(f"tempering = {self.tempering!r} must be in [0, 1]")
         if not (self.margin >= 0):
             raise FitError(f"margin = {self.margin!r} must be >= 0")
+        if self.sampler_angles not in SAMPLER_ANGLES:
+            raise FitError(f"likelihood option sampler_angles = {self.sampler_angles!r} is not "
+                           f"allowed; valid: {SAMPLER_ANGLES}")
+        if isinstance(self.sampler_sigmas, bool) or not isinstance(self.sampler_sigmas, (int, float)) \
+                or not self.sampler_sigmas > 0 or not math.isfinite(self.sampler_sigmas):
+            raise FitError(f"likelihood option sampler_sigmas = {self.sampler_sigmas!r} must be a "
+                           "finite number > 0")
         if not isinstance(self.continuum, bool):
             raise FitError(f"likelihood option continuum = {self.continuum!r}; allowed: true or false")
         if isinstance(self.max_exchange_rounds, bool) or not isinstance(self.max_exchange_rounds, int) \
@@ -113,12 +123,12 @@ def _logdensity(r, log_sigma, opts):
 BOUND_SLOT_BUCKET = 4
 
 
-def bound_slots(theta_grid_deg) -> dict:
+def bound_slots(theta_grid_deg, bucket=BOUND_SLOT_BUCKET) -> dict:
     """The bound's angles as data: ``{"theta": (m,) radians, "active": (m,) 1/0}``, ``m`` the
-    number of angles rounded up to a multiple of :data:`BOUND_SLOT_BUCKET` (padding repeats
-    the last angle and is inactive)."""
+    number of angles rounded up to a multiple of ``bucket`` (padding repeats the last angle and
+    is inactive)."""
     t = np.asarray(theta_grid_deg, dtype=np.float64)
-    m = -(-t.size // BOUND_SLOT_BUCKET) * BOUND_SLOT_BUCKET
+    m = -(-t.size // bucket) * bucket
     theta = np.concatenate([t, np.full(m - t.size, t[-1])])
     return {"theta": jnp.asarray(np.deg2rad(theta)),
             "active": jnp.asarray((np.arange(m) < t.size).astype(np.float64))}
@@ -350,16 +360,17 @@ class Objective:
         self.j_batch = jax.jit(jax.vmap(self._sampler_logprob, in_axes=(0, None, None, None)))
 
     # ------------------------------------------------------------------ numpy API
-    def with_theta_grid(self, theta_grid_deg) -> Objective:
+    def with_theta_grid(self, theta_grid_deg, bucket=BOUND_SLOT_BUCKET) -> Objective:
         """The same problem with the bound enforced at ``theta_grid_deg`` (sorted, deduplicated).
 
-        The angles are data (:attr:`bound_slots`, padded to a multiple of
-        :data:`BOUND_SLOT_BUCKET`): within one bucket nothing recompiles; only a grid that needs
-        more slots rebuilds the constraint functions (never the log posterior)."""
+        The angles are data (:attr:`bound_slots`, padded to a multiple of ``bucket``): within
+        one bucket nothing recompiles; only a grid that needs more slots rebuilds the constraint
+        functions (never the log posterior). ``bucket=1`` pads nothing (a set fixed once, like
+        the sampler's: padding slots are computed, then masked)."""
         grid = tuple(float(t) for t in sorted(set(np.round(np.asarray(theta_grid_deg, float), 6))))
         new = copy.copy(self)
         new.options = replace(self.options, theta_grid_deg=grid)
-        new.bound_slots = bound_slots(grid)
+        new.bound_slots = bound_slots(grid, bucket)
         new.n_bound = len(self.data.wavelengths) * new.bound_slots["theta"].size if new.options.bound else 0
         new.compile_seconds = dict(self.compile_seconds)
         if new.bound_slots["theta"].size != self.bound_slots["theta"].size:
@@ -375,6 +386,7 @@ class Objective:
                            "Objective for differently shaped data")
         new = copy.copy(self)
         new.data, new.arrays = data, arrays
+        new.__dict__.pop("_per_wavelength", None)      # the per-wavelength problems hold the old data
         return new
 
     def logpost(self, u):

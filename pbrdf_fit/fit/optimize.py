@@ -31,6 +31,7 @@ import nlopt
 import numpy as np
 
 from ..errors import FitError
+from .separable import is_separable, separable_map
 
 __all__ = ["MapResult", "find_map", "start_coordinates", "RESULT_CODES"]
 
@@ -183,7 +184,7 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
 
 def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SLSQP",
              xtol_rel=1e-9, ftol_rel=1e-12, maxeval=3000, constraint_tol=1e-9, seed=0,
-             unconstrained_first=True, stall_nats=1e-3, stall_window=50,
+             unconstrained_first=True, stall_nats=1e-3, stall_window=50, separable=True,
              progress=False) -> MapResult:
     """Find the MAP of ``objective`` (a :class:`~pbrdf_fit.fit.likelihood.Objective`).
 
@@ -204,6 +205,10 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
     stall_nats, stall_window : float, int
         A local run stops once its best feasible log posterior gained less than ``stall_nats``
         over the last ``stall_window`` evaluations (module docstring); termination ``"stalled"``.
+    separable : bool
+        When no free parameter is shared across wavelengths, solve one problem per wavelength
+        (exact: :mod:`~pbrdf_fit.fit.separable`); the screen, the starts and the local runs are
+        then per wavelength and the result is assembled on the joint objective.
     """
     t0 = time.perf_counter()
     space = objective.space
@@ -224,6 +229,12 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
     if np.isnan(v0):
         raise FitError(f"the log posterior is NaN at the start {dict(zip(space.labels, space.natural(u_start).tolist()))}; "
                        "check the data (F00 > 0 for log residuals) and the parameter values")
+    if separable and is_separable(objective):
+        return separable_map(objective, u_start, find_map, n_starts=n_starts, n_screen=n_screen,
+                             algorithm=algorithm, xtol_rel=xtol_rel, ftol_rel=ftol_rel,
+                             maxeval=maxeval, constraint_tol=constraint_tol, seed=seed,
+                             unconstrained_first=unconstrained_first, stall_nats=stall_nats,
+                             stall_window=stall_window, progress=progress)
     starts = [u_start]
     if n_screen > 0 and n_starts > 1:
         U = space.sample_prior(rng, n_screen)

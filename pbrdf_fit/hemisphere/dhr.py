@@ -70,15 +70,33 @@ def _term_rules_adaptive(model, params, theta_i, rtol, atol):
     if not terms:
         return 0.0, 0.0, True
 
+    sets = [_distinct_sets(t, params, theta_i) for t in terms]
     for order in SUBSURFACE_ORDERS:
         cur, err = 0.0, 0.0
-        for t in terms:
-            v, e = term_rule_jit(t, params, theta_i, order)
+        for t, (p_t, index) in zip(terms, sets):
+            v, e = term_rule_jit(t, p_t, theta_i, order, index)
             cur, err = cur + v, err + e
         ok = bool(jnp.all(err <= rtol * jnp.abs(cur[..., :1]) + atol))
         if ok:
             break
     return cur, err, ok
+
+
+def _distinct_sets(term, params, theta_i):
+    """(the term's distinct parameter sets, each point's set) of a flat batch: a batch of one
+    material at many angles holds one set, which the term rule's parameter-only constants need
+    once (``index`` None when every parameter is a scalar). The sets are padded (last one
+    repeated) to a :func:`bucket_size`, so the compiled shapes stay few."""
+    names = [s.name for s in term.params]
+    if all(jnp.ndim(params[k]) == 0 for k in names):
+        return params, None
+    shape = jnp.shape(theta_i)
+    cols = np.stack([np.broadcast_to(np.asarray(params[k], dtype=np.float64), shape).ravel()
+                     for k in names], -1)
+    uniq, index = np.unique(cols, axis=0, return_inverse=True)
+    uniq = np.concatenate([uniq, np.repeat(uniq[-1:], bucket_size(len(uniq)) - len(uniq), 0)])
+    sets = {**params, **{k: jnp.asarray(uniq[:, j]) for j, k in enumerate(names)}}
+    return sets, jnp.asarray(np.reshape(index, shape))
 
 
 def first_row_fixed(model, params, theta_i, rule="half_vector", order=64):

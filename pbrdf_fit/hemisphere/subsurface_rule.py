@@ -40,19 +40,26 @@ SUBSURFACE_ORDERS = (32, 64)  # ladder of the adaptive driver (each step also ev
 FIXED_ORDER = 32
 
 
-def subsurface_first_row(term, p, theta_i, order=FIXED_ORDER):
+def subsurface_first_row(term, p, theta_i, order=FIXED_ORDER, index=None):
     """r_j (..., 4) of the ``subsurface_hg`` term at one static order (pure; jittable).
 
     The model's constants (M̄, m_T, Ā, α_T, q_T at their fixed node count) stay as defined; the
     integrals over outgoing directions (E at μi', m_T and q_T of the outgoing side) use ``order``.
+    With ``index`` (int, the shape of ``theta_i``), ``p`` holds distinct parameter sets and point
+    j uses set ``index[j]``: the parameter-only constants (an H-function and ~130 escape
+    integrals per set) are computed once per set, not once per point (measured on NIST PTFE's
+    MAP, 128 points of one set: 3.0 s per call against 0.07 s).
     """
     n, om, g = p["n_b"], p["omega_b"], p["g_hg"]
+    consts = internal_kernel_parts(n, om, g, term.order, n_cone=order)
+    if index is not None:
+        n, om, g = (v[index] for v in (n, om, g))
+        consts = tuple(c[index] for c in consts)
+    Mbar, m_T, Abar, a_T, q_T, m_out, q_out = consts
     ti = jnp.asarray(theta_i)
     ci, si = jnp.maximum(jnp.cos(ti), 0.0), jnp.sin(ti)
     mi = sqrt0(1.0 - si * si / (n * n))
     t0, t1 = transmittances(n, ci, mi)
-    Mbar, m_T, Abar, a_T, q_T, m_out, q_out = internal_kernel_parts(n, om, g, term.order,
-                                                                    n_cone=order)
     M, q = first_pass(n, om, g, mi, term.order, Mbar, m_T)
     X = om * escape_integral(mi, g, order, n=n) + ratio0(M * m_out, math.pi * Mbar) + \
         ratio0(q * q_out, q_T) * loop_escape(Abar, a_T)
@@ -64,9 +71,9 @@ TERM_RULES = {"subsurface_hg": subsurface_first_row}
 
 
 @partial(jax.jit, static_argnums=(0, 3))
-def term_rule_jit(term, params, theta_i, order):
+def term_rule_jit(term, params, theta_i, order, index=None):
     """(r at ``order``, |r(order) − r(order // 2)|) of ``term``'s :data:`TERM_RULES` entry, one
-    compilation per (term, order, shape)."""
+    compilation per (term, order, shape); ``index`` as for :func:`subsurface_first_row`."""
     f = TERM_RULES[term.name]
-    hi = f(term, params, theta_i, order)
-    return hi, jnp.abs(hi - f(term, params, theta_i, order // 2))
+    hi = f(term, params, theta_i, order, index)
+    return hi, jnp.abs(hi - f(term, params, theta_i, order // 2, index))

@@ -1,0 +1,110 @@
+"""The sampler's boundary at the angles the posterior can reach (issue #20: a cheaper density).
+
+The optimizer enforces the bound r_0 + |r⃗| ≤ 1 at every angle of the final constraint set (the
+defaults plus what the exchange loop added). Most of those angles are far from their limit at the
+MAP: on NIST PTFE at 0.532 µm the bound is 0.14–0.98 at 0°, 40°, 84°, 88° and 89.9°, and 0.999 at
+70°. A posterior draw can reach an angle's limit only if the bound moves by its distance to the
+limit, so the sampler evaluates the bound only where that distance is within ``sigmas`` standard
+deviations of the bound under the Laplace approximation of the posterior at the MAP:
+
+    σ_g(λ, θ)² = J Σ Jᵀ,   Σ = (−∇² log p)⁻¹,   J = ∂g/∂u at the MAP,
+
+(the Hessian by central differences of the compiled gradient, 2·ndim evaluations; coordinates
+pinned on a prior bound are truncated there, see :func:`laplace_bound_sigma`). An angle is
+kept when, at some wavelength, g > −``sigmas`` · σ_g; the angle closest to its limit in those
+units is always kept. When the Hessian is not negative definite (a flat or multimodal posterior)
+every angle is kept. A truncated posterior (parameters on a prior bound) is narrower than its
+Laplace approximation, so σ_g errs on the safe side. Whatever the sampler's boundary, the accurate
+T2/T3 on posterior draws remain the verdict (``FitResult.draw_checks``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["SAMPLER_ANGLES", "laplace_bound_sigma", "sampler_density"]
+
+#: ``likelihood.sampler_angles``: which bound angles the sampler evaluates
+SAMPLER_ANGLES = ("active", "all")
+
+
+def laplace_bound_sigma(obj, u, rel_step=1e-5):
+    """(g, σ_g) per bound row of ``obj`` at ``u`` (σ_g None when the interior Hessian of the log
+    posterior is not negative definite there).
+
+    Coordinates strictly inside their box get the Laplace covariance (−H_II)⁻¹. A coordinate on
+    its box bound (a MAP pinned by its prior) is truncated there: its spread is 1/|∂ log p/∂u|
+    when the gradient pushes into the bound, 1/sqrt(−H_ii) when it is curved, and the whole box
+    width when neither (flat or rising away from the bound: no local information)."""
+    u = np.asarray(u, dtype=np.float64)
+    nb, d = obj.n_bound, u.size
+    box = np.array([e.bounds_u() for e in obj.space.entries], dtype=np.float64)
+    width = box[:, 1] - box[:, 0]
+    tol = 1e-9 * np.maximum(np.abs(box), 1.0)
+    at_lo, at_hi = u <= box[:, 0] + tol[:, 0], u >= box[:, 1] - tol[:, 1]
+    # central differences of the compiled gradient and constraint values (forward passes only: the
+    # constraint Jacobian's own compilation cost ~100 s on the main job); one-sided into the box
+    # for a coordinate on its bound (outside it the prior's gradient is not the one inside)
+    g = obj.constraint_values(u)[:nb]
+    grad = obj.logpost(u)[1]
+    hess, jac = np.empty((d, d)), np.empty((nb, d))
+    for i in range(d):
+        h = rel_step * max(abs(u[i]), 1.0)
+        e = np.zeros(d)
+        e[i] = h
+        up, down = (u + e, u) if at_lo[i] else (u, u - e) if at_hi[i] else (u + e, u - e)
+        span = (up[i] - down[i])
+        hess[i] = (obj.logpost(up)[1] - obj.logpost(down)[1]) / span
+        jac[:, i] = (obj.constraint_values(up)[:nb] - obj.constraint_values(down)[:nb]) / span
+    hess = 0.5 * (hess + hess.T)
+    pinned = at_lo | at_hi
+    inside = ~pinned
+    var = np.zeros(nb)
+    if inside.any():
+        try:
+            chol = np.linalg.cholesky(-hess[np.ix_(inside, inside)])
+        except np.linalg.LinAlgError:
+            return g, None
+        w = np.linalg.solve(chol, jac[:, inside].T)      # J Σ Jᵀ = ‖L⁻¹ Jᵀ‖² per row
+        var += np.sum(w * w, axis=0)
+    for i in np.flatnonzero(pinned):
+        push = -grad[i] if at_lo[i] else grad[i]         # > 0: the posterior leans on the bound
+        curv = -hess[i, i]
+        scale = min(1.0 / push if push > 0 else np.inf, 1.0 / np.sqrt(curv) if curv > 0 else np.inf)
+        scale = min(scale, width[i]) if np.isfinite(width[i]) else scale
+        if not np.isfinite(scale):
+            return g, None
+        var += (jac[:, i] * scale) ** 2
+    return g, np.sqrt(var)
+
+
+def sampler_density(obj, u, offset=None, mode="active", sigmas=None):
+    """(the sampler's density, its record) for the MAP ``u`` of ``obj``; ``offset`` is the
+    sampler-order bound's error per bound row of ``obj`` (:meth:`Objective.calibrate_margin`),
+    ``mode`` one of :data:`SAMPLER_ANGLES`, ``sigmas`` the reach (default: the option
+    ``sampler_sigmas``)."""
+    grid = np.asarray(obj.options.theta_grid_deg, dtype=np.float64)
+    record = {"mode": mode, "theta_deg": grid.tolist(), "dropped_deg": []}
+    if mode == "all" or not obj.options.bound or not obj.n_bound:
+        return obj.sampler_density(offset), record
+    sigmas = float(obj.options.sampler_sigmas if sigmas is None else sigmas)
+    nl, m = len(obj.data.wavelengths), obj.bound_slots["theta"].size
+    g, sigma = laplace_bound_sigma(obj, u)
+    if sigma is None:
+        record.update(mode="all", reason="the log posterior's Hessian at the MAP is not negative "
+                      "definite (or a pinned coordinate has no scale): every angle is kept")
+        return obj.sampler_density(offset), record
+    g, sigma = g.reshape(nl, m)[:, :grid.size], sigma.reshape(nl, m)[:, :grid.size]
+    distance = -g / np.maximum(sigma, 1e-300)            # σ units to the limit (≤ 0: on it)
+    keep = np.any(distance < sigmas, axis=0)
+    keep[np.argmin(np.min(distance, axis=0))] = True
+    kept = grid[keep]
+    record.update(theta_deg=kept.tolist(), dropped_deg=grid[~keep].tolist(), sigmas=sigmas,
+                  min_distance_sigmas_dropped=(float(np.min(distance[:, ~keep]))
+                                               if np.any(~keep) else None))
+    if keep.all():
+        return obj.sampler_density(offset), record
+    sub = obj.with_theta_grid(kept, bucket=1)
+    if offset is not None:
+        offset = np.asarray(offset, float).reshape(nl, m)[:, :grid.size][:, keep].ravel()
+    return sub.sampler_density(offset), record

@@ -1,0 +1,120 @@
+"""The sampler's boundary at the angles the posterior can reach (pbrdf_fit.fit.sampler_bound)."""
+
+import types
+
+import jax
+import numpy as np
+import pytest
+
+import pbrdf_fit as pf
+from pbrdf_fit.errors import FitError
+from pbrdf_fit.fit import sampler_bound
+from pbrdf_fit.fit.data import fit_data
+from pbrdf_fit.fit.likelihood import LikelihoodOptions, Objective
+from pbrdf_fit.fit.optimize import find_map
+from pbrdf_fit.fit.parameters import ParameterSpace
+from fit_cases import synthetic_table
+
+# a glossy GGX coat over a white Lambertian base: r0 + |r⃗| rises from ~0.83 at normal incidence
+# to its limit at grazing, where the constraint is active at the MAP; the small angles are far
+MODEL = pf.model("ggx_smith", bulk=("lambertian",))
+TRUTH = dict(n=1.5, k=0.05, alpha=0.3, rho_L=0.8)
+PRIORS = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.2},
+              k={"prior": "uniform", "lower": 0.0, "upper": 0.3},
+              alpha={"prior": "log_uniform", "lower": 0.02, "upper": 1.0},
+              rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
+
+
+def _fit(priors):
+    table = synthetic_table(MODEL, TRUTH, 0.6328, np.random.default_rng(5), rel=0.02,
+                            elements=("m01", "m22", "m23"))
+    data = fit_data(table)
+    obj = Objective(MODEL, ParameterSpace(MODEL, data.wavelengths, priors), data,
+                    LikelihoodOptions(dhr="none", order=8, sampler_order=4))
+    mp = find_map(obj, n_starts=1, seed=0)
+    assert mp.feasible
+    return obj, mp.u
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    return _fit(PRIORS)
+
+
+def _dense(obj, u):
+    hess = np.asarray(jax.hessian(obj.logpost_fn)(u, obj.arrays))
+    jac = np.asarray(jax.jacfwd(obj.constraints_fn)(u, obj.arrays, obj.bound_slots))[:obj.n_bound]
+    return hess, jac
+
+
+def test_laplace_sigma_of_the_bound_matches_the_dense_computation(fitted):
+    """σ_g² = J (−H)⁻¹ Jᵀ with H from jax.hessian and J from jax.jacfwd (the module: central
+    differences of the compiled gradient and a Cholesky solve)."""
+    obj, u = fitted
+    g, sigma = sampler_bound.laplace_bound_sigma(obj, u)
+    hess, jac = _dense(obj, u)
+    assert np.all(np.linalg.eigvalsh(hess) < 0)                     # an interior maximum
+    dense = np.sqrt(np.diag(jac @ np.linalg.inv(-hess) @ jac.T))
+    np.testing.assert_allclose(sigma, dense, rtol=1e-4, atol=1e-12)
+    np.testing.assert_allclose(g, obj.constraint_values(u)[:obj.n_bound], rtol=1e-12, atol=1e-14)
+
+
+def test_a_coordinate_pinned_on_its_prior_bound_spreads_by_its_gradient():
+    """ρ_L's prior ends below the truth: the MAP sits on it, the gradient pushing outwards. Its
+    truncated spread is 1/|∂ log p/∂ρ_L|; the other coordinates keep their Laplace covariance."""
+    obj, u = _fit({**PRIORS, "rho_L": {"prior": "uniform", "lower": 0.0, "upper": 0.45}})
+    i = [e.param for e in obj.space.entries].index("rho_L")
+    assert u[i] == 0.45
+    grad = obj.logpost(u)[1]
+    assert grad[i] > 1e3                                             # leaning on the bound
+    g, sigma = sampler_bound.laplace_bound_sigma(obj, u)
+    hess, jac = _dense(obj, u)
+    rest = np.arange(u.size) != i
+    inner = np.diag(jac[:, rest] @ np.linalg.inv(-hess[np.ix_(rest, rest)]) @ jac[:, rest].T)
+    np.testing.assert_allclose(sigma ** 2, inner + (jac[:, i] / grad[i]) ** 2, rtol=1e-4)
+
+
+def test_the_sampler_drops_only_angles_out_of_reach_and_keeps_the_same_density(fitted):
+    obj, u = fitted
+    grid = np.asarray(obj.options.theta_grid_deg)
+    g, sigma = sampler_bound.laplace_bound_sigma(obj, u)
+    distance = (-g / sigma)[:grid.size]
+    density, rec = sampler_bound.sampler_density(obj, u)
+    reach = obj.options.sampler_sigmas
+    expect = (distance < reach)
+    expect[np.argmin(distance)] = True
+    assert rec["mode"] == "active" and rec["theta_deg"] == grid[expect].tolist()
+    assert rec["dropped_deg"] == grid[~expect].tolist() and rec["dropped_deg"]       # some dropped
+    assert rec["min_distance_sigmas_dropped"] >= reach
+    assert density.objective.bound_slots["theta"].size == expect.sum()               # no padding
+    # inside the reached region the densities agree: same likelihood, same prior
+    U = u[None, :] + 1e-4 * np.random.default_rng(0).standard_normal((6, u.size))
+    full, _ = obj.sampler_density().batch_logprob(U)
+    cheap, _ = density.batch_logprob(U)
+    assert np.all(np.isfinite(full))
+    np.testing.assert_allclose(cheap, full, rtol=1e-12)
+    everything, rec_all = sampler_bound.sampler_density(obj, u, mode="all")
+    assert everything.objective is obj and rec_all["dropped_deg"] == []
+    # the sampler-order correction follows its angles
+    off = np.arange(obj.n_bound, dtype=float)
+    sub, _ = sampler_bound.sampler_density(obj, u, off)
+    slots = obj.bound_slots["theta"].size
+    np.testing.assert_array_equal(sub.bound_offset, off.reshape(-1, slots)[:, :grid.size][:, expect].ravel())
+
+
+def test_a_posterior_without_curvature_keeps_every_angle(fitted, monkeypatch):
+    obj, u = fitted
+    saddle = types.SimpleNamespace(constraint_values=obj.constraint_values, n_bound=obj.n_bound,
+                                   space=obj.space,
+                                   logpost=lambda v: (0.0, np.concatenate([[v[0]], -v[1:]])))
+    assert sampler_bound.laplace_bound_sigma(saddle, u)[1] is None
+    monkeypatch.setattr(sampler_bound, "laplace_bound_sigma", lambda o, v: (None, None))
+    density, rec = sampler_bound.sampler_density(obj, u)
+    assert density.objective is obj and rec["mode"] == "all" and "not negative definite" in rec["reason"]
+
+
+@pytest.mark.parametrize("bad", [{"sampler_angles": "some"}, {"sampler_sigmas": 0.0},
+                                 {"sampler_sigmas": float("inf")}, {"sampler_sigmas": True}])
+def test_bad_sampler_bound_options_are_refused(bad):
+    with pytest.raises(FitError, match=next(iter(bad))):
+        LikelihoodOptions(**bad)
