@@ -32,7 +32,10 @@ def is_separable(obj) -> bool:
 
 def _rows(data: FitData, j) -> FitData:
     r = data.rows_at(j)
-    pick = (lambda a: None if a is None else np.asarray(a)[j:j + 1])
+
+    def pick(a):
+        return None if a is None else np.asarray(a)[j:j + 1]
+
     return FitData(data.wavelengths[j:j + 1], np.zeros(r.size, dtype=np.int64), data.theta_i[r],
                    data.theta_r[r], data.phi[r], data.f00[r], data.f00_sigma[r], data.elements,
                    data.m[r], data.m_sigma[r], data.m_mask[r], pick(data.dhr), pick(data.dhr_sigma),
