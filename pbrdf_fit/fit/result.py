@@ -72,7 +72,8 @@ class FitResult:
         The same tests on posterior draws: ``n``, ``pass_fraction`` and ``per_test`` fractions.
     timings : dict
         Seconds per step (``prepare_s``, ``compile_s``, ``map_s``, ``suitability_map_s``,
-        ``sample_s``, ``suitability_draws_s``).
+        ``sampler_bound_s`` (the Laplace step of :mod:`~pbrdf_fit.fit.sampler_bound`), ``sample_s``,
+        ``suitability_draws_s``).
     idata : arviz.InferenceData or None
         Posterior, log likelihood, posterior predictive, observed data and sample stats.
     """
