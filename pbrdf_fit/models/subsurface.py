@@ -270,26 +270,28 @@ def _fraction(m, Mbar):
 def internal_kernel_parts(n, omega, g, order=ALBEDO_ORDER, n_cone=None):
     """Parameter-only constants (M̄, m_T, Ā, α_T, q_T) of the module docstring, ``_H_NODES`` nodes
     each (part of the model's definition). With ``n_cone``, also (m_T, q_T) at ``n_cone`` cone
-    nodes, q from the model's m_T (used by the hemispherical rule)."""
+    nodes, q from the model's m_T (used by the hemispherical rule). The extra cone nodes are a
+    separate call on top of the model's own: inside one jitted density (likelihood + bound) the
+    model's part is then the same computation twice, which XLA computes once."""
     x, w = _gl01(_H_NODES)
     n_, om, gg = (jnp.asarray(v)[..., None] for v in (n, omega, g))
     mu_t, w_t = _cone_nodes(n_, _H_NODES)
-    parts = [jnp.broadcast_to(jnp.asarray(x), jnp.shape(mu_t)), mu_t]
-    if n_cone is not None:
-        mu_o, w_o = _cone_nodes(n_, n_cone)
-        parts.append(mu_o)
-    a, E, M, A = albedos(n_, om, gg, jnp.concatenate(parts, -1), order)
+    a, E, M, A = albedos(n_, om, gg, jnp.concatenate([jnp.broadcast_to(jnp.asarray(x), jnp.shape(mu_t)),
+                                                      mu_t], -1), order)
     k = _H_NODES
     mu = jnp.asarray(x)
     Mbar = 2.0 * jnp.sum(M[..., :k] * mu * w, axis=-1)
     Abar = 2.0 * jnp.sum(A[..., :k] * mu * w, axis=-1)
-    m_T = jnp.sum(M[..., k:2 * k] * w_t, axis=-1)
-    a_T = jnp.sum(A[..., k:2 * k] * w_t, axis=-1)
-    q = jnp.maximum(A - (om * E + M * _fraction(m_T, Mbar)[..., None]), 0.0)
-    q_T = jnp.sum(q[..., k:2 * k] * w_t, axis=-1)
+    m_T = jnp.sum(M[..., k:] * w_t, axis=-1)
+    a_T = jnp.sum(A[..., k:] * w_t, axis=-1)
+    frac = _fraction(m_T, Mbar)[..., None]
+    q_T = jnp.sum(jnp.maximum(A[..., k:] - (om * E[..., k:] + M[..., k:] * frac), 0.0) * w_t, axis=-1)
     out = (Mbar, m_T, Abar, a_T, q_T)
     if n_cone is not None:
-        out += (jnp.sum(M[..., 2 * k:] * w_o, axis=-1), jnp.sum(q[..., 2 * k:] * w_o, axis=-1))
+        mu_o, w_o = _cone_nodes(n_, n_cone)
+        a2, E2, M2, A2 = albedos(n_, om, gg, mu_o, order)
+        q2 = jnp.maximum(A2 - (om * E2 + M2 * frac), 0.0)
+        out += (jnp.sum(M2 * w_o, axis=-1), jnp.sum(q2 * w_o, axis=-1))
     return out
 
 
