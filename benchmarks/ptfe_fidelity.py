@@ -245,22 +245,39 @@ def _markdown(doc):
         lines += ["", "Posterior (`--posterior`; target: accurate T2 and T3 pass on ≥ 99% of draws; "
                   "convergence rule R-hat < 1.01 and bulk ESS ≥ 400):", "",
                   "| model | λ (µm) | moves | steps × walkers | stopped by | converged | max R-hat | "
-                  "min bulk ESS | draws checked | T2 pass | T3 pass | all pass | sampling s | checks s |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "min bulk ESS | draws checked | T2 pass | T3 pass | all pass | 95% lower bound | "
+                  "sampling s | checks s |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for c in post:
             q = c["posterior"]
-            pt = q["draw_per_test"]
+            # the per-test keys are the tests' full names ("T2 interpolated DHR")
+            pt = {k.split()[0]: v for k, v in q["draw_per_test"].items()}
+            n, k = q["draws_checked"], round(q["draw_pass_fraction"] * q["draws_checked"])
             lines.append(f"| {c['model']} | {c['wavelength_um']:g} | {q['sampler']['moves']} | "
                          f"{q['steps']} × {q['walkers']} | {q['stopped_by']} | "
                          f"{'yes' if q['converged'] else '**no**'} | {q['max_r_hat']:.3g} | "
                          f"{q['min_ess_bulk']:.0f} | {q['draws_checked']} | {pt.get('T2', float('nan')):.1%} | "
                          f"{pt.get('T3', float('nan')):.1%} | {q['draw_pass_fraction']:.1%} | "
+                         f"{_pass_lower_bound(k, n):.1%} | "
                          f"{q['sample_s']:.0f} | {q['draw_checks_s'] or 0:.0f} |")
+        if any(not c["posterior"]["converged"] for c in post):
+            lines += ["", "A chain marked **no** stopped on its budget before the convergence rule: "
+                      "its draws were checked all the same, but they are draws of an unconverged "
+                      "chain (the posterior's tails may be under-visited), so the pass fraction is "
+                      "theirs, not yet the posterior's. The 95% lower bound is the one-sided "
+                      "Clopper–Pearson bound on the pass probability from the draws checked."]
     lines += _index_section(doc)
     lines += ["", "NIST's Zernike expansion at 0.532 µm (from `../shared/data/README.md`, scored "
               "through pySCATMECH there): rms log F00 0.015 on the random set, normalized elements "
               "0.033.", ""]
     return "\n".join(lines)
+
+
+def _pass_lower_bound(k, n, level=0.95):
+    """One-sided Clopper–Pearson lower bound on a pass probability from k passes in n draws."""
+    from scipy.stats import beta
+
+    return 0.0 if k == 0 else float(beta.ppf(1.0 - level, k, n - k + 1))
 
 
 def _merge(doc, name, wl, update):
