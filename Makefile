@@ -41,6 +41,7 @@ bench: $(TSTAMP)
 	$(BIN)/python benchmarks/loaders.py
 	$(BIN)/python benchmarks/scene.py
 	$(BIN)/python benchmarks/scene_accuracy.py
+	$(BIN)/python benchmarks/sampler_bound.py
 	$(BIN)/python benchmarks/calibration.py
 	$(BIN)/python benchmarks/decisions.py
 	$(BIN)/python benchmarks/stability_sweep.py
