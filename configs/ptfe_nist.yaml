@@ -10,8 +10,10 @@
 # reports/fidelity.md (benchmarks/ptfe_fidelity.py).
 #
 # The Spectralon sphere spectrum (the maker's 8°/hemispherical calibration; sintered PTFE, the same
-# material family but not the same sample) is the T1 reference and gives the spectral gains; it is
-# not fitted (dhr: none), so T1 reports the real disagreement between the two samples.
+# material family but not the same sample) gives the spectral gains and the recommender's sphere
+# check (measured: approach I, sphere χ²/n 21.1, max |Δ| 0.025 at 0.853 µm). It is not fitted
+# (dhr: none); with dhr: none the run does not compute T1 either (a known gap: the run's T1 comes
+# from the fit's own DHR data).
 # T0: PTFE's literature index, n 1.30–1.38 (visible to near IR), k ≤ 1e-3, for the surface n, k.
 # MAP-only profile; sampler: {...} adds the posterior (several minutes per wavelength).
 #
