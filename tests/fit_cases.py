@@ -29,3 +29,27 @@ def synthetic_table(model, params, wavelength, rng, geo=None, rel=0.03, m_sigma=
     t["source_line"] = np.arange(len(t)) + 1
     t["source_file"] = "synthetic"
     return t
+
+
+# DESIGN §7's glossy paint: the fit tests' reference case
+PAINT = ("priest_germer", dict(bulk=("lambertian",)))
+PAINT_TRUTH = dict(n=1.52, k=0.01, sigma=0.15, rho_L=0.6)
+PAINT_PRIORS = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.2},
+                    k={"prior": "uniform", "lower": 0.0, "upper": 0.3},
+                    sigma={"prior": "log_uniform", "lower": 0.02, "upper": 1.0, "shared": True},
+                    rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
+
+
+def two_wavelength_paint(options, dhr=(0.55, 0.7), priors=PAINT_PRIORS):
+    """The synthetic paint at two wavelengths (roughness shared under PAINT_PRIORS), with a lab
+    DHR at each: an :class:`~pbrdf_fit.fit.Objective` with ``options`` (LikelihoodOptions keys)."""
+    from pbrdf_fit.fit import LikelihoodOptions, Objective, ParameterSpace, fit_data
+
+    rng = np.random.default_rng(11)
+    model = pf.model(PAINT[0], **PAINT[1])
+    table = pd.concat([synthetic_table(model, PAINT_TRUTH, wl, rng) for wl in (0.5, 0.6328)])
+    data = fit_data(table)
+    data = type(data)(**{**data.__dict__, "dhr": np.asarray(dhr), "dhr_sigma": np.array([0.02, 0.02]),
+                         "dhr_theta_i": float(np.deg2rad(8.0))})
+    space = ParameterSpace(model, data.wavelengths, priors)
+    return Objective(model, space, data, LikelihoodOptions(**options))

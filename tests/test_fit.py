@@ -18,15 +18,9 @@ from pbrdf_fit.fit.sample import ChainFile
 from pbrdf_fit.fit import (FitResult, LikelihoodOptions, Objective, ParameterSpace, fit, fit_data, prepare,
                            find_map, sample_posterior)
 
-from fit_cases import synthetic_table
+from fit_cases import PAINT, PAINT_PRIORS, PAINT_TRUTH, synthetic_table, two_wavelength_paint
 
 FAST = dict(bound=False, dhr="none")  # no hemispherical integrals: the statistics tests stay fast
-PAINT = ("priest_germer", dict(bulk=("lambertian",)))
-PAINT_TRUTH = dict(n=1.52, k=0.01, sigma=0.15, rho_L=0.6)
-PAINT_PRIORS = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.2},
-                    k={"prior": "uniform", "lower": 0.0, "upper": 0.3},
-                    sigma={"prior": "log_uniform", "lower": 0.02, "upper": 1.0, "shared": True},
-                    rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
 METAL = ("ggx_smith", {})
 METAL_TRUTH = dict(n=1.45, k=7.5, alpha=0.12)
 METAL_PRIORS = dict(n={"prior": "uniform", "lower": 0.1, "upper": 5.0},
@@ -233,26 +227,12 @@ def test_infeasible_dhr_constraint_is_reported_before_the_optimizer():
     assert time.perf_counter() - t < 120
 
 
-def _two_wavelength_objective(options, dhr=(0.55, 0.7)):
-    """The synthetic paint at two wavelengths (roughness shared), with a lab DHR at each."""
-    rng = np.random.default_rng(11)
-    model = pf.model(PAINT[0], **PAINT[1])
-    import pandas as pd
-
-    table = pd.concat([synthetic_table(model, PAINT_TRUTH, wl, rng) for wl in (0.5, 0.6328)])
-    data = fit_data(table)
-    data = type(data)(**{**data.__dict__, "dhr": np.asarray(dhr), "dhr_sigma": np.array([0.02, 0.02]),
-                         "dhr_theta_i": float(np.deg2rad(8.0))})
-    space = ParameterSpace(model, data.wavelengths, PAINT_PRIORS)
-    return Objective(model, space, data, LikelihoodOptions(**options))
-
-
 def test_coloured_constraint_jacobian_equals_the_dense_one():
     """One forward pass per parameter (not per coordinate) recovers the whole Jacobian: the
     coordinates of one parameter at different wavelengths never share a constraint row."""
     import jax
 
-    obj = _two_wavelength_objective(dict(bound=True, dhr="constraint", order=8, sampler_order=4))
+    obj = two_wavelength_paint(dict(bound=True, dhr="constraint", order=8, sampler_order=4))
     assert obj.space.ndim == 7 and obj._seeds.shape[0] == 4          # n, k, ρ_L per λ; σ shared
     u = obj.space.to_u([1.5, 1.6, 0.01, 0.05, 0.2, 0.5, 0.7])
     dense = np.asarray(jax.jacfwd(obj.constraints_fn)(u, obj.arrays, obj.bound_slots))
@@ -268,14 +248,14 @@ def test_map_skips_inactive_constraints_and_enforces_active_ones():
     optimum SLSQP with the constraints finds). A lab DHR the data disagree with makes the DHR
     constraint active: the result sits on it, feasible."""
     # (the Lambertian paint breaks r0 + |r⃗| ≤ 1 at grazing: the bound would be active)
-    obj = _two_wavelength_objective(dict(bound=False, dhr="constraint"), dhr=(0.62, 0.62))
+    obj = two_wavelength_paint(dict(bound=False, dhr="constraint"), dhr=(0.62, 0.62))
     quick = find_map(obj, n_starts=1)
     slow = find_map(obj, n_starts=1, unconstrained_first=False)
     assert quick.algorithm == "LD_LBFGS (constraints inactive)" and quick.feasible
     assert slow.algorithm.startswith("LD_SLSQP") and slow.feasible
     assert quick.logpost >= slow.logpost - 1e-6 * abs(slow.logpost)
     np.testing.assert_allclose(quick.natural(obj.space), slow.natural(obj.space), rtol=1e-3)
-    pinned = _two_wavelength_objective(dict(bound=False, dhr="constraint"), dhr=(0.45, 0.45))
+    pinned = two_wavelength_paint(dict(bound=False, dhr="constraint"), dhr=(0.45, 0.45))
     mp = find_map(pinned, n_starts=1)
     assert mp.algorithm.startswith("LD_LBFGS->LD_SLSQP") and mp.feasible
     assert mp.max_violation > -1e-6                                  # on the constraint
@@ -316,7 +296,7 @@ def test_stall_rule_counts_only_feasible_gains_above_its_threshold():
 def test_stalled_local_run_returns_its_best_feasible_point():
     """The stall stop goes through nlopt's forced stop: the run ends early, says so, and returns
     the best feasible point it evaluated (an active DHR constraint, SLSQP from the start)."""
-    pinned = _two_wavelength_objective(dict(bound=False, dhr="constraint"), dhr=(0.45, 0.45))
+    pinned = two_wavelength_paint(dict(bound=False, dhr="constraint"), dhr=(0.45, 0.45))
     full = find_map(pinned, n_starts=1, unconstrained_first=False)
     cut = find_map(pinned, n_starts=1, unconstrained_first=False, stall_nats=1e9, stall_window=3)
     assert "stalled" not in full.termination and "stalled" in cut.termination

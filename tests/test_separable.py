@@ -1,34 +1,19 @@
 """The MAP separated by wavelength (pbrdf_fit.fit.separable) equals the joint one."""
 
 import numpy as np
-import pandas as pd
 
-import pbrdf_fit as pf
-from pbrdf_fit.fit.data import fit_data
-from pbrdf_fit.fit.likelihood import LikelihoodOptions, Objective
 from pbrdf_fit.fit.optimize import find_map
-from pbrdf_fit.fit.parameters import ParameterSpace
 from pbrdf_fit.fit.separable import _joint_index, is_separable, wavelength_objective
-from fit_cases import synthetic_table
+from fit_cases import PAINT_PRIORS, two_wavelength_paint
 
-MODEL = pf.model("priest_germer", bulk=("lambertian",))
-TRUTH = dict(n=1.52, k=0.01, sigma=0.15, rho_L=0.6)
-PRIORS = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.2},
-              k={"prior": "uniform", "lower": 0.0, "upper": 0.3},
-              sigma={"prior": "log_uniform", "lower": 0.02, "upper": 1.0},
-              rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
+# the fit tests' two-wavelength paint, with σ free per wavelength (nothing shared)
+PRIORS = {**PAINT_PRIORS, "sigma": {k: v for k, v in PAINT_PRIORS["sigma"].items() if k != "shared"}}
 
 
 def _objective(priors, dhr=(0.45, 0.45)):
-    """The synthetic paint at two wavelengths with a lab DHR each that the data disagree with
-    (the DHR constraint is active at the MAP)."""
-    rng = np.random.default_rng(11)
-    table = pd.concat([synthetic_table(MODEL, TRUTH, wl, rng) for wl in (0.5, 0.6328)])
-    data = fit_data(table)
-    data = type(data)(**{**data.__dict__, "dhr": np.asarray(dhr), "dhr_sigma": np.array([0.02, 0.02]),
-                         "dhr_theta_i": float(np.deg2rad(8.0))})
-    return Objective(MODEL, ParameterSpace(MODEL, data.wavelengths, priors), data,
-                     LikelihoodOptions(bound=False, dhr="constraint"))
+    """A lab DHR at each wavelength that the data disagree with (the DHR constraint is active at
+    the MAP)."""
+    return two_wavelength_paint(dict(bound=False, dhr="constraint"), dhr=dhr, priors=priors)
 
 
 def test_only_unshared_problems_separate():

@@ -42,6 +42,7 @@ def laplace_bound_sigma(obj, u, rel_step=1e-5):
     width = box[:, 1] - box[:, 0]
     tol = 1e-9 * np.maximum(np.abs(box), 1.0)
     at_lo, at_hi = u <= box[:, 0] + tol[:, 0], u >= box[:, 1] - tol[:, 1]
+    pinned = at_lo | at_hi
     # central differences of the compiled gradient and constraint values (forward passes only: the
     # constraint Jacobian's own compilation cost ~100 s on the main job); one-sided into the box
     # for a coordinate on its bound (outside it the prior's gradient is not the one inside)
@@ -53,11 +54,12 @@ def laplace_bound_sigma(obj, u, rel_step=1e-5):
         e = np.zeros(d)
         e[i] = h
         up, down = (u + e, u) if at_lo[i] else (u, u - e) if at_hi[i] else (u + e, u - e)
-        span = (up[i] - down[i])
-        hess[i] = (obj.logpost(up)[1] - obj.logpost(down)[1]) / span
-        jac[:, i] = (obj.constraint_values(up)[:nb] - obj.constraint_values(down)[:nb]) / span
+        (g_up, c_up), (g_dn, c_dn) = ((grad, g) if v is u else   # the MAP's values: computed once
+                                      (obj.logpost(v)[1], obj.constraint_values(v)[:nb]) for v in (up, down))
+        span = up[i] - down[i]
+        hess[i] = (g_up - g_dn) / span
+        jac[:, i] = (c_up - c_dn) / span
     hess = 0.5 * (hess + hess.T)
-    pinned = at_lo | at_hi
     inside = ~pinned
     var = np.zeros(nb)
     if inside.any():
@@ -78,16 +80,15 @@ def laplace_bound_sigma(obj, u, rel_step=1e-5):
     return g, np.sqrt(var)
 
 
-def sampler_density(obj, u, offset=None, mode="active", sigmas=None):
+def sampler_density(obj, u, offset=None, mode="active"):
     """(the sampler's density, its record) for the MAP ``u`` of ``obj``; ``offset`` is the
     sampler-order bound's error per bound row of ``obj`` (:meth:`Objective.calibrate_margin`),
-    ``mode`` one of :data:`SAMPLER_ANGLES`, ``sigmas`` the reach (default: the option
-    ``sampler_sigmas``)."""
+    ``mode`` one of :data:`SAMPLER_ANGLES`; the reach is the option ``sampler_sigmas``."""
     grid = np.asarray(obj.options.theta_grid_deg, dtype=np.float64)
     record = {"mode": mode, "theta_deg": grid.tolist(), "dropped_deg": []}
     if mode == "all" or not obj.options.bound or not obj.n_bound:
         return obj.sampler_density(offset), record
-    sigmas = float(obj.options.sampler_sigmas if sigmas is None else sigmas)
+    sigmas = float(obj.options.sampler_sigmas)
     nl, m = len(obj.data.wavelengths), obj.bound_slots["theta"].size
     g, sigma = laplace_bound_sigma(obj, u)
     if sigma is None:
