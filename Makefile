@@ -42,6 +42,7 @@ bench: $(TSTAMP)
 	$(BIN)/python benchmarks/scene.py
 	$(BIN)/python benchmarks/scene_accuracy.py
 	$(BIN)/python benchmarks/sampler_bound.py
+	$(BIN)/python benchmarks/main_job.py
 	$(BIN)/python benchmarks/calibration.py
 	$(BIN)/python benchmarks/decisions.py
 	$(BIN)/python benchmarks/stability_sweep.py

@@ -219,9 +219,29 @@ def sampler_bound(d):
                            "max |Δ log p|"], rows)
 
 
+def main_job(d):
+    lines = ["## The main job, cold and warm (`benchmarks/main_job.py`)", "",
+             f"`{d['config']}` (what `make demo` runs) twice, each in a new process and output folder: "
+             "cold with an empty persistent compile cache, warm with the cache the cold run filled. "
+             f"Load average before/after: {_f(d['load_before'][0])} / {_f(d['load_after'][0])}.", ""]
+    rows = []
+    for name, r in d["runs"].items():
+        t, c, p = r["timings"] or {}, r["compilation"] or {}, r["posterior"] or {}
+        target = d["targets_s"][name]
+        rows.append([name, r["wall_s"], t.get("map_s"), t.get("sample_s"), t.get("spectral_s"),
+                     t.get("scenes_s"), t.get("report_s"), c.get("compiles"), c.get("compile_s"),
+                     c.get("cache_hits"), c.get("trace_s"), p.get("steps"), p.get("max_r_hat"),
+                     p.get("min_ess_bulk"), p.get("converged"),
+                     f"{_f(target)} s: {_mark(r['wall_s'] <= target and bool(p.get('converged')))}"])
+    return lines + _table(["run", "wall (s)", "MAP", "sampling", "spectral", "scenes", "report",
+                           "compilations", "compile (s)", "cache hits", "tracing (s)", "steps",
+                           "max R-hat", "min bulk ESS", "converged", "target"], rows)
+
+
 SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline", fit_baseline),
             ("scaling", scaling), ("stability", stability), ("batch", batch), ("scene", scene),
-            ("scene_accuracy", scene_accuracy), ("sampler_bound", sampler_bound)]
+            ("scene_accuracy", scene_accuracy), ("sampler_bound", sampler_bound),
+            ("main_job", main_job)]
 
 
 def main():

@@ -1,6 +1,8 @@
 # The main job on the embedded sample data: the glossy white paint (data/README.md gives the truth).
-# Fast profile: MAP, a short posterior and a few posterior-draw checks; raise fit.sampler.max_steps
-# (e.g. 3000) for converged intervals.
+# Default profile: MAP, then a posterior sampled until it meets the convergence rule (R-hat < 1.01
+# and bulk ESS >= 400 on the draws the verdict judges; independence_t after a 200-step pilot),
+# then a few posterior-draw checks. max_seconds bounds the sampler's wall time: a run it stops
+# reports "posterior not converged".
 name: white_paint
 output: ../reports/runs/white_paint
 seed: 0
@@ -19,7 +21,8 @@ parameters:
 fit:
   likelihood: {dhr: data}
   optimizer: {n_starts: 3, n_screen: 32}
-  sampler: {max_steps: 300, check_every: 100}
+  sampler: {moves: independence_t, adapt_steps: 200, max_steps: 4000, check_every: 25,
+            r_hat_below: 1.01, ess_above: 400, max_seconds: 900}
   n_check_draws: 3
 spectral: {approach: recommend}
 export: {enabled: true}

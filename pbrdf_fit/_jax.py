@@ -26,7 +26,7 @@ def require_x64() -> None:
         )
 
 
-def enable_compile_cache(path=None, min_compile_seconds=0.5) -> str:
+def enable_compile_cache(path=None, min_compile_seconds=0.0) -> str:
     """Turn on JAX's persistent compilation cache (opt-in; CLI and tests call it).
 
     Identical computations — the same model, parameter layout and data shapes — then compile once

@@ -347,6 +347,25 @@ def test_sampler_moves_recover_a_correlated_gaussian(moves):
                          progress=False, moves="nuts")
 
 
+def test_the_convergence_rule_stops_the_sampler_on_the_draws_the_verdict_judges():
+    """With ess_above the sampler stops at the first check where the draws burn_thin keeps
+    (those the run's verdict judges) have R-hat < 1.01 and bulk ESS ≥ 400 on every coordinate,
+    before a strict τ-stability rule would."""
+    import arviz as az
+
+    obj = _GaussianObjective([[1.0, 0.5], [0.5, 1.0]])
+    kw = dict(nwalkers=16, max_steps=5000, check_every=50, progress=False, seed=3,
+              init_scale=0.5)
+    rule = sample_posterior(obj, np.zeros(2), ess_above=400, **kw)
+    assert rule.converged and rule.stopped_by == "rule" and rule.steps % 50 == 0
+    burn, thin = rule.burn_thin()
+    kept = az.convert_to_dataset(np.transpose(rule.chain[burn::thin], (1, 0, 2)))
+    assert float(az.rhat(kept)["x"].max()) < 1.01
+    assert float(az.ess(kept, method="bulk")["x"].min()) >= 400
+    tau_rule = sample_posterior(obj, np.zeros(2), tau_rtol=1e-4, **kw)
+    assert tau_rule.steps > rule.steps
+
+
 def test_hmc_records_energy_for_bfmi():
     """An HMC run records its energy, leapfrog steps, step size and divergences per step (NaN in
     the pilot's stretch phase); on a Gaussian E-BFMI is near its ideal (iid energies give 2, a sticky

@@ -208,12 +208,13 @@ def test_every_order_runs_through_one_compiled_tile_kernel(preset, params):
 
 
 def test_padded_batches_integrate_only_their_real_points():
-    """A batch padded to its bucket is cut into power-of-two pieces (multiples of 16) covering
-    its real points only: 184 points padded to 1024 cost 192 evaluations, never past the batch."""
+    """A batch padded to its bucket is cut into pieces of the chunk or 16·8ᵏ points covering its
+    real points only: 184 points padded to 1024 cost 192 evaluations, never past the batch, and
+    the kernel sees at most one shape per size class (compile once)."""
     from pbrdf_fit.hemisphere.dhr import bucket_size
     from pbrdf_fit.hemisphere.quadrature import _pieces
 
-    assert _pieces(1024, 1024, 184) == [(0, 128), (128, 192)]
+    assert _pieces(1024, 1024, 184) == [(0, 128)] + [(a, a + 16) for a in range(128, 192, 16)]
     for n_real in range(1, 3000, 7):
         n = bucket_size(n_real)
         for chunk in (16, 256, 1024, 4096):
@@ -222,5 +223,6 @@ def test_padded_batches_integrate_only_their_real_points():
             starts = [a for a, _ in pieces]
             assert starts[0] == 0 and all(b == a2 for (_, b), a2 in zip(pieces, starts[1:]))
             sizes = [b - a for a, b in pieces]
-            assert all(s <= chunk and s % 16 == 0 and s & (s - 1) == 0 for s in sizes)
+            assert set(sizes) <= {chunk, 16, 128, 1024}
+            assert all(sizes.count(s) < 8 for s in set(sizes) if s != chunk)
             assert n_real <= pieces[-1][1] <= min(n, -(-n_real // 16) * 16)

@@ -118,3 +118,64 @@ def test_a_posterior_without_curvature_keeps_every_angle(fitted, monkeypatch):
 def test_bad_sampler_bound_options_are_refused(bad):
     with pytest.raises(FitError, match=next(iter(bad))):
         LikelihoodOptions(**bad)
+
+
+def test_the_sampler_density_runs_one_compiled_shape_for_every_batch(fitted):
+    """The screen, the walkers' ball, an ensemble and a half-ensemble have different row counts;
+    every one runs the same compiled chunk (padding rows never leak into the values)."""
+    from pbrdf_fit._jax import compile_stats
+    from pbrdf_fit.fit.likelihood import SAMPLER_CHUNK
+
+    obj, u = fitted
+    U = u[None, :] + 1e-3 * np.random.default_rng(1).standard_normal((2 * SAMPLER_CHUNK + 1, u.size))
+    one_by_one = np.array([obj.batch_logprob(row[None, :])[0][0] for row in U])
+    before = compile_stats()
+    for n in (SAMPLER_CHUNK, 3, 2 * SAMPLER_CHUNK + 1):
+        val, nan = obj.batch_logprob(U[:n])
+        assert val.shape == (n,) and not nan.any()
+        np.testing.assert_allclose(val, one_by_one[:n], rtol=1e-12)
+    assert compile_stats()["compiles"] == before["compiles"]
+
+
+def _paint_at_truth(**options):
+    from fit_cases import PAINT_TRUTH, two_wavelength_paint
+
+    obj = two_wavelength_paint({"dhr": "data", "bound": False, **options})   # PG: no shadowing
+    return obj, np.asarray(obj.space.to_u([PAINT_TRUTH[e.param] for e in obj.space.entries]))
+
+
+def test_the_sampler_dhr_term_uses_the_lowest_order_within_its_tolerance():
+    """Against the adaptive DHR (rtol 1e-10), the chosen order's error is within
+    sampler_dhr_tol · σ at both wavelengths and every cheaper candidate's is not; the sampler's
+    density then moves by at most what that error can move a Gaussian term."""
+    from pbrdf_fit.hemisphere.dhr import first_row_fixed, hemispherical_reflectance
+
+    obj, u = _paint_at_truth()
+    order, rec = sampler_bound.sampler_dhr_order(obj, u)
+    d, tol = obj.data, obj.options.sampler_dhr_tol
+    p = obj.space.params_numpy(u)
+    exact = np.asarray(hemispherical_reflectance(obj.model, p, d.dhr_theta_i, rtol=1e-10).value)[:, 0]
+
+    def err(o):
+        value = np.asarray(first_row_fixed(obj.model, p, d.dhr_theta_i, "gauss_legendre", o))[:, 0]
+        return np.max(np.abs(value - exact) / d.dhr_sigma)
+
+    assert order < obj.options.dhr_order and rec["order"] == order
+    assert err(order) <= tol
+    assert all(err(o) > tol for o in sampler_bound.DHR_ORDERS if o < order)
+    density, record = sampler_bound.sampler_density(obj, u, mode="all")
+    assert record["dhr"]["order"] == order and density.objective.options.dhr_order == order
+    U = u[None, :] + 1e-4 * np.random.default_rng(2).standard_normal((4, u.size))
+    full, cheap = obj.batch_logprob(U)[0], density.batch_logprob(U)[0]
+    assert np.all(np.isfinite(full)) and np.all(np.isfinite(cheap))
+    r = np.abs(exact - d.dhr) / d.dhr_sigma
+    assert np.all(np.abs(cheap - full) <= np.sum(r + 1.0) * 2 * tol + 2 * tol ** 2)
+
+
+def test_the_sampler_dhr_order_stays_without_a_dhr_term_or_a_tolerance(fitted):
+    obj, u = fitted                                                   # dhr: none
+    assert sampler_bound.sampler_dhr_order(obj, u) == (obj.options.dhr_order, None)
+    paint, v = _paint_at_truth(sampler_dhr_tol=0.0)
+    assert sampler_bound.sampler_dhr_order(paint, v) == (paint.options.dhr_order, None)
+    with pytest.raises(FitError, match="sampler_dhr_tol"):
+        LikelihoodOptions(sampler_dhr_tol=-1.0)

@@ -89,6 +89,7 @@ CONSTRAINTS = {
         "r_hat_below": Optional(Float(1.0, lower_open=True)),
         "init_scale": Float(0, lower_open=True), "moves": Str(_moves, what="emcee move"),
         "adapt_steps": Int(0, MAX_STEPS), "max_seconds": Optional(Float(0, 1e7, lower_open=True)),
+        "ess_above": Optional(Float(0, lower_open=True)),
     },
     "find_map": {
         "start": Optional(List(Float(), min_len=1)), "n_starts": Int(1, MAX_STARTS),
@@ -106,7 +107,7 @@ CONSTRAINTS = {
         "dhr_rule": Str(_rules), "order": Int(1, MAX_ORDER), "sampler_order": Int(1, MAX_ORDER),
         "dhr_order": Int(1, MAX_ORDER), "margin": Float(0), "max_exchange_rounds": Int(0, 100),
         "tempering": Float(0.0, 1.0), "sampler_angles": Str(_sampler_angles),
-        "sampler_sigmas": Float(0, lower_open=True),
+        "sampler_sigmas": Float(0, lower_open=True), "sampler_dhr_tol": Float(0.0),
     },
 }
 

@@ -155,6 +155,9 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
     density, integrals["sampler_bound"] = sampler_density(
         obj, mp.u, None if calib is None else calib.sampler_offset, obj.options.sampler_angles)
     timings["sampler_bound_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    density.batch_logprob(np.asarray(mp.u)[None, :])     # compiles the sampler's density
+    timings["compile_s"]["sampler"] = time.perf_counter() - t
     smp = sample_posterior(density, mp.u, seed=seed, progress=progress, backend_path=backend_path,
                            **dict(sampler or {}))
     timings["sample_s"] = smp.seconds

@@ -79,6 +79,9 @@ class LikelihoodOptions:
     tempering: float = 1.0     # likelihood exponent β (0: the prior alone, e.g. to test a sampler)
     dhr_rule: str = "gauss_legendre"  # the sphere's near-normal incidence: GL is exact enough
     dhr_order: int = 32
+    # the sampler's DHR term: the lowest order whose error at the MAP is within this many DHR σ
+    # (0 keeps dhr_order); fit/sampler_bound.py:sampler_dhr_order
+    sampler_dhr_tol: float = 0.01
 
     def __post_init__(self):
         for name, value, allowed in (("f00_residual", self.f00_residual, F00_RESIDUALS),
@@ -95,6 +98,9 @@ class LikelihoodOptions:
             raise FitError(f"tempering = {self.tempering!r} must be in [0, 1]")
         if not (self.margin >= 0):
             raise FitError(f"margin = {self.margin!r} must be >= 0")
+        if not (self.sampler_dhr_tol >= 0):
+            raise FitError(f"likelihood option sampler_dhr_tol = {self.sampler_dhr_tol!r} must be "
+                           ">= 0 (in units of the DHR σ; 0 keeps dhr_order)")
         if self.sampler_angles not in SAMPLER_ANGLES:
             raise FitError(f"likelihood option sampler_angles = {self.sampler_angles!r} is not "
                            f"allowed; valid: {SAMPLER_ANGLES}")
@@ -121,6 +127,8 @@ def _logdensity(r, log_sigma, opts):
 
 #: bound angles are padded to a multiple of this many slots (a padding slot is inactive)
 BOUND_SLOT_BUCKET = 4
+#: rows of one compiled sampler-density call (half of the default 32-walker ensemble)
+SAMPLER_CHUNK = 16
 
 
 def bound_slots(theta_grid_deg, bucket=BOUND_SLOT_BUCKET) -> dict:
@@ -377,6 +385,16 @@ class Objective:
             new._build_constraints()
         return new
 
+    def with_dhr_order(self, order: int) -> Objective:
+        """The same problem with the DHR term at quadrature order ``order`` (its functions are
+        rebuilt, so they compile again on first use)."""
+        new = copy.copy(self)
+        new.options = replace(self.options, dhr_order=int(order))
+        new.compile_seconds = dict(self.compile_seconds)
+        new.__dict__.pop("_per_wavelength", None)
+        new._build()
+        return new
+
     def with_data(self, data: FitData) -> Objective:
         """The same compiled functions on new data of the same shape (no recompilation)."""
         shapes = lambda a: {k: np.shape(v) for k, v in a.items()}  # noqa: E731
@@ -426,14 +444,25 @@ class Objective:
     def batch_logprob(self, U, bound_offset=None):
         """Sampler density at each row of ``U`` (n, ndim) and whether it was NaN (then -inf).
 
+        Evaluated in chunks of :data:`SAMPLER_CHUNK` rows (the last padded), so that the screen,
+        the walkers' initial ball, a whole ensemble and a stretch half-ensemble all run one
+        compiled kernel (each walker count had compiled its own: 15-20 s each on the main job).
+
         ``bound_offset`` (one value per bound row) is subtracted from the ``sampler_order``
         bound: its error at the MAP from :meth:`calibrate_margin` (zero when not given)."""
         off = np.zeros(self.n_bound) if bound_offset is None else np.asarray(bound_offset, float)
         if off.shape != (self.n_bound,):
             raise FitError(f"bound_offset has shape {off.shape}; the bound has {self.n_bound} rows")
-        val, nan = self.j_batch(jnp.asarray(U, dtype=jnp.float64), self.arrays, self.bound_slots,
-                                jnp.asarray(off))
-        return np.asarray(val), np.asarray(nan)
+        U = np.atleast_2d(np.asarray(U, dtype=np.float64))
+        n, c = len(U), SAMPLER_CHUNK
+        Up = np.concatenate([U, np.repeat(U[-1:], (-n) % c, axis=0)]) if n % c else U
+        off = jnp.asarray(off)
+        vals, nans = [], []
+        for i in range(0, len(Up), c):              # one compiled shape, whatever the batch
+            v, m = self.j_batch(jnp.asarray(Up[i:i + c]), self.arrays, self.bound_slots, off)
+            vals.append(np.asarray(v))
+            nans.append(np.asarray(m))
+        return np.concatenate(vals)[:n], np.concatenate(nans)[:n]
 
     def sampler_density(self, bound_offset=None) -> SamplerDensity:
         """The density the sampler uses, with the bound correction ``bound_offset`` bound in."""
@@ -460,17 +489,31 @@ class Objective:
         return {k: np.asarray(v) for k, v in
                 self.j_pointwise(jnp.asarray(u, dtype=jnp.float64), self.arrays).items()}
 
-    def warm_up(self, u) -> dict:
-        """Compile the functions every fit needs once at ``u``; returns and records the
-        compile+first-call times. The constraint Jacobian is compiled on first use: a MAP whose
-        constraints are inactive never needs it."""
-        for name, fn in (("logpost", lambda: self.logpost(u)),
-                         ("constraints", lambda: self.constraint_values(u)),
-                         ("sampler", lambda: self.batch_logprob(np.asarray(u)[None, :]))):
+    def warm_up(self, u, sampler=False) -> dict:
+        """Compile the functions every MAP needs once at ``u`` (and the sampler density when
+        ``sampler``); returns and records the compile+first-call times. The constraint Jacobian
+        is compiled on first use: a MAP whose constraints are inactive never needs it. The MAP
+        needs no sampler density (its screen uses :meth:`screen_logpost`), and the sampler's is
+        usually that of a smaller angle set (:func:`~pbrdf_fit.fit.sampler_bound.sampler_density`),
+        so it is compiled only where it is used."""
+        steps = [("logpost", lambda: self.logpost(u)), ("constraints", lambda: self.constraint_values(u))]
+        if sampler:
+            steps.append(("sampler", lambda: self.batch_logprob(np.asarray(u)[None, :])))
+        for name, fn in steps:
             t = time.perf_counter()
             fn()
             self.compile_seconds[name] = time.perf_counter() - t
         return self.compile_seconds
+
+    def screen_logpost(self, U) -> np.ndarray:
+        """The MAP objective at each row of ``U``, −inf where a constraint is violated: what the
+        optimizer's screen ranks its starts by, from the two functions the MAP has compiled."""
+        out = np.full(len(U), -np.inf)
+        for i, u in enumerate(np.asarray(U, dtype=np.float64)):
+            v = float(self.j_logpost(jnp.asarray(u), self.arrays)[0])
+            if np.isfinite(v) and np.all(self.constraint_values(u) <= 0.0):
+                out[i] = v
+        return out
 
     def calibrate_margin(self, u, rtol=1e-7) -> MarginCalibration:
         """Errors of the inner fixed-order bounds against the adaptive integral at ``u`` (the MAP).

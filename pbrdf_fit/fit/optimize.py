@@ -1,8 +1,8 @@
 """Maximum a posteriori fit with nlopt: a multistart screen, then gradient-based local refinement.
 
-Stage 1 (global): ``n_screen`` draws from the prior are scored with the sampler density (which is
-``-inf`` where a constraint is violated); the best ``n_starts`` feasible ones, plus the declared start,
-go to stage 2. If no draw is feasible the constraints are reported as (probably) infeasible before any
+Stage 1 (global): ``n_screen`` draws from the prior are scored with the MAP objective, ``-inf``
+where a constraint is violated (:meth:`~pbrdf_fit.fit.likelihood.Objective.screen_logpost`); the
+best ``n_starts`` feasible ones, plus the declared start, go to stage 2. If no draw is feasible the constraints are reported as (probably) infeasible before any
 long computation. Stage 2 (local): each start is first refined without the constraints
 (``LD_LBFGS`` on the log posterior alone: ~10 ms an evaluation on the 5-λ paint, against ~0.3 s for
 the constraint Jacobian); when that optimum is feasible it is the answer. Otherwise nlopt
@@ -238,7 +238,7 @@ def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SL
     starts = [u_start]
     if n_screen > 0 and n_starts > 1:
         U = space.sample_prior(rng, n_screen)
-        val, _ = objective.batch_logprob(U)
+        val = objective.screen_logpost(U)
         order = np.argsort(-val)
         feasible = order[np.isfinite(val[order])]
         if feasible.size == 0 and objective.n_constraints:

@@ -12,7 +12,12 @@ Moves are named in :data:`~pbrdf_fit.fit.moves.MOVES`; an adaptive set (``indepe
 Stopping rule: every ``check_every`` steps the integrated autocorrelation time τ of each coordinate is
 estimated (``emcee.autocorr``, after the pilot); sampling stops when the chain after the pilot is
 longer than ``tau_factor``·max τ and every τ changed by less than ``tau_rtol`` since the last check
-(and, with ``r_hat_below``, every R-hat over the walkers is below it), or at ``max_steps``.
+(and, with ``r_hat_below``, every R-hat over the walkers is below it), or at ``max_steps``. With
+``ess_above`` the rule is the convergence rule itself instead (the main job's default: R-hat below
+1.01 and bulk ESS at least 400 on the draws the run's verdict judges: after the pilot and 2·τ,
+thinned by τ/2). On the main job the τ rule's 2% stability test had kept sampling to 1,900
+steps, at a bulk ESS of 6,051; R-hat over 32 walkers is the slower criterion (1.012 at 1,000
+steps, 1.008 at 1,200, with τ ≈ 6).
 
 With ``backend_path`` every step is written to HDF5 as it is taken; calling again with the same file
 resumes from the last saved step (nothing saved is lost, the chain continues from its last state).
@@ -90,18 +95,23 @@ class SampleResult:
     move_stats: dict = field(default_factory=dict)
 
     def burn_thin(self):
-        """Burn-in: the pilot plus 2·max τ (at most half the chain after the pilot); thinning τ/2
-        (from the last τ estimate; robust defaults if none)."""
-        tau = self.tau[np.isfinite(self.tau)]
-        after = self.steps - self.adapt_steps
-        if after <= 1:                  # stopped during the pilot: judge it like a plain chain
-            after, pilot = self.steps, 0
-        else:
-            pilot = self.adapt_steps
-        t = float(np.max(tau)) if tau.size else after / 50.0
-        burn = pilot + min(int(2 * t), after // 2)
-        thin = max(1, int(0.5 * t))
-        return burn, thin
+        return burn_thin(self.tau, self.steps, self.adapt_steps)
+
+
+def burn_thin(tau, steps, adapt_steps):
+    """(burn-in, thinning) of a chain of ``steps`` with pilot ``adapt_steps``: burn-in the pilot
+    plus 2·max τ (at most half the chain after the pilot); thinning τ/2 (from the last τ
+    estimate; robust defaults if none). The kept draws are those the run's convergence verdict
+    judges (:func:`~pbrdf_fit.fit.diagnostics.convergence`)."""
+    tau = np.asarray(tau, dtype=np.float64)
+    tau = tau[np.isfinite(tau)]
+    after = steps - adapt_steps
+    if after <= 1:                      # stopped during the pilot: judge it like a plain chain
+        after, pilot = steps, 0
+    else:
+        pilot = adapt_steps
+    t = float(np.max(tau)) if tau.size else after / 50.0
+    return pilot + min(int(2 * t), after // 2), max(1, int(0.5 * t))
 
 
 @contextlib.contextmanager
@@ -153,11 +163,14 @@ def initial_ball(objective, u_center, nwalkers, rng, scale=1e-3, max_tries=200):
 def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_every=100,
                      tau_factor=50.0, tau_rtol=0.02, r_hat_below=None, backend_path=None,
                      resume=True, seed=0, progress=True, init_scale=1e-3, moves="stretch",
-                     adapt_steps=500, max_seconds=None) -> SampleResult:
+                     adapt_steps=500, max_seconds=None, ess_above=None) -> SampleResult:
     """Sample the posterior of ``objective`` with emcee (see the module docstring); ``moves`` is a
     name in :data:`~pbrdf_fit.fit.moves.MOVES`, ``adapt_steps`` the pilot of an adaptive one;
     ``r_hat_below`` (e.g. 1.01) adds a rank-normalized split R-hat over the walkers, on the second
     half of the chain after the pilot, below it for every coordinate to the stopping rule;
+    ``ess_above`` (e.g. 400) replaces the τ rule by the convergence rule itself: stop once, on
+    the draws :func:`burn_thin` keeps (those the run's verdict judges), every coordinate's R-hat
+    is below ``r_hat_below`` (1.01 when None) and its bulk ESS at least ``ess_above``;
     ``max_seconds`` (wall time of this call) ends sampling after the step in progress, like
     ``max_steps`` (:attr:`SampleResult.stopped_by` says which ended it)."""
     ndim = objective.space.ndim
@@ -219,7 +232,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
             converged, tau, out_of_time = _run_chain(
                 sampler, state, until - backend.iteration, progress, check_every, tau_factor,
                 tau_rtol, ndim, interrupt, adapt, stop_early=until == max_steps,
-                r_hat_below=r_hat_below, deadline=deadline)
+                r_hat_below=r_hat_below, deadline=deadline, ess_above=ess_above)
             start_state = None
             if out_of_time:
                 stopped_by = "max_seconds"
@@ -254,7 +267,8 @@ def _move_stats(recorded, shape) -> dict:
 
 
 def _run_chain(sampler, start_state, remaining, progress, check_every, tau_factor, tau_rtol, ndim,
-               interrupt, discard=0, stop_early=True, r_hat_below=None, deadline=None):
+               interrupt, discard=0, stop_early=True, r_hat_below=None, deadline=None,
+               ess_above=None):
     """(stopping rule met, last τ, time budget ran out) of one phase of the chain."""
     tau_old = np.full(ndim, np.inf)
     tau = np.full(ndim, np.nan)
@@ -268,6 +282,11 @@ def _run_chain(sampler, start_state, remaining, progress, check_every, tau_facto
         if not stop_early or it % check_every or it - discard < check_every:
             continue
         tau = sampler.get_autocorr_time(discard=discard, tol=0)
+        if ess_above is not None:      # the convergence rule itself, on the draws it judges
+            r_hat, ess = _kept_diagnostics(sampler, tau, discard)
+            if r_hat < (1.01 if r_hat_below is None else r_hat_below) and ess >= ess_above:
+                return True, tau, False
+            continue
         if np.all(np.isfinite(tau)) and np.all(tau * tau_factor < it - discard) \
                 and np.all(np.abs(tau_old - tau) < tau_rtol * tau) \
                 and (r_hat_below is None or _max_r_hat(sampler, discard) < r_hat_below):
@@ -284,6 +303,18 @@ def _max_r_hat(sampler, discard):
     chain = sampler.get_chain()
     kept = chain[discard + (chain.shape[0] - discard) // 2:]
     return float(np.max(az.rhat(az.convert_to_dataset(np.transpose(kept, (1, 0, 2))))["x"].values))
+
+
+def _kept_diagnostics(sampler, tau, adapt_steps):
+    """(largest R-hat, smallest bulk ESS) over the coordinates, the walkers as chains, on the
+    draws :func:`burn_thin` keeps: what the run's convergence verdict will judge."""
+    import arviz as az
+
+    chain = sampler.get_chain()
+    burn, thin = burn_thin(tau, chain.shape[0], adapt_steps)
+    ds = az.convert_to_dataset(np.transpose(chain[burn::thin], (1, 0, 2)))
+    return (float(np.max(az.rhat(ds)["x"].values)),
+            float(np.min(az.ess(ds, method="bulk")["x"].values)))
 
 
 def _iterations(backend) -> int:

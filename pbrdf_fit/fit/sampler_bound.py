@@ -16,16 +16,26 @@ units is always kept. When the Hessian is not negative definite (a flat or multi
 every angle is kept. A truncated posterior (parameters on a prior bound) is narrower than its
 Laplace approximation, so σ_g errs on the safe side. Whatever the sampler's boundary, the accurate
 T2/T3 on posterior draws remain the verdict (``FitResult.draw_checks``).
+
+The sampler's DHR term gets the same treatment (:func:`sampler_dhr_order`): the sphere's DHR
+enters the likelihood through a fixed-order quadrature (``dhr_order`` 32: 4,096 nodes per
+wavelength on the main job's V-groove facets), whose error at the MAP is 3e-9 there against a lab
+σ of 4e-3. The sampler uses the lowest order of :data:`DHR_ORDERS` whose error at the MAP,
+against the adaptive integral, is within ``sampler_dhr_tol`` DHR σ at every wavelength (order 8:
+5e-8, 256 nodes), so a walker's log density moves by less than ~``sampler_dhr_tol`` nats.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["SAMPLER_ANGLES", "laplace_bound_sigma", "sampler_density"]
+__all__ = ["SAMPLER_ANGLES", "DHR_ORDERS", "laplace_bound_sigma", "sampler_dhr_order",
+           "sampler_density"]
 
 #: ``likelihood.sampler_angles``: which bound angles the sampler evaluates
 SAMPLER_ANGLES = ("active", "all")
+#: the DHR term's candidate orders for the sampler, cheapest first (below ``dhr_order`` only)
+DHR_ORDERS = (8, 12, 16, 24)
 
 
 def laplace_bound_sigma(obj, u, rel_step=1e-5):
@@ -80,21 +90,58 @@ def laplace_bound_sigma(obj, u, rel_step=1e-5):
     return g, np.sqrt(var)
 
 
+def sampler_dhr_order(obj, u) -> tuple[int, dict | None]:
+    """(the DHR order of the sampler's density, its record) at the MAP ``u`` of ``obj``: the
+    lowest of :data:`DHR_ORDERS` whose error against the adaptive DHR (rtol 1e-9) is at most
+    ``sampler_dhr_tol`` · σ_DHR at every wavelength; ``dhr_order`` when none is, when the tolerance
+    is 0 or when the likelihood has no DHR term."""
+    import jax
+
+    from ..hemisphere.dhr import first_row_fixed, hemispherical_reflectance
+
+    opt, d = obj.options, obj.data
+    if opt.dhr == "none" or d.dhr is None or not opt.sampler_dhr_tol > 0:
+        return opt.dhr_order, None
+    p = obj.space.params_numpy(np.asarray(u, dtype=np.float64))
+    exact = np.asarray(hemispherical_reflectance(obj.model, p, d.dhr_theta_i, rtol=1e-9).value)[..., 0]
+    fixed = jax.jit(first_row_fixed, static_argnums=(0, 3, 4))
+    sigma = np.asarray(d.dhr_sigma, dtype=np.float64)
+    record = {"tol_sigma": float(opt.sampler_dhr_tol), "order": opt.dhr_order, "errors_sigma": {}}
+    for order in (o for o in DHR_ORDERS if o < opt.dhr_order):
+        value = np.asarray(fixed(obj.model, p, d.dhr_theta_i, opt.dhr_rule, order))[..., 0]
+        err = float(np.max(np.abs(value - exact) / sigma))
+        record["errors_sigma"][order] = err
+        if err <= opt.sampler_dhr_tol:
+            record["order"] = order
+            return order, record
+    return opt.dhr_order, record
+
+
 def sampler_density(obj, u, offset=None, mode="active"):
     """(the sampler's density, its record) for the MAP ``u`` of ``obj``; ``offset`` is the
     sampler-order bound's error per bound row of ``obj`` (:meth:`Objective.calibrate_margin`),
-    ``mode`` one of :data:`SAMPLER_ANGLES`; the reach is the option ``sampler_sigmas``."""
+    ``mode`` one of :data:`SAMPLER_ANGLES`; the reach is the option ``sampler_sigmas``. The DHR
+    term is at :func:`sampler_dhr_order` (``record["dhr"]``)."""
+    sub, offset, record = _reached_angles(obj, u, offset, mode)
+    order, record["dhr"] = sampler_dhr_order(obj, u)
+    if order != sub.options.dhr_order:
+        sub = sub.with_dhr_order(order)
+    return sub.sampler_density(offset), record
+
+
+def _reached_angles(obj, u, offset, mode):
+    """(objective with the bound at the angles the sampler keeps, their offsets, record)."""
     grid = np.asarray(obj.options.theta_grid_deg, dtype=np.float64)
     record = {"mode": mode, "theta_deg": grid.tolist(), "dropped_deg": []}
     if mode == "all" or not obj.options.bound or not obj.n_bound:
-        return obj.sampler_density(offset), record
+        return obj, offset, record
     sigmas = float(obj.options.sampler_sigmas)
     nl, m = len(obj.data.wavelengths), obj.bound_slots["theta"].size
     g, sigma = laplace_bound_sigma(obj, u)
     if sigma is None:
         record.update(mode="all", reason="the log posterior's Hessian at the MAP is not negative "
                       "definite (or a pinned coordinate has no scale): every angle is kept")
-        return obj.sampler_density(offset), record
+        return obj, offset, record
     g, sigma = g.reshape(nl, m)[:, :grid.size], sigma.reshape(nl, m)[:, :grid.size]
     distance = -g / np.maximum(sigma, 1e-300)            # σ units to the limit (≤ 0: on it)
     keep = np.any(distance < sigmas, axis=0)
@@ -104,8 +151,7 @@ def sampler_density(obj, u, offset=None, mode="active"):
                   min_distance_sigmas_dropped=(float(np.min(distance[:, ~keep]))
                                                if np.any(~keep) else None))
     if keep.all():
-        return obj.sampler_density(offset), record
-    sub = obj.with_theta_grid(kept, bucket=1)
+        return obj, offset, record
     if offset is not None:
         offset = np.asarray(offset, float).reshape(nl, m)[:, :grid.size][:, keep].ravel()
-    return sub.sampler_density(offset), record
+    return obj.with_theta_grid(kept, bucket=1), offset, record

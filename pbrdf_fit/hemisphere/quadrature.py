@@ -344,19 +344,34 @@ def _tile_jit(model, rule_name, acc, params, theta_i, xa, wa, xb, wb, terms):
     return acc + RULES[rule_name].fn(model, params, theta_i, ((xa, wa), (xb, wb)), terms)
 
 
-def _pieces(n, chunk, n_real=None, quantum=16):
+def _pieces(n, chunk, n_real=None, quantum=16, step=8):
     """(start, stop) pieces covering the first ``n_real`` of ``n`` points (all when None): chunks
-    of ``chunk`` while they fit, then power-of-two pieces of the rest rounded up to ``quantum``
-    (never past ``n``)."""
+    of ``chunk`` while they fit, then the rest rounded up to ``quantum`` (never past ``n``) in
+    pieces of ``quantum · stepᵏ`` points, largest first. So the kernel sees at most three or four
+    shapes per (model, rule, terms), not one per power of two (each costs 7-11 s to compile on
+    the main job), at the price of at most ``step − 1`` calls per size."""
     if n_real is None or n_real >= n:
         return [(a, min(a + chunk, n)) for a in range(0, n, chunk)]
+    if chunk < quantum:
+        return [(a, min(a + chunk, n)) for a in range(0, min(n, int(n_real)), chunk)]
     want = min(n, -(-max(int(n_real), 1) // quantum) * quantum)
+    sizes = [chunk]
+    while sizes[-1] > quantum:
+        sizes.append(_below(sizes[-1], quantum, step))
     out, start = [], 0
-    while start < want:
-        size = min(chunk, 1 << ((want - start).bit_length() - 1))
-        out.append((start, start + size))
-        start += size
+    for size in sizes:
+        while want - start >= size:
+            out.append((start, start + size))
+            start += size
     return out
+
+
+def _below(size, quantum, step):
+    """The largest ``quantum · stepᵏ`` below ``size``."""
+    b = quantum
+    while b * step < size:
+        b *= step
+    return b
 
 
 def integrate_tiled(model, params, theta_i, rule: str, order: int, terms: tuple[str, ...],
