@@ -29,7 +29,9 @@ def _f(x, d=3):
         return "–"
     if isinstance(x, bool):
         return "yes" if x else "no"
-    if isinstance(x, (int, float)):
+    if isinstance(x, int):
+        return str(x)
+    if isinstance(x, float):
         return f"{x:.{d}g}"
     return str(x)
 
@@ -230,12 +232,27 @@ def main_job(d):
         target = d["targets_s"][name]
         rows.append([name, r["wall_s"], t.get("map_s"), t.get("sample_s"), t.get("spectral_s"),
                      t.get("scenes_s"), t.get("report_s"), c.get("compiles"), c.get("compile_s"),
-                     c.get("cache_hits"), c.get("trace_s"), p.get("steps"), p.get("max_r_hat"),
-                     p.get("min_ess_bulk"), p.get("converged"),
+                     c.get("cache_hits"), c.get("trace_s"), p.get("steps"),
+                     None if p.get("max_r_hat") is None else f"{p['max_r_hat']:.4f}",
+                     None if p.get("min_ess_bulk") is None else round(p["min_ess_bulk"]),
+                     p.get("converged"),
                      f"{_f(target)} s: {_mark(r['wall_s'] <= target and bool(p.get('converged')))}"])
-    return lines + _table(["run", "wall (s)", "MAP", "sampling", "spectral", "scenes", "report",
-                           "compilations", "compile (s)", "cache hits", "tracing (s)", "steps",
-                           "max R-hat", "min bulk ESS", "converged", "target"], rows)
+    lines += _table(["run", "wall (s)", "MAP", "sampling", "spectral", "scenes", "report",
+                     "compilations", "compile (s)", "cache hits", "tracing (s)", "steps",
+                     "max R-hat", "min bulk ESS", "converged", "target"], rows)
+    for name, r in d["runs"].items():
+        target, t, c = d["targets_s"][name], r["timings"] or {}, r["compilation"] or {}
+        if r["wall_s"] <= target:
+            continue
+        parts = {k[:-2]: v for k, v in t.items() if isinstance(v, (int, float)) and k != "total_s"
+                 and k not in ("fit_s",)}
+        parts["JAX compiling"] = c.get("compile_s") or 0.0
+        parts["JAX tracing"] = c.get("trace_s") or 0.0
+        top = sorted(parts.items(), key=lambda kv: -kv[1])[:4]
+        lines += ["", f"{name}: {r['wall_s'] / target:.1f}× over its {target:g} s target; the largest "
+                  "parts (overlapping: compiling and tracing happen inside the steps): "
+                  + ", ".join(f"{k} {v:.0f} s" for k, v in top) + "."]
+    return lines
 
 
 SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline", fit_baseline),

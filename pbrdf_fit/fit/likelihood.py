@@ -489,17 +489,14 @@ class Objective:
         return {k: np.asarray(v) for k, v in
                 self.j_pointwise(jnp.asarray(u, dtype=jnp.float64), self.arrays).items()}
 
-    def warm_up(self, u, sampler=False) -> dict:
-        """Compile the functions every MAP needs once at ``u`` (and the sampler density when
-        ``sampler``); returns and records the compile+first-call times. The constraint Jacobian
-        is compiled on first use: a MAP whose constraints are inactive never needs it. The MAP
-        needs no sampler density (its screen uses :meth:`screen_logpost`), and the sampler's is
-        usually that of a smaller angle set (:func:`~pbrdf_fit.fit.sampler_bound.sampler_density`),
-        so it is compiled only where it is used."""
-        steps = [("logpost", lambda: self.logpost(u)), ("constraints", lambda: self.constraint_values(u))]
-        if sampler:
-            steps.append(("sampler", lambda: self.batch_logprob(np.asarray(u)[None, :])))
-        for name, fn in steps:
+    def warm_up(self, u) -> dict:
+        """Compile the functions every MAP needs once at ``u``; returns and records the
+        compile+first-call times. The constraint Jacobian is compiled on first use: a MAP whose
+        constraints are inactive never needs it. The MAP needs no sampler density (its screen
+        uses :meth:`screen_logpost`), and the sampler's is usually that of a smaller problem
+        (:func:`~pbrdf_fit.fit.sampler_bound.sampler_density`), so it compiles where it is used."""
+        for name, fn in (("logpost", lambda: self.logpost(u)),
+                         ("constraints", lambda: self.constraint_values(u))):
             t = time.perf_counter()
             fn()
             self.compile_seconds[name] = time.perf_counter() - t

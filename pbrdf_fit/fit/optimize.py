@@ -2,15 +2,15 @@
 
 Stage 1 (global): ``n_screen`` draws from the prior are scored with the MAP objective, ``-inf``
 where a constraint is violated (:meth:`~pbrdf_fit.fit.likelihood.Objective.screen_logpost`); the
-best ``n_starts`` feasible ones, plus the declared start, go to stage 2. If no draw is feasible the constraints are reported as (probably) infeasible before any
-long computation. Stage 2 (local): each start is first refined without the constraints
-(``LD_LBFGS`` on the log posterior alone: ~10 ms an evaluation on the 5-λ paint, against ~0.3 s for
-the constraint Jacobian); when that optimum is feasible it is the answer. Otherwise nlopt
-``LD_SLSQP`` (inequality constraints with JAX gradients; ``LD_MMA`` as a fallback when SLSQP fails)
-continues from it and maximizes the natural-space log posterior in the prior's
-coordinates. The returned point is the best *feasible* local result; :attr:`MapResult.feasible` says
-whether it satisfies every constraint to ``constraint_tol`` — nlopt can stop on an infeasible point,
-and the result never hides that.
+best ``n_starts`` feasible ones, plus the declared start, go to stage 2. If no draw is feasible
+the constraints are reported as (probably) infeasible before any long computation. Stage 2
+(local): each start is first refined without the constraints (``LD_LBFGS`` on the log posterior
+alone: ~10 ms an evaluation on the 5-λ paint, against ~0.3 s for the constraint Jacobian); when
+that optimum is feasible it is the answer. Otherwise nlopt ``LD_SLSQP`` (inequality constraints
+with JAX gradients; ``LD_MMA`` as a fallback when SLSQP fails) continues from it and maximizes
+the natural-space log posterior in the prior's coordinates. The returned point is the best
+*feasible* local result; :attr:`MapResult.feasible` says whether it satisfies every constraint to
+``constraint_tol`` — nlopt can stop on an infeasible point, and the result never hides that.
 
 A local run also stops when it creeps (``stall_nats``, ``stall_window``): SLSQP on an active bound
 can alternate between points just inside and just outside the constraint tolerance, gaining
