@@ -12,9 +12,8 @@
 # The Spectralon sphere spectrum (the maker's 8°/hemispherical calibration; sintered PTFE, the same
 # material family but not the same sample) gives the spectral gains and the recommender's sphere
 # check (measured: approach I, sphere χ²/n 21.1, max |Δ| 0.025 at 0.853 µm). It is not fitted
-# (dhr: none), but T1 compares the fitted material's DHR at 8° with it (since 2026-12-17; a
-# different sample of the same family, so T1 measures the two samples' difference; the recorded
-# reports/benchmarks/ptfe_nist_run.json predates this and has no T1 row).
+# (dhr: none); with dhr: none the run does not compute T1 either (a known gap: the run's T1 comes
+# from the fit's own DHR data).
 # T0: PTFE's literature index, n 1.30–1.38 (visible to near IR), k ≤ 1e-3, for the surface n, k.
 # MAP-only profile; sampler: {...} adds the posterior (several minutes per wavelength).
 #

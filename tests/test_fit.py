@@ -645,30 +645,3 @@ def test_sampler_boundary_is_corrected_by_its_error_at_the_map(shared_data):
     plain, _ = obj.batch_logprob(np.asarray(u)[None, :])
     assert np.isfinite(plain[0]) == bool(np.all(np.asarray(obj.constraints_fn(
         u, obj.arrays, obj.bound_slots, o.sampler_order)) <= 0.0))
-
-
-def test_t1_judges_the_sphere_spectrum_even_when_the_likelihood_leaves_it_out():
-    """``likelihood.dhr: none`` keeps the sphere out of the fit, not out of T1; a spectrum T1
-    cannot use (no uncertainty column) skips T1 with the reason instead of failing the fit."""
-    import colour
-
-    from pbrdf_fit.io.dhr_spectra import DHRSpectrum
-
-    rng = np.random.default_rng(2)
-    model = pf.model(PAINT[0], **PAINT[1])
-    table = synthetic_table(model, PAINT_TRUTH, 0.6328, rng)
-    nm = np.arange(500.0, 701.0, 10.0)
-    sd = colour.SpectralDistribution(np.full(nm.size, 0.7), nm)
-    sigma = colour.SpectralDistribution(np.full(nm.size, 0.01), nm)
-    kw = dict(model_options=PAINT[1], likelihood=FAST, sampler=False, optimizer={"n_starts": 1})
-    with_sigma = DHRSpectrum(sd, sigma, 8.0, True, "sphere.txt", "two-column")
-    res = fit(table, PAINT[0], PAINT_PRIORS, dhr=with_sigma, **kw)
-    t1 = [r for r in res.suitability.results if r.name.startswith("T1")]
-    assert len(t1) == 1 and res.data_summary["dhr"] is None
-    assert res.data_summary["t1"] == {"lab_dhr": [0.7], "in_likelihood": False, "note": None}
-    np.testing.assert_allclose(t1[0].details["dhr_lab"], [0.7])
-    assert "not in the likelihood" in res.summary()
-    without = DHRSpectrum(sd, None, 8.0, True, "sphere.txt", "two-column")
-    res = fit(table, PAINT[0], PAINT_PRIORS, dhr=without, **kw)
-    assert not [r for r in res.suitability.results if r.name.startswith("T1")]
-    assert "no uncertainty column" in res.data_summary["t1"]["note"] and "T1 not computed" in res.summary()

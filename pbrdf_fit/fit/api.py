@@ -21,7 +21,7 @@ from ..checks.suitability import run_suitability
 from ..errors import FitError
 from ..models import Model
 from ..models import model as build_model
-from .data import _dhr_at, fit_data
+from .data import fit_data
 from .diagnostics import bfmi, convergence, kept_draws, posterior_predictive_check, to_inference_data
 from .exchange import exchange_map
 from .likelihood import LikelihoodOptions, Objective
@@ -73,35 +73,14 @@ def prepare(tables, model, parameters, *, model_options=None, wavelengths=None, 
     return Objective(model, space, data, lik)
 
 
-def suitability_of(objective, params, rtol=1e-6, lab=None):
-    """T0–T3 on per-wavelength params; T1 against ``lab`` = (DHR, σ, θi in rad) at the fit's
-    wavelengths, by default the fit's own DHR data (none when the likelihood ignores the sphere:
-    :func:`lab_dhr` then gives it)."""
+def suitability_of(objective, params, rtol=1e-6):
+    """T0–T3 on per-wavelength params (T1 with the lab DHR when the fit has one)."""
     data = objective.data
-    if lab is None and data.dhr is not None:
-        lab = (data.dhr, data.dhr_sigma, data.dhr_theta_i)
     kw = {}
-    if lab is not None:
-        kw = dict(dhr_lab=lab[0], dhr_lab_sigma=lab[1], theta_lab_deg=float(np.rad2deg(lab[2])))
+    if data.dhr is not None:
+        kw = dict(dhr_lab=data.dhr, dhr_lab_sigma=data.dhr_sigma,
+                  theta_lab_deg=float(np.rad2deg(data.dhr_theta_i)))
     return run_suitability(objective.model, params, data.wavelengths, rtol=rtol, **kw)
-
-
-def lab_dhr(objective, dhr=None, dhr_theta_deg=None):
-    """(the lab DHR for T1 as (DHR, σ, θi in rad) or None, why T1 is not computed or None).
-
-    The fit's own DHR data when its likelihood uses the sphere; otherwise the spectrum ``dhr`` at
-    the fit's wavelengths (``likelihood.dhr: none`` leaves the sphere out of the fit, not out of
-    the checks). A spectrum T1 cannot use (no uncertainty column, not covering a fit wavelength,
-    diffuse-only, no incidence angle) skips T1 with the reason instead of failing the fit."""
-    d = objective.data
-    if d.dhr is not None:
-        return (d.dhr, d.dhr_sigma, d.dhr_theta_i), None
-    if dhr is None:
-        return None, None
-    try:
-        return _dhr_at(dhr, d.wavelengths, dhr_theta_deg), None
-    except FitError as e:
-        return None, f"T1 not computed: {e}"
 
 
 def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=None,
@@ -154,8 +133,7 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                            "dhr_rule": obj.options.dhr_rule, "dhr_order": obj.options.dhr_order},
                  "at_map": None if calib is None else calib.record}
     t = time.perf_counter()
-    lab, t1_note = lab_dhr(obj, dhr, dhr_theta_deg)
-    report = suitability_of(obj, map_params, lab=lab)
+    report = suitability_of(obj, map_params)
     timings["suitability_map_s"] = time.perf_counter() - t
     result = FitResult(
         model_spec=obj.model.spec, parameters=space.describe(), wavelengths=obj.data.wavelengths.tolist(),
@@ -165,9 +143,7 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
         likelihood=_jsonable(asdict(obj.options)), integrals=integrals,
         data_summary={"rows": obj.data.n_rows, "values": obj.data.n_values,
                       "elements": list(obj.data.elements), "source": obj.data.source,
-                      "dhr": None if obj.data.dhr is None else obj.data.dhr.tolist(),
-                      "t1": {"lab_dhr": None if lab is None else np.asarray(lab[0]).tolist(),
-                             "in_likelihood": obj.data.dhr is not None, "note": t1_note}},
+                      "dhr": None if obj.data.dhr is None else obj.data.dhr.tolist()},
         suitability=report, timings=timings)
     if sampler is False:
         return result
@@ -204,7 +180,7 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
     result.ppc = posterior_predictive_check(idata)
     if n_check_draws:
         t = time.perf_counter()
-        result.draw_checks = _draw_checks(obj, smp, n_check_draws, seed, progress, lab)
+        result.draw_checks = _draw_checks(obj, smp, n_check_draws, seed, progress)
         timings["suitability_draws_s"] = time.perf_counter() - t
     return result
 
@@ -255,7 +231,7 @@ def _checkpointed_map(obj, path, seed, opt_kw, progress=False):
     return obj, mp, rounds
 
 
-def _draw_checks(obj, smp, n, seed, progress=False, lab=None):
+def _draw_checks(obj, smp, n, seed, progress=False):
     from tqdm import tqdm
 
     flat = kept_draws(smp)[0].reshape(-1, obj.space.ndim)
@@ -263,7 +239,7 @@ def _draw_checks(obj, smp, n, seed, progress=False, lab=None):
     pick = flat[rng.choice(len(flat), size=min(n, len(flat)), replace=False)]
     passed, per_test = [], {}
     for u in tqdm(pick, desc="checks on posterior draws", leave=False, disable=not progress):
-        rep = suitability_of(obj, obj.space.params_numpy(u), lab=lab)
+        rep = suitability_of(obj, obj.space.params_numpy(u))
         passed.append(rep.passed)
         for r in rep.results:
             per_test.setdefault(r.name, []).append(bool(r.passed))
