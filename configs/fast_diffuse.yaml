@@ -1,10 +1,13 @@
 # A seconds-long run (closed-form terms only) used by the test suite and for trying the CLI.
+# A Lambertian model cannot have the paint's DHR (its T1 against the sphere fails by 19-25 sigma),
+# so the sphere here gives the spectral gains and the recommender's check only (t1_reference: false;
+# the summary says "T1 not computed"); configs/white_paint.yaml is the paint's physical fit.
 name: fast_diffuse
 output: ../reports/runs/fast_diffuse
 seed: 1
 data:
   goniometer: [../data/white_paint/goniometer_scalar.csv, ../data/white_paint/goniometer_mueller.csv]
-  dhr: {path: ../data/white_paint/dhr.txt, format: two-column, theta_i_deg: 8, specular_included: true}
+  dhr: {path: ../data/white_paint/dhr.txt, format: two-column, theta_i_deg: 8, specular_included: true, t1_reference: false}
 model:
   preset: priest_germer
   options: {specular: false, bulk: [lambertian]}

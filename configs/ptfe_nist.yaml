@@ -11,9 +11,9 @@
 #
 # The Spectralon sphere spectrum (the maker's 8°/hemispherical calibration; sintered PTFE, the same
 # material family but not the same sample) gives the spectral gains and the recommender's sphere
-# check (measured: approach I, sphere χ²/n 21.1, max |Δ| 0.025 at 0.853 µm). It is not fitted
-# (dhr: none); with dhr: none the run does not compute T1 either (a known gap: the run's T1 comes
-# from the fit's own DHR data).
+# check (measured: approach I, sphere χ²/n 21.1, max |Δ| 0.025 at 0.853 µm). Being another sample,
+# it is neither fitted (dhr: none) nor T1's reference (t1_reference: false): the run says "T1 not
+# computed" and why. With no sphere of the NIST sample itself, this material has no T1.
 # T0: PTFE's literature index, n 1.30–1.38 (visible to near IR), k ≤ 1e-3, for the surface n, k.
 # MAP-only profile; sampler: {...} adds the posterior (several minutes per wavelength).
 #
@@ -32,7 +32,8 @@ data:
   goniometer: [../../shared/data/nist_ptfe_mueller_brdf/PTFE.data.csv]
   held_out: [../../shared/data/nist_ptfe_mueller_brdf/PTFE.data.random.csv]
   dhr: {path: ../../shared/data/spectralon_dhr/Spectralon_Num4.txt, format: two-column,
-        wavelength_unit: nm, value_unit: fraction, theta_i_deg: 8, specular_included: true}
+        wavelength_unit: nm, value_unit: fraction, theta_i_deg: 8, specular_included: true,
+        t1_reference: false}
 model:
   preset: ggx_smith
   options: {bulk: [subsurface_hg]}

@@ -2,7 +2,9 @@
 # Default profile: MAP, then a posterior sampled until it meets the convergence rule (R-hat < 1.01
 # and bulk ESS >= 400 on the draws the verdict judges; independence_t after a 200-step pilot),
 # then a few posterior-draw checks. max_seconds bounds the sampler's wall time: a run it stops
-# reports "posterior not converged".
+# reports "posterior not converged". 16 walkers, not 32: R-hat < 1.01 needs about the same chain
+# length per walker either way (measured: 800 steps × 16 walkers, R-hat 1.0096, ESS 1,191, against
+# 1,075 × 32, R-hat 1.0092, ESS 3,337), so half the walkers cost 0.37× the density evaluations.
 name: white_paint
 output: ../reports/runs/white_paint
 seed: 0
@@ -22,7 +24,7 @@ fit:
   likelihood: {dhr: data}
   optimizer: {n_starts: 3, n_screen: 32}
   sampler: {moves: independence_t, adapt_steps: 200, max_steps: 4000, check_every: 25,
-            r_hat_below: 1.01, ess_above: 400, max_seconds: 900}
+            nwalkers: 16, r_hat_below: 1.01, ess_above: 400, max_seconds: 900}
   n_check_draws: 3
 spectral: {approach: recommend}
 export: {enabled: true}

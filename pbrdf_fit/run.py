@@ -270,7 +270,8 @@ def _fit_step(cfg, plan, tables, sd, out, progress):
     f = cfg["fit"]
     sampler = False if f["sampler"] is False else dict(f["sampler"])
     return fit(tables, plan.model, plan.parameters, wavelengths=cfg["data"]["wavelengths"], dhr=sd,
-               dhr_theta_deg=cfg["data"]["dhr"].get("theta_i_deg"), likelihood=f["likelihood"],
+               dhr_theta_deg=cfg["data"]["dhr"].get("theta_i_deg"),
+               t1_reference=cfg["data"]["dhr"]["t1_reference"], likelihood=f["likelihood"],
                optimizer=f["optimizer"], sampler=sampler, n_check_draws=f["n_check_draws"],
                seed=cfg["seed"], progress=progress, map_checkpoint=out / "map.json",
                backend_path=None if sampler is False else out / "chain.h5")

@@ -85,6 +85,8 @@ CASES = [
     ("adaptive moves without a pilot", lambda t, r: _set(r, "fit.sampler.moves", "independence_t"), r"fit\.sampler\.adapt_steps = 500: moves .independence_t. needs a pilot"),
     ("algorithm typo", lambda t, r: _set(r, "fit.optimizer", {"algorithm": "LD_SLSQ"}), r"unknown nlopt local algorithm 'LD_SLSQ'; did you mean 'LD_SLSQP'"),
     ("theta_grid_deg out of range", lambda t, r: _set(r, "fit.likelihood.theta_grid_deg", [0, 95]), r"theta_grid_deg\[1\] = 95 is out of range"),
+    ("t1_reference false but fitted", lambda t, r: _set(r, "fit.likelihood.dhr", "data"), r"data\.dhr\.t1_reference = false says the sphere spectrum is not this sample's DHR, but fit\.likelihood\.dhr = 'data' fits it"),
+    ("t1_reference 'no'", lambda t, r: _set(r, "data.dhr.t1_reference", "no"), r"data\.dhr\.t1_reference = 'no' has type str; expected true or false"),
     ("likelihood check in the dataclass", lambda t, r: _set(r, "fit.likelihood.theta_grid_deg", ["a"]), r"theta_grid_deg\[0\] = 'a' has type str"),
 ]
 

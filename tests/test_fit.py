@@ -182,6 +182,50 @@ def test_chain_file_waits_for_a_reader_instead_of_dying(tmp_path):
         assert f["mcmc"].attrs["touched"] == 1
 
 
+def test_buffered_chain_file_matches_the_in_memory_chain_and_is_flushed_however_sampling_ends(tmp_path):
+    """The sampler's file backend keeps the chain in memory and writes it in batches; the file
+    (read by emcee's own HDFBackend) holds exactly the chain an in-memory run takes, and an error
+    in the density still leaves every step taken before it in the file."""
+    import emcee
+
+    from pbrdf_fit.fit.sample import BufferedChainFile
+
+    class Gauss:
+        space = SimpleNamespace(ndim=2, bounds_u=lambda: (np.full(2, -np.inf), np.full(2, np.inf)))
+        calls = [0]
+
+        def batch_logprob(self, U):
+            self.calls[0] += 1
+            if self.calls[0] == self.fail_at:
+                raise RuntimeError("density failed")
+            return -0.5 * np.sum(np.asarray(U) ** 2, axis=1), np.zeros(len(U), bool)
+
+    kw = dict(max_steps=60, check_every=10**9, progress=False, nwalkers=8, seed=4, init_scale=1.0)
+    g = Gauss()
+    g.fail_at = -1
+    mem = sample_posterior(g, np.zeros(2), **kw)
+    path = tmp_path / "chain.h5"
+    b = BufferedChainFile(path, flush_seconds=3600.0)   # only the final flush writes
+    b.reset(8, 2)
+    assert b.file.iteration == 0
+    filed = sample_posterior(g, np.zeros(2), backend_path=path, **kw)
+    np.testing.assert_array_equal(filed.chain, mem.chain)
+    h = emcee.backends.HDFBackend(str(path), name="mcmc", read_only=True)
+    assert h.iteration == 60
+    np.testing.assert_array_equal(h.get_chain(), mem.chain)
+    np.testing.assert_array_equal(h.get_log_prob(), mem.log_prob)
+    np.testing.assert_array_equal(h.accepted, mem.acceptance * 60)
+    # resumed: the chain continues from the file's last step
+    more = sample_posterior(g, np.zeros(2), backend_path=path, **{**kw, "max_steps": 80})
+    assert more.resumed_from == 60 and more.steps == 80
+    np.testing.assert_array_equal(more.chain[:60], mem.chain)
+    # a density error after 15 more steps (the stretch move calls it twice a step): they are in the file
+    g.calls[0], g.fail_at = 0, 31
+    with pytest.raises(RuntimeError, match="density failed"):
+        sample_posterior(g, np.zeros(2), backend_path=path, **{**kw, "max_steps": 200})
+    assert emcee.backends.HDFBackend(str(path), name="mcmc", read_only=True).iteration == 95
+
+
 def test_bad_input_raises_fit_error_before_long_work():
     rng = np.random.default_rng(1)
     model = pf.model(PAINT[0], **PAINT[1])
@@ -645,3 +689,36 @@ def test_sampler_boundary_is_corrected_by_its_error_at_the_map(shared_data):
     plain, _ = obj.batch_logprob(np.asarray(u)[None, :])
     assert np.isfinite(plain[0]) == bool(np.all(np.asarray(obj.constraints_fn(
         u, obj.arrays, obj.bound_slots, o.sampler_order)) <= 0.0))
+
+
+def test_t1_judges_the_sphere_spectrum_even_when_the_likelihood_leaves_it_out():
+    """``likelihood.dhr: none`` keeps the sphere out of the fit, not out of T1; a spectrum T1
+    cannot use (no uncertainty column) skips T1 with the reason instead of failing the fit."""
+    import colour
+
+    from pbrdf_fit.io.dhr_spectra import DHRSpectrum
+
+    rng = np.random.default_rng(2)
+    model = pf.model(PAINT[0], **PAINT[1])
+    table = synthetic_table(model, PAINT_TRUTH, 0.6328, rng)
+    nm = np.arange(500.0, 701.0, 10.0)
+    sd = colour.SpectralDistribution(np.full(nm.size, 0.7), nm)
+    sigma = colour.SpectralDistribution(np.full(nm.size, 0.01), nm)
+    kw = dict(model_options=PAINT[1], likelihood=FAST, sampler=False, optimizer={"n_starts": 1})
+    with_sigma = DHRSpectrum(sd, sigma, 8.0, True, "sphere.txt", "two-column")
+    res = fit(table, PAINT[0], PAINT_PRIORS, dhr=with_sigma, **kw)
+    t1 = [r for r in res.suitability.results if r.name.startswith("T1")]
+    assert len(t1) == 1 and res.data_summary["dhr"] is None
+    assert res.data_summary["t1"] == {"lab_dhr": [0.7], "in_likelihood": False, "note": None}
+    np.testing.assert_allclose(t1[0].details["dhr_lab"], [0.7])
+    assert "not in the likelihood" in res.summary()
+    without = DHRSpectrum(sd, None, 8.0, True, "sphere.txt", "two-column")
+    res = fit(table, PAINT[0], PAINT_PRIORS, dhr=without, **kw)
+    assert not [r for r in res.suitability.results if r.name.startswith("T1")]
+    assert "no uncertainty column" in res.data_summary["t1"]["note"] and "T1 not computed" in res.summary()
+    res = fit(table, PAINT[0], PAINT_PRIORS, dhr=with_sigma, t1_reference=False, **kw)
+    assert not [r for r in res.suitability.results if r.name.startswith("T1")]
+    assert "not T1's reference" in res.data_summary["t1"]["note"] and res.data_summary["t1"]["lab_dhr"] is None
+    with pytest.raises(FitError, match=r"t1_reference=False .* likelihood.dhr = 'data' fits it"):
+        fit(table, PAINT[0], PAINT_PRIORS, dhr=with_sigma, t1_reference=False,
+            **{**kw, "likelihood": {**FAST, "dhr": "data"}})

@@ -76,13 +76,40 @@ def test_dhr_band_draws_come_from_the_posterior_and_give_the_closed_form():
     idata = az.from_dict(posterior={"rho_L": rho})
     m = pf.model("priest_germer", specular=False, bulk=("lambertian",))
     res = SimpleNamespace(idata=idata, wavelengths=[0.6], map_params={"rho_L": [0.7]}, model=lambda: m)
-    bands = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG)
+    r_map = np.zeros((1, THETA_CURVE_DEG.size, 4))
+    r_map[..., 0] = 0.7
+    bands = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG, r_map)
     n = bands.shape[0]
     want = rho.reshape(-1)[np.linspace(0, rho.size - 1, n).round().astype(int)]
     np.testing.assert_allclose(bands[:, 0, :, 0], np.repeat(want[:, None], THETA_CURVE_DEG.size, 1),
                                rtol=1e-12)
     np.testing.assert_allclose(bands[..., 1], bands[..., 0], rtol=1e-12)   # unpolarized: bound = r0
     np.testing.assert_array_equal(bands[..., 2], 0.0)                      # and emission DoLP = 0
+
+
+def test_dhr_bands_are_drawn_to_display_accuracy_against_the_adaptive_integral():
+    """The bands use a fixed quadrature order chosen at the MAP; on posterior draws of a rough
+    dielectric (up to θ = 89.9°, where the facet integral is hardest) they stay within
+    BAND_TOL of the adaptive integral at rtol 1e-8."""
+    import pbrdf_fit as pf
+    from pbrdf_fit.hemisphere import hemispherical_reflectance
+    from pbrdf_fit.report.figures import BAND_TOL, THETA_CURVE_DEG, _dhr_bands
+
+    rng = np.random.default_rng(2)
+    draws = {"n": rng.uniform(1.45, 1.6, (2, 2)), "k": rng.uniform(0.0, 0.02, (2, 2)),
+             "sigma": rng.uniform(0.1, 0.2, (2, 2)), "rho_L": rng.uniform(0.5, 0.7, (2, 2))}
+    m = pf.model("priest_germer", bulk=("lambertian",))
+    mp = {"n": [1.52], "k": [0.01], "sigma": [0.15], "rho_L": [0.6]}
+    res = SimpleNamespace(idata=az.from_dict(posterior=draws), wavelengths=[0.6], map_params=mp,
+                          model=lambda: m)
+    th = np.radians(THETA_CURVE_DEG)
+    r_map = np.asarray(hemispherical_reflectance(m, {k: np.asarray(v)[:, None] for k, v in mp.items()},
+                                                 th[None, :], rtol=1e-8).value)
+    bands = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG, r_map)
+    flat = {k: v.reshape(-1)[:, None, None] for k, v in draws.items()}
+    exact = np.asarray(hemispherical_reflectance(m, flat, th[None, None, :], rtol=1e-8).value)
+    assert bands.shape == (4, 1, th.size, 3)
+    assert np.max(np.abs(bands[..., 0] - exact[..., 0])) <= BAND_TOL
 
 
 def test_energy_plot_and_bfmi_for_hmc_only():

@@ -111,9 +111,9 @@ def test_init_writes_a_valid_commented_starter(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("edit, pattern", [
-    (lambda t: t.replace("seed: 1", "seeds: 1"), r"line 4: unknown key 'seeds'; did you mean 'seed'"),
-    (lambda t: t.replace("seed: 1", "seed: one"), r"line 4: seed = 'one' has type str; expected int"),
-    (lambda t: t.replace("goniometer_scalar.csv", "nope.csv"), r"line 6: data.goniometer\[0\]: file .* does not exist"),
+    (lambda t: t.replace("seed: 1", "seeds: 1"), r"line 7: unknown key 'seeds'; did you mean 'seed'"),
+    (lambda t: t.replace("seed: 1", "seed: one"), r"line 7: seed = 'one' has type str; expected int"),
+    (lambda t: t.replace("goniometer_scalar.csv", "nope.csv"), r"line 9: data.goniometer\[0\]: file .* does not exist"),
     (lambda t: t.replace("  sampler: {max", "  samplr: {max"), r"unknown key 'fit.samplr'; did you mean 'sampler'"),
     (lambda t: t.replace("preset: priest_germer", "preset: priest_germr"), r"unknown preset 'priest_germr'"),
     (lambda t: t.replace("  dhr: {path", "  xdhr: {path").replace("xdhr", "#dhr"), r"needs data.dhr.path"),

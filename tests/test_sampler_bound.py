@@ -124,7 +124,7 @@ def test_the_sampler_density_runs_one_compiled_shape_for_every_batch(fitted):
     """The screen, the walkers' ball, an ensemble and a half-ensemble have different row counts;
     every one runs the same compiled chunk (padding rows never leak into the values)."""
     from pbrdf_fit._jax import compile_stats
-    from pbrdf_fit.fit.likelihood import SAMPLER_CHUNK
+    from pbrdf_fit.fit.likelihood import SAMPLER_CHUNK, sampler_chunk
 
     obj, u = fitted
     U = u[None, :] + 1e-3 * np.random.default_rng(1).standard_normal((2 * SAMPLER_CHUNK + 1, u.size))
@@ -135,6 +135,12 @@ def test_the_sampler_density_runs_one_compiled_shape_for_every_batch(fitted):
         assert val.shape == (n,) and not nan.any()
         np.testing.assert_allclose(val, one_by_one[:n], rtol=1e-12)
     assert compile_stats()["compiles"] == before["compiles"]
+    # the sampler's density follows its ensemble: half of it, a multiple of 8 rows
+    assert [sampler_chunk(n) for n in (12, 16, 32, 34, 50)] == [8, 8, 16, 24, 32]
+    dens = obj.sampler_density(nwalkers=16)
+    val, _ = dens.batch_logprob(U[:11])
+    assert dens.chunk == 8
+    np.testing.assert_allclose(val, one_by_one[:11], rtol=1e-12)
 
 
 def _paint_at_truth(**options):

@@ -287,6 +287,13 @@ def _top_after(out, raw, path, ctx):
         raise ConfigError(f"{where(ctx, line_of(raw, 'spectral'))}: spectral.approach = "
                           f"{sp['approach']!r} needs data.dhr.path (a sphere spectrum); use "
                           "approach: I without one")
+    from ..fit import LikelihoodOptions
+
+    fitted = out["fit"]["likelihood"].get("dhr", LikelihoodOptions.dhr)
+    if not out["data"]["dhr"]["t1_reference"] and fitted != "none":
+        raise ConfigError(f"{where(ctx, line_of(raw, 'data'))}: data.dhr.t1_reference = false says the "
+                          f"sphere spectrum is not this sample's DHR, but fit.likelihood.dhr = {fitted!r} "
+                          "fits it; set fit.likelihood.dhr: none")
     held = set(out["data"]["held_out"])
     both = [g for g in out["data"]["goniometer"] if g in held]
     if both:
@@ -312,6 +319,7 @@ def run_schema() -> Map:
         "specular_included": (Optional(Bool()), None),
         "wavelength_unit": (Optional(Str()), None),
         "value_unit": (Optional(Str()), None),
+        "t1_reference": (Bool(), True),
     })
     data = Map({
         "goniometer": (Custom(_goniometer, "a list of goniometer files"), None),

@@ -21,14 +21,14 @@ from ..checks.suitability import run_suitability
 from ..errors import FitError
 from ..models import Model
 from ..models import model as build_model
-from .data import fit_data
+from .data import _dhr_at, fit_data
 from .diagnostics import bfmi, convergence, kept_draws, posterior_predictive_check, to_inference_data
 from .exchange import exchange_map
 from .likelihood import LikelihoodOptions, Objective
 from .optimize import MapResult, find_map, start_coordinates
 from .parameters import ParameterSpace
 from .result import FitResult
-from .sample import sample_posterior
+from .sample import default_nwalkers, sample_posterior
 from .sampler_bound import sampler_density
 
 __all__ = ["fit", "prepare", "suitability_of"]
@@ -73,19 +73,52 @@ def prepare(tables, model, parameters, *, model_options=None, wavelengths=None, 
     return Objective(model, space, data, lik)
 
 
-def suitability_of(objective, params, rtol=1e-6):
-    """T0–T3 on per-wavelength params (T1 with the lab DHR when the fit has one)."""
+def suitability_of(objective, params, rtol=1e-6, lab=None):
+    """T0–T3 on per-wavelength params; T1 against ``lab`` = (DHR, σ, θi in rad) at the fit's
+    wavelengths, by default the fit's own DHR data (none when the likelihood ignores the sphere:
+    :func:`lab_dhr` then gives it)."""
     data = objective.data
+    if lab is None and data.dhr is not None:
+        lab = (data.dhr, data.dhr_sigma, data.dhr_theta_i)
     kw = {}
-    if data.dhr is not None:
-        kw = dict(dhr_lab=data.dhr, dhr_lab_sigma=data.dhr_sigma,
-                  theta_lab_deg=float(np.rad2deg(data.dhr_theta_i)))
+    if lab is not None:
+        kw = dict(dhr_lab=lab[0], dhr_lab_sigma=lab[1], theta_lab_deg=float(np.rad2deg(lab[2])))
     return run_suitability(objective.model, params, data.wavelengths, rtol=rtol, **kw)
 
 
+def lab_dhr(objective, dhr=None, dhr_theta_deg=None, t1_reference=True):
+    """(the lab DHR for T1 as (DHR, σ, θi in rad) or None, why T1 is not computed or None).
+
+    The fit's own DHR data when its likelihood uses the sphere; otherwise the spectrum ``dhr`` at
+    the fit's wavelengths (``likelihood.dhr: none`` leaves the sphere out of the fit, not out of
+    the checks). A spectrum T1 cannot use (no uncertainty column, not covering a fit wavelength,
+    diffuse-only, no incidence angle) skips T1 with the reason instead of failing the fit, and so
+    does ``t1_reference=False``: a sphere of another sample (or one given for the spectral gains
+    only) is nobody's reference DHR."""
+    d = objective.data
+    if not t1_reference:
+        if d.dhr is not None:
+            raise FitError(f"t1_reference=False (data.dhr.t1_reference in a run file) says the sphere "
+                           f"spectrum is not this sample's DHR, but likelihood.dhr = "
+                           f"{objective.options.dhr!r} fits it; use likelihood.dhr = 'none'")
+        if dhr is None:
+            return None, None
+        return None, ("T1 not computed: the sphere spectrum is not T1's reference (t1_reference "
+                      "false: it gives the spectral gains only)")
+    if d.dhr is not None:
+        return (d.dhr, d.dhr_sigma, d.dhr_theta_i), None
+    if dhr is None:
+        return None, None
+    try:
+        return _dhr_at(dhr, d.wavelengths, dhr_theta_deg), None
+    except FitError as e:
+        return None, f"T1 not computed: {e}"
+
+
 def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=None,
-        dhr_theta_deg=None, likelihood=None, elements=True, optimizer=None, sampler=None,
-        n_check_draws=20, seed=0, progress=True, backend_path=None, map_checkpoint=None) -> FitResult:
+        dhr_theta_deg=None, t1_reference=True, likelihood=None, elements=True, optimizer=None,
+        sampler=None, n_check_draws=20, seed=0, progress=True, backend_path=None,
+        map_checkpoint=None) -> FitResult:
     """Fit a pBRDF model to goniometer tables (and a sphere DHR spectrum).
 
     Parameters
@@ -97,6 +130,13 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
         options.
     parameters : mapping
         One declaration per model parameter (:mod:`pbrdf_fit.fit.parameters`).
+    dhr, dhr_theta_deg : DHRSpectrum, float, optional
+        The sphere spectrum (:func:`pbrdf_fit.load_dhr_spectrum`) and its incidence angle when the file
+        does not state it; fitted as ``likelihood`` says, and T1's reference either way.
+    t1_reference : bool
+        ``False``: ``dhr`` is not this sample's DHR (another sample, or given for the spectral
+        gains only), so T1 is not computed and ``data_summary["t1"]["note"]`` says why; it then
+        cannot be fitted either (``likelihood.dhr`` must be ``"none"``).
     likelihood : mapping or LikelihoodOptions
         Residuals, noise, DHR usage, constraint grid and integral accuracy.
     optimizer : mapping
@@ -117,6 +157,7 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
     t = time.perf_counter()
     obj = prepare(tables, model, parameters, model_options=model_options, wavelengths=wavelengths,
                   dhr=dhr, dhr_theta_deg=dhr_theta_deg, likelihood=likelihood, elements=elements)
+    lab, t1_note = lab_dhr(obj, dhr, dhr_theta_deg, t1_reference)
     timings["prepare_s"] = time.perf_counter() - t
     space = obj.space
     opt_kw = dict(optimizer or {})
@@ -126,14 +167,16 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
     obj, mp, exchange = _checkpointed_map(obj, map_checkpoint, seed, opt_kw, progress)
     timings["map_s"] = time.perf_counter() - t          # with the exchange rounds
     map_params = space.params_numpy(mp.u)
+    t = time.perf_counter()
     calib = obj.calibrate_margin(mp.u) if obj.options.bound else None
+    timings["margin_s"] = time.perf_counter() - t
     integrals = {"inner": {"rule": obj.options.rule, "order": obj.options.order,
                            "sampler_order": obj.options.sampler_order, "margin": obj.options.margin,
                            "theta_grid_deg": list(obj.options.theta_grid_deg),
                            "dhr_rule": obj.options.dhr_rule, "dhr_order": obj.options.dhr_order},
                  "at_map": None if calib is None else calib.record}
     t = time.perf_counter()
-    report = suitability_of(obj, map_params)
+    report = suitability_of(obj, map_params, lab=lab)
     timings["suitability_map_s"] = time.perf_counter() - t
     result = FitResult(
         model_spec=obj.model.spec, parameters=space.describe(), wavelengths=obj.data.wavelengths.tolist(),
@@ -143,7 +186,9 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
         likelihood=_jsonable(asdict(obj.options)), integrals=integrals,
         data_summary={"rows": obj.data.n_rows, "values": obj.data.n_values,
                       "elements": list(obj.data.elements), "source": obj.data.source,
-                      "dhr": None if obj.data.dhr is None else obj.data.dhr.tolist()},
+                      "dhr": None if obj.data.dhr is None else obj.data.dhr.tolist(),
+                      "t1": {"lab_dhr": None if lab is None else np.asarray(lab[0]).tolist(),
+                             "in_likelihood": obj.data.dhr is not None, "note": t1_note}},
         suitability=report, timings=timings)
     if sampler is False:
         return result
@@ -153,7 +198,8 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                        "infeasible point. Loosen the priors or check the data.")
     t = time.perf_counter()
     density, integrals["sampler_bound"] = sampler_density(
-        obj, mp.u, None if calib is None else calib.sampler_offset, obj.options.sampler_angles)
+        obj, mp.u, None if calib is None else calib.sampler_offset, obj.options.sampler_angles,
+        (sampler or {}).get("nwalkers") or default_nwalkers(space.ndim))
     timings["sampler_bound_s"] = time.perf_counter() - t
     t = time.perf_counter()
     density.batch_logprob(np.asarray(mp.u)[None, :])     # compiles the sampler's density
@@ -161,6 +207,7 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
     smp = sample_posterior(density, mp.u, seed=seed, progress=progress, backend_path=backend_path,
                            **dict(sampler or {}))
     timings["sample_s"] = smp.seconds
+    t = time.perf_counter()
     idata = to_inference_data(obj, smp, seed=seed)
     result.idata = idata
     result.sampling = {"steps": smp.steps, "walkers": int(smp.chain.shape[1]), "converged": smp.converged,
@@ -178,9 +225,10 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                                                 if np.isfinite(ss["step_size"].values).any() else None)}
     result.convergence = convergence(idata)             # every kept draw (fit.nc holds them)
     result.ppc = posterior_predictive_check(idata)
+    timings["diagnostics_s"] = time.perf_counter() - t
     if n_check_draws:
         t = time.perf_counter()
-        result.draw_checks = _draw_checks(obj, smp, n_check_draws, seed, progress)
+        result.draw_checks = _draw_checks(obj, smp, n_check_draws, seed, progress, lab)
         timings["suitability_draws_s"] = time.perf_counter() - t
     return result
 
@@ -231,7 +279,7 @@ def _checkpointed_map(obj, path, seed, opt_kw, progress=False):
     return obj, mp, rounds
 
 
-def _draw_checks(obj, smp, n, seed, progress=False):
+def _draw_checks(obj, smp, n, seed, progress=False, lab=None):
     from tqdm import tqdm
 
     flat = kept_draws(smp)[0].reshape(-1, obj.space.ndim)
@@ -239,7 +287,7 @@ def _draw_checks(obj, smp, n, seed, progress=False):
     pick = flat[rng.choice(len(flat), size=min(n, len(flat)), replace=False)]
     passed, per_test = [], {}
     for u in tqdm(pick, desc="checks on posterior draws", leave=False, disable=not progress):
-        rep = suitability_of(obj, obj.space.params_numpy(u))
+        rep = suitability_of(obj, obj.space.params_numpy(u), lab=lab)
         passed.append(rep.passed)
         for r in rep.results:
             per_test.setdefault(r.name, []).append(bool(r.passed))

@@ -46,7 +46,7 @@ from .data import FitData
 from .sampler_bound import SAMPLER_ANGLES
 
 __all__ = ["LikelihoodOptions", "Objective", "MarginCalibration", "SamplerDensity", "data_arrays",
-           "bound_slots", "BOUND_SLOT_BUCKET"]
+           "bound_slots", "BOUND_SLOT_BUCKET", "SAMPLER_CHUNK", "sampler_chunk"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
 NOISE = ("gaussian", "student_t")
@@ -129,6 +129,14 @@ def _logdensity(r, log_sigma, opts):
 BOUND_SLOT_BUCKET = 4
 #: rows of one compiled sampler-density call (half of the default 32-walker ensemble)
 SAMPLER_CHUNK = 16
+
+
+def sampler_chunk(nwalkers: int) -> int:
+    """Rows of one compiled sampler-density call for an ensemble of ``nwalkers``: half of it (a
+    stretch half-ensemble; a whole one is two calls), rounded up to a multiple of 8, so that 32
+    walkers give 16, 16 give 8 and 34 give 24 (not 17 rows padded to 32)."""
+    half = (int(nwalkers) + 1) // 2
+    return max(8, -(-half // 8) * 8)
 
 
 def bound_slots(theta_grid_deg, bucket=BOUND_SLOT_BUCKET) -> dict:
@@ -441,12 +449,13 @@ class Objective:
         return np.asarray(self.j_constraints(jnp.asarray(u, dtype=jnp.float64), self.arrays,
                                              self.bound_slots))
 
-    def batch_logprob(self, U, bound_offset=None):
+    def batch_logprob(self, U, bound_offset=None, chunk=SAMPLER_CHUNK):
         """Sampler density at each row of ``U`` (n, ndim) and whether it was NaN (then -inf).
 
-        Evaluated in chunks of :data:`SAMPLER_CHUNK` rows (the last padded), so that the screen,
-        the walkers' initial ball, a whole ensemble and a stretch half-ensemble all run one
-        compiled kernel (each walker count had compiled its own: 15-20 s each on the main job).
+        Evaluated in chunks of ``chunk`` rows (the last padded), so that the walkers' initial
+        ball, a whole ensemble and a stretch half-ensemble all run one compiled kernel (each
+        walker count had compiled its own: 15-20 s each on the main job); the sampler's density
+        sets it from the walker count (:func:`sampler_chunk`).
 
         ``bound_offset`` (one value per bound row) is subtracted from the ``sampler_order``
         bound: its error at the MAP from :meth:`calibrate_margin` (zero when not given)."""
@@ -454,7 +463,7 @@ class Objective:
         if off.shape != (self.n_bound,):
             raise FitError(f"bound_offset has shape {off.shape}; the bound has {self.n_bound} rows")
         U = np.atleast_2d(np.asarray(U, dtype=np.float64))
-        n, c = len(U), SAMPLER_CHUNK
+        n, c = len(U), int(chunk)
         Up = np.concatenate([U, np.repeat(U[-1:], (-n) % c, axis=0)]) if n % c else U
         off = jnp.asarray(off)
         vals, nans = [], []
@@ -464,9 +473,11 @@ class Objective:
             nans.append(np.asarray(m))
         return np.concatenate(vals)[:n], np.concatenate(nans)[:n]
 
-    def sampler_density(self, bound_offset=None) -> SamplerDensity:
-        """The density the sampler uses, with the bound correction ``bound_offset`` bound in."""
-        return SamplerDensity(self, None if bound_offset is None else np.asarray(bound_offset, float))
+    def sampler_density(self, bound_offset=None, nwalkers=None) -> SamplerDensity:
+        """The density the sampler uses, with the bound correction ``bound_offset`` bound in,
+        evaluated in chunks that fit an ensemble of ``nwalkers`` (:func:`sampler_chunk`)."""
+        return SamplerDensity(self, None if bound_offset is None else np.asarray(bound_offset, float),
+                              SAMPLER_CHUNK if nwalkers is None else sampler_chunk(nwalkers))
 
     def predict_batch(self, U, chunk=64):
         """(F00 (k, n), elements (k, n, ne)) for coordinates ``U`` (k, ndim), in chunks."""
@@ -565,13 +576,14 @@ class SamplerDensity:
 
     objective: Objective
     bound_offset: np.ndarray | None = None
+    chunk: int = SAMPLER_CHUNK
 
     @property
     def space(self):
         return self.objective.space
 
     def batch_logprob(self, U):
-        return self.objective.batch_logprob(U, self.bound_offset)
+        return self.objective.batch_logprob(U, self.bound_offset, self.chunk)
 
     def batch_smooth_logprob(self, U):
         return self.objective.batch_smooth_logprob(U)

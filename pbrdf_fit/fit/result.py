@@ -57,7 +57,10 @@ class FitResult:
         loop; ``at_map``: their measured error against the adaptive integral at the MAP
         (:attr:`MarginCalibration.record`), or None without the bound.
     data_summary : dict
-        ``rows``, ``values``, ``elements``, ``source`` files and the lab ``dhr`` per wavelength.
+        ``rows``, ``values``, ``elements``, ``source`` files and the lab ``dhr`` per wavelength
+        (in the likelihood); ``t1``: the lab DHR T1 was judged against (``lab_dhr``, also with
+        ``likelihood.dhr: none``), whether it is in the likelihood and, when T1 could not be
+        computed from the given spectrum, the ``note`` saying why.
     sampling : dict or None
         The sampler record (steps, walkers, converged, tau, acceptance, moves, resume, NaN count,
         burn-in/thinning, backend path); None for a MAP-only fit.
@@ -129,6 +132,11 @@ class FitResult:
             d = self.draw_checks
             if d:
                 lines.append(f"  suitability on {d['n']} posterior draws: pass fraction {d['pass_fraction']:.2f}")
+        t1 = (self.data_summary or {}).get("t1") or {}
+        if t1.get("note"):
+            lines.append(f"  {t1['note']}")
+        elif t1.get("lab_dhr") is not None and not t1.get("in_likelihood"):
+            lines.append("  T1 against the sphere spectrum (not in the likelihood: dhr = none)")
         return "\n".join(lines)
 
     # ------------------------------------------------------------------ persistence

@@ -19,8 +19,10 @@ thinned by τ/2). On the main job the τ rule's 2% stability test had kept sampl
 steps, at a bulk ESS of 6,051; R-hat over 32 walkers is the slower criterion (1.012 at 1,000
 steps, 1.008 at 1,200, with τ ≈ 6).
 
-With ``backend_path`` every step is written to HDF5 as it is taken; calling again with the same file
-resumes from the last saved step (nothing saved is lost, the chain continues from its last state).
+With ``backend_path`` the chain is written to HDF5 as it grows (:class:`BufferedChainFile`: every
+second and when sampling ends); calling again with the
+same file resumes from the last saved step (nothing saved is lost, the chain continues from its
+last state).
 """
 
 from __future__ import annotations
@@ -39,7 +41,8 @@ import numpy as np
 from ..errors import FitError, ModelError
 from .moves import MOVES
 
-__all__ = ["SampleResult", "sample_posterior", "initial_ball", "ChainFile", "MOVES"]
+__all__ = ["SampleResult", "sample_posterior", "initial_ball", "ChainFile", "BufferedChainFile",
+           "MOVES"]
 
 #: How long a save waits for another process (a report, a progress monitor) to release the chain file.
 LOCK_WAIT_S = 60.0
@@ -70,6 +73,68 @@ class ChainFile(emcee.backends.HDFBackend):
                                    f"process for {LOCK_WAIT_S:.0f} s") from exc
                 time.sleep(delay)
                 delay = min(2 * delay, 0.5)
+
+
+class BufferedChainFile(emcee.backends.Backend):
+    """The chain in memory, written to a :class:`ChainFile` at most every ``flush_seconds``.
+
+    emcee's HDF5 backend opens the file for every saved step and every read of its iteration
+    count (two opens per step: ~25 ms a step on this project's 2-core machine, ~25 s of the main
+    job's sampling). Here the sampler reads and writes memory, and the steps taken since the last
+    write go to the file in one open (:meth:`flush`) when ``flush_seconds`` have passed and when
+    sampling ends, however it ends (an error, Ctrl-C). A killed
+    process loses at most the last ``flush_seconds`` of steps; a resumed chain reads the file
+    into memory (:meth:`load`) and continues from its last written step. The file's layout is
+    emcee's own, so ``ChainFile`` and ``emcee.backends.HDFBackend`` read it.
+    """
+
+    def __init__(self, filename, name="mcmc", flush_seconds=1.0):
+        super().__init__()
+        self.file = ChainFile(str(filename), name=name)
+        self.flush_seconds = float(flush_seconds)
+        self._written, self._last_flush = 0, time.monotonic()
+
+    def reset(self, nwalkers, ndim):
+        super().reset(nwalkers, ndim)
+        self.file.reset(nwalkers, ndim)
+        self._written = 0
+
+    def load(self) -> int:
+        """Read the file's chain into memory; its number of steps."""
+        f = self.file
+        super().reset(*(int(v) for v in f.shape))
+        self.iteration = self._written = int(f.iteration)
+        self.chain, self.log_prob = f.get_chain(), f.get_log_prob()
+        self.accepted = np.asarray(f.accepted, dtype=np.float64)
+        self.random_state = f.random_state
+        return self.iteration
+
+    def grow(self, ngrow, blobs):
+        if blobs is not None:
+            raise FitError("the chain file does not store blobs")
+        super().grow(ngrow, blobs)
+
+    def save_step(self, state, accepted):
+        super().save_step(state, accepted)
+        if time.monotonic() - self._last_flush >= self.flush_seconds:
+            self.flush()
+
+    def flush(self):
+        """Write the steps taken since the last write (one open of the file)."""
+        self._last_flush = time.monotonic()
+        n0, n1 = self._written, self.iteration
+        if n1 <= n0:
+            return
+        with self.file.open("a") as f:
+            g = f[self.file.name]
+            for key in ("chain", "log_prob"):
+                g[key].resize(n1, axis=0)
+                g[key][n0:n1] = getattr(self, key)[n0:n1]
+            g["accepted"][:] = self.accepted
+            for i, v in enumerate(self.random_state or ()):
+                g.attrs[f"random_state_{i}"] = v
+            g.attrs["iteration"] = n1
+        self._written = n1
 
 
 @dataclass
@@ -137,6 +202,11 @@ def _deferred_interrupt():
         signal.signal(signal.SIGINT, previous)
 
 
+def default_nwalkers(ndim: int) -> int:
+    """The ensemble size when ``nwalkers`` is not given: 32, or 2·ndim + 2 when larger."""
+    return max(32, 2 * int(ndim) + 2)
+
+
 def initial_ball(objective, u_center, nwalkers, rng, scale=1e-3, max_tries=200):
     """``nwalkers`` feasible points (finite sampler density) in a small ball around ``u_center``.
 
@@ -174,7 +244,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     ``max_seconds`` (wall time of this call) ends sampling after the step in progress, like
     ``max_steps`` (:attr:`SampleResult.stopped_by` says which ended it)."""
     ndim = objective.space.ndim
-    nwalkers = int(nwalkers or max(32, 2 * ndim + 2))
+    nwalkers = int(nwalkers or default_nwalkers(ndim))
     if nwalkers < 2 * ndim:
         raise FitError(f"emcee needs at least 2·ndim = {2 * ndim} walkers, got {nwalkers}")
     rng = np.random.default_rng(seed)
@@ -197,12 +267,12 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     if backend_path is not None:
         path = Path(backend_path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        backend = ChainFile(str(path), name="mcmc")
-        if path.exists() and resume and _iterations(backend) > 0:
-            if backend.shape != (nwalkers, ndim):
-                raise FitError(f"{path}: saved chain has (walkers, ndim) = {backend.shape}, this fit "
-                               f"needs {(nwalkers, ndim)}; use a new file or resume=False")
-            done = backend.iteration
+        backend = BufferedChainFile(path, name="mcmc")
+        if path.exists() and resume and _iterations(backend.file) > 0:
+            if backend.file.shape != (nwalkers, ndim):
+                raise FitError(f"{path}: saved chain has (walkers, ndim) = {backend.file.shape}, "
+                               f"this fit needs {(nwalkers, ndim)}; use a new file or resume=False")
+            done = backend.load()
         else:
             backend.reset(nwalkers, ndim)
     else:
@@ -216,7 +286,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     # the saved chain before it, so a resumed chain gets the same ones
     edges = list(schedule.rounds(adapt)) + [max_steps]
     recorded = []                      # (first step, HMC move) per phase
-    with _deferred_interrupt() as interrupt:
+    with _deferred_interrupt() as interrupt, _flushed(backend):
         for k, until in enumerate(edges):
             if backend.iteration >= until:
                 continue
@@ -251,6 +321,16 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
                         backend_path=None if backend_path is None else str(backend_path),
                         moves=moves, adapt_steps=adapt, stopped_by=stopped_by,
                         move_stats=move_stats)
+
+
+@contextlib.contextmanager
+def _flushed(backend):
+    """Write a :class:`BufferedChainFile`'s last steps however sampling ends."""
+    try:
+        yield
+    finally:
+        if isinstance(backend, BufferedChainFile):
+            backend.flush()
 
 
 def _move_stats(recorded, shape) -> dict:

@@ -117,16 +117,17 @@ def sampler_dhr_order(obj, u) -> tuple[int, dict | None]:
     return opt.dhr_order, record
 
 
-def sampler_density(obj, u, offset=None, mode="active"):
+def sampler_density(obj, u, offset=None, mode="active", nwalkers=None):
     """(the sampler's density, its record) for the MAP ``u`` of ``obj``; ``offset`` is the
     sampler-order bound's error per bound row of ``obj`` (:meth:`Objective.calibrate_margin`),
     ``mode`` one of :data:`SAMPLER_ANGLES`; the reach is the option ``sampler_sigmas``. The DHR
-    term is at :func:`sampler_dhr_order` (``record["dhr"]``)."""
+    term is at :func:`sampler_dhr_order` (``record["dhr"]``); the density is evaluated in chunks
+    that fit ``nwalkers``."""
     sub, offset, record = _reached_angles(obj, u, offset, mode)
     order, record["dhr"] = sampler_dhr_order(obj, u)
     if order != sub.options.dhr_order:
         sub = sub.with_dhr_order(order)
-    return sub.sampler_density(offset), record
+    return sub.sampler_density(offset, nwalkers), record
 
 
 def _reached_angles(obj, u, offset, mode):

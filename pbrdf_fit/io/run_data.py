@@ -18,6 +18,6 @@ def load_run_data(data):
                               on_invalid=data["on_invalid"]) for p in data["goniometer"]]
     sd = None
     if data["dhr"].get("path"):
-        kw = {k: v for k, v in data["dhr"].items() if k != "path" and v is not None}
+        kw = {k: v for k, v in data["dhr"].items() if k not in ("path", "t1_reference") and v is not None}
         sd = load_dhr_spectrum(data["dhr"]["path"], on_invalid=data["on_invalid"], **kw)
     return tables, sd

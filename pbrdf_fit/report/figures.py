@@ -432,7 +432,7 @@ def fig_dhr_theta(inputs):
     wl = np.asarray(res.wavelengths, float)[:, None]
     p = {k: np.asarray(v, float)[:, None] for k, v in res.map_params.items()}
     R = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, :], wl, rtol=1e-5).value)
-    bands = _dhr_bands(inputs, model, th)
+    bands = _dhr_bands(inputs, model, th, R)
     fig, (ax, ax2) = _subplots(1, 2, figsize=(11.0, 4))
     d_map = dolp(emissivity_from_first_row(R))                               # (nλ, nθ)
     top = max(1.2, float(np.max(np.where(np.isfinite(d_map), d_map, 0.0))) * 1.05)
@@ -496,18 +496,49 @@ def band_draws(inputs, n_max=BAND_MAX_DRAWS, per_draw=1):
     return out
 
 
-def _dhr_bands(inputs, model, th):
+#: the posterior bands' quadrature orders (fixed order, cheapest first) and the display accuracy
+#: they must reach at the MAP against its adaptive curve: 1e-3, a quarter of a pixel of the DHR
+#: axis. On the main job order 16 has 1.2e-4 (at 89.9°) and costs 7.6 s for 32 draws × 2 λ × 53 θ,
+#: where the adaptive integral at rtol 1e-4 took 49 s (1e-3: 31 s; measured side by side).
+BAND_ORDERS = (16, 24, 32)
+BAND_TOL = 1e-3
+
+
+def _fixed_first_row():
+    import jax
+
+    from ..hemisphere.dhr import first_row_fixed
+
+    global _FIXED
+    if _FIXED is None:
+        _FIXED = jax.jit(first_row_fixed, static_argnums=(0, 3, 4))
+    return _FIXED
+
+
+_FIXED = None
+
+
+def _dhr_bands(inputs, model, th, r_map):
     """(N, n_λ, n_θ, 3): r0, r0 + |r⃗| and the emission DoLP (+inf where e0 ≤ 0) at posterior
-    draws (None without a posterior)."""
+    draws (None without a posterior), at the lowest of :data:`BAND_ORDERS` whose first row at the
+    MAP is within :data:`BAND_TOL` of ``r_map`` (the MAP's adaptive curve, (n_λ, n_θ, 4));
+    adaptive (rtol 1e-4) when none is."""
     from ..hemisphere import hemispherical_reflectance
 
     wl = np.asarray(inputs.result.wavelengths, float)
     draws = band_draws(inputs, per_draw=wl.size * th.size)
     if draws is None:
         return None
+    fixed, theta = _fixed_first_row(), np.radians(th)
+    mp = {k: np.asarray(v, float)[:, None] for k, v in inputs.result.map_params.items()}
     p = {k: v[:, :, None] for k, v in draws.items()}
-    r = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, None, :],
-                                             wl[None, :, None], rtol=1e-4).value)
+    for order in BAND_ORDERS:
+        if np.max(np.abs(np.asarray(fixed(model, mp, theta[None, :], "auto", order)) - r_map)) <= BAND_TOL:
+            r = np.asarray(fixed(model, p, theta[None, None, :], "auto", order))
+            break
+    else:
+        r = np.asarray(hemispherical_reflectance(model, p, theta[None, None, :], wl[None, :, None],
+                                                 rtol=1e-4).value)
     return np.stack([r[..., 0], polarized_bound(r), dolp(emissivity_from_first_row(r))], -1)
 
 
