@@ -89,3 +89,28 @@ def test_negative_gain_policy(tmp_path):
     short = _spectrum(tmp_path, lambda w: 0.5, lam=np.linspace(0.5, 1.0, 10), name="short.txt")
     with pytest.raises(ModelError, match=r"does not cover the reference range"):
         interpolate(MODEL, REF, PARAMS, "III", dhr=short)
+
+
+def test_approaches_of_one_fit_share_their_reference_integrals(tmp_path, monkeypatch):
+    """The reference integrals depend on the model and its reference parameters, not on the
+    approach: materials sharing them integrate a θ grid once and give the rows of a material
+    that integrates alone; materials of other parameters cannot share."""
+    import pbrdf_fit.spectral.interpolation as interp
+
+    sd = _spectrum(tmp_path, lambda w: 0.45 + 0.2 * np.sin(5 * w))
+    th, lam = [0.0, 40.0, 80.0], np.array([0.5, 0.8])
+    alone = {a: interpolate(MODEL, REF, PARAMS, a, dhr=sd).first_row(th, lam)[0] for a in ("II", "III")}
+    calls = []
+    real = interp.hemispherical_reflectance
+    monkeypatch.setattr(interp, "hemispherical_reflectance",
+                        lambda *a, **k: calls.append(1) or real(*a, **k))
+    first, second = (interpolate(MODEL, REF, PARAMS, a, dhr=sd) for a in ("II", "III"))
+    second.share_reference_integrals(first)
+    n_built = len(calls)                        # the gains' own integrals at θ_lab
+    np.testing.assert_array_equal(first.first_row(th, lam)[0], alone["II"])
+    assert len(calls) == n_built + 2            # surface and bulk, once
+    np.testing.assert_array_equal(second.first_row(th, lam)[0], alone["III"])
+    assert len(calls) == n_built + 2            # shared: nothing integrated again
+    other = interpolate(MODEL, REF, {**PARAMS, "rho_L": PARAMS["rho_L"] + 0.1}, "II", dhr=sd)
+    with pytest.raises(ModelError, match="shared only between materials of the same model"):
+        other.share_reference_integrals(first)

@@ -55,6 +55,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import sparse
 from scipy.interpolate import CubicSpline
 
 from .geometry import incidence_angles
@@ -250,31 +251,49 @@ def _trilinear(grid, theta_top, coords):
 
 
 # ------------------------------------------------------------------------------- the integrals
-def _brdf_weights(material, cone, normals, views, theta_v, k, lam, s0_only, counts):
-    """F_j0(ωi → v) cos θi dωi ``(m, q, n_c)`` at the cone nodes, S1/S2 in the local basis
-    unit(n × v) (rotated from the model's s axis where θv → 0, elsewhere it is the same)."""
+@dataclass
+class _ConeAngles:
+    """The wavelength-independent part of :func:`_brdf_weights` for one cone (computed once per
+    render, not once per wavelength): the model's angles at every node, flat, the solid-angle
+    weights times cos θi, and the rotation angle 2η of S1/S2 into the local basis."""
+
+    cone: ImageCone
+    flat: tuple
+    cos_weight: np.ndarray
+    c2: np.ndarray
+    s2: np.ndarray
+
+
+def _cone_angles(cone, normals, views, theta_v) -> _ConeAngles:
     m, q = cone.cos_i.shape
     n = np.broadcast_to(normals[cone.sel][:, None, :], (m, q, 3))
     v = np.broadcast_to(views[cone.sel][:, None, :], (m, q, 3))
     theta_i, phi, s_out = incidence_angles(n, v, cone.omega)
     tr = np.broadcast_to(theta_v[cone.sel][:, None], (m, q))
-    flat = [a.reshape(-1) for a in (theta_i, tr, phi)]
+    s_loc = np.cross(n, v)
+    norm = np.linalg.norm(s_loc, axis=-1)
+    s_loc = np.where(norm[..., None] > _TINY, s_loc / np.maximum(norm, _TINY)[..., None], s_out)
+    eta = np.arctan2(_dot(s_out, np.cross(v, s_loc)), _dot(s_out, s_loc))
+    return _ConeAngles(cone, tuple(a.reshape(-1) for a in (theta_i, tr, phi)),
+                       cone.cos_i * cone.weight, np.cos(2 * eta), np.sin(2 * eta))
+
+
+def _brdf_weights(material, angles: _ConeAngles, k, lam, s0_only, counts):
+    """F_j0(ωi → v) cos θi dωi ``(m, q, n_c)`` at the cone nodes, S1/S2 in the local basis
+    unit(n × v) (rotated from the model's s axis where θv → 0, elsewhere it is the same)."""
+    m, q = angles.cos_weight.shape
     nc = 1 if s0_only else 4
     col = np.empty((m * q, nc))
     for lo in range(0, m * q, _CHUNK):
-        part = [a[lo:lo + _CHUNK] for a in flat]
+        part = [a[lo:lo + _CHUNK] for a in angles.flat]
         size = part[0].size
         pad = [np.pad(a, (0, _CHUNK - size), mode="edge") for a in part]
         got = material.first_column(*pad, k, lam, s0_only, {"brdf_evaluations": 0})
         col[lo:lo + size] = got[:size]
         counts["brdf_evaluations"] += size
-    col = col.reshape(m, q, nc) * (cone.cos_i * cone.weight)[..., None]
+    col = col.reshape(m, q, nc) * angles.cos_weight[..., None]
     if not s0_only:
-        s_loc = np.cross(n, v)
-        norm = np.linalg.norm(s_loc, axis=-1)
-        s_loc = np.where(norm[..., None] > _TINY, s_loc / np.maximum(norm, _TINY)[..., None], s_out)
-        eta = np.arctan2(_dot(s_out, np.cross(v, s_loc)), _dot(s_out, s_loc))
-        c2, s2 = np.cos(2 * eta), np.sin(2 * eta)
+        c2, s2 = angles.c2, angles.s2
         s1_, s2_ = col[..., 1].copy(), col[..., 2].copy()
         col[..., 1], col[..., 2] = c2 * s1_ - s2 * s2_, s2 * s1_ + c2 * s2_
     return col
@@ -303,22 +322,47 @@ class _Field:
     scaled: int
 
 
-def _solve_field(material, r0, k, lam, counts, grid, theta_top):
-    """Iterate ΔL_field = Σ W (r_0(θh) + ΔL_field(hit) − 1) from ΔL = 0 (module docstring)."""
+@dataclass
+class _FieldSetup:
+    """The field table's wavelength-independent part: its nodes' cone angles and view angles,
+    and the sparse structure of one step (each cone node's hit, 8 trilinear corners)."""
+
+    angles: _ConeAngles
+    theta_v: np.ndarray
+    rows: np.ndarray
+    idx: np.ndarray
+    iw: np.ndarray
+    size: int
+
+
+def _field_setup(grid, theta_top) -> _FieldSetup:
     x, n, v = _field_nodes(grid, theta_top)
     cone = image_cone(x, n, CONE_RULES["field"])
     theta_v = np.arccos(np.clip(_dot(n, v), 0.0, 1.0))
-    w, scaled = _albedo_bound(_brdf_weights(material, cone, n, v, theta_v, k, lam, True, counts),
-                              r0(theta_v[cone.sel]))
+    idx, iw = _trilinear(grid, theta_top, field_coordinates(cone.hit_normal, cone.hit_dir))
+    rows = np.broadcast_to(cone.sel[:, None, None], idx.shape)
+    return _FieldSetup(_cone_angles(cone, n, v, theta_v), theta_v, rows.ravel(), idx.ravel(), iw,
+                       int(np.prod(grid)))
+
+
+def _solve_field(material, r0, k, lam, counts, setup: _FieldSetup):
+    """Iterate ΔL_field = Σ W (r_0(θh) + ΔL_field(hit) − 1) from ΔL = 0 (module docstring)."""
+    cone = setup.angles.cone
+    w, scaled = _albedo_bound(_brdf_weights(material, setup.angles, k, lam, True, counts),
+                              r0(setup.theta_v[cone.sel]))
     w = w[..., 0]
     base = r0(cone.theta_h) - 1.0
-    idx, iw = _trilinear(grid, theta_top, field_coordinates(cone.hit_normal, cone.hit_dir))
-    field = np.zeros(int(np.prod(grid)))
+    # one step is affine in the field: new = c + M field, with
+    # c[sel_i] = Σ_q w_iq base_iq and M[sel_i, idx_iqc] = Σ w_iq iw_iqc (a sparse matrix built
+    # once per wavelength; its product replaces a gather of every node's 8 corners per step)
+    c = np.zeros(setup.size)
+    c[cone.sel] = np.sum(w * base, axis=-1)
+    step = sparse.csr_matrix(((w[..., None] * setup.iw).ravel(), (setup.rows, setup.idx)),
+                             shape=(setup.size, setup.size))
+    field = np.zeros(setup.size)
     first, change, remaining, it, growing = 0.0, np.inf, np.inf, 0, 0
     while remaining > ITERATION_TOL and it < MAX_ITERATIONS and growing < DIVERGED_AFTER:
-        img = base + np.sum(iw * field[idx], axis=-1)
-        new = np.zeros_like(field)
-        new[cone.sel] = np.sum(w * img, axis=-1)
+        new = c + step @ field
         prev, change = change, float(np.max(np.abs(new - field)))
         field, it = new, it + 1
         q = change / prev if 0.0 < prev < np.inf else 1.0          # no estimate after one step
@@ -373,6 +417,14 @@ def self_image(ctx):
     fine = image_cone(points[check], geom.normal[check],
                       tuple(2 * r for r in CONE_RULES["pixel"]))
     top = float(ctx.table()[0][-1])
+    if cone.sel.size:      # the wavelength-independent geometry, once
+        pixel_angles = _cone_angles(cone, geom.normal, geom.view, geom.theta_v)
+        pos = np.searchsorted(cone.sel, check)
+        sub = ImageCone(np.arange(check.size), cone.omega[pos], cone.cos_i[pos], cone.weight[pos],
+                        cone.theta_h[pos], cone.hit_normal[pos], cone.hit_dir[pos])
+        check_args = (geom.normal[check], geom.view[check], geom.theta_v[check])
+        check_angles = (_cone_angles(sub, *check_args), _cone_angles(fine, *check_args))
+        setup = _field_setup(FIELD_GRID, top)
     hit_idx, hit_w = _trilinear(FIELD_GRID, top, field_coordinates(cone.hit_normal, cone.hit_dir))
     own_idx, own_w = _trilinear(FIELD_GRID, top, field_coordinates(geom.normal[cone.sel],
                                                               geom.view[cone.sel]))
@@ -395,10 +447,9 @@ def self_image(ctx):
             info["remaining_change"].append(0.0)
             continue
         r0 = _r0_spline(ctx, k)
-        field = _solve_field(ctx.material, r0, k, lam, ctx.counts, FIELD_GRID, top)
-        w, scaled = _albedo_bound(_brdf_weights(ctx.material, cone, geom.normal, geom.view,
-                                                geom.theta_v, k, lam, s0_only, ctx.counts),
-                                  r0(geom.theta_v[cone.sel]))
+        field = _solve_field(ctx.material, r0, k, lam, ctx.counts, setup)
+        w, scaled = _albedo_bound(_brdf_weights(ctx.material, pixel_angles, k, lam, s0_only,
+                                                ctx.counts), r0(geom.theta_v[cone.sel]))
         info["scaled_pixels"] += scaled
         info["scaled_field_nodes"] += field.scaled
         img = r0(cone.theta_h) - 1.0 + np.sum(hit_w * field.values[hit_idx], axis=-1)
@@ -414,19 +465,15 @@ def self_image(ctx):
         info["field_error_estimate"] = max(info["field_error_estimate"], info["field_error"]
                                            * float(np.max(np.sum(w[..., 0], axis=-1))))
         info["cone_quadrature_error"] = max(info["cone_quadrature_error"], _rule_error(
-            ctx, fine, cone, check, r0, k, lam))
+            ctx, check_angles, r0, k, lam))
     info["brdf_evaluations"] = ctx.counts["brdf_evaluations"] - evaluations_before
     info["seconds"] = time.perf_counter() - t0
     return out, info
 
 
-def _rule_error(ctx, fine, cone, check, r0, k, lam):
-    """max |first-order ΔS0(pixel rule) − ΔS0(doubled rule)| at the ``check`` samples."""
-    geom = ctx.geom
-    pos = np.searchsorted(cone.sel, check)
-    sub = ImageCone(np.arange(check.size), cone.omega[pos], cone.cos_i[pos], cone.weight[pos],
-                    cone.theta_h[pos], cone.hit_normal[pos], cone.hit_dir[pos])
-    args = (geom.normal[check], geom.view[check], geom.theta_v[check], k, lam, True, ctx.counts)
-    coarse = np.sum(_brdf_weights(ctx.material, sub, *args)[..., 0] * (r0(sub.theta_h) - 1), -1)
-    ref = np.sum(_brdf_weights(ctx.material, fine, *args)[..., 0] * (r0(fine.theta_h) - 1), -1)
+def _rule_error(ctx, check_angles, r0, k, lam):
+    """max |first-order ΔS0(pixel rule) − ΔS0(doubled rule)| at the check samples (their cone
+    angles under both rules, ``check_angles``)."""
+    coarse, ref = (np.sum(_brdf_weights(ctx.material, a, k, lam, True, ctx.counts)[..., 0]
+                          * (r0(a.cone.theta_h) - 1), -1) for a in check_angles)
     return float(np.max(np.abs(coarse - ref), initial=0.0))

@@ -188,6 +188,20 @@ class InterpolatedMaterial:
         key = (np.asarray(theta_deg, dtype=np.float64).tobytes(), float(rtol))
         return key in self.__dict__.get("_row_cache", {})
 
+    def share_reference_integrals(self, other: "InterpolatedMaterial") -> None:
+        """Keep the reference integrals in ``other``'s store: they depend on the model, the
+        reference wavelengths and parameters, never on the approach or the gains, so materials
+        of one fit under different approaches integrate each (θ grid, rtol) once."""
+        same = (self.model == other.model
+                and np.array_equal(self.reference_wavelengths, other.reference_wavelengths)
+                and self.reference_params.keys() == other.reference_params.keys()
+                and all(np.array_equal(self.reference_params[k], other.reference_params[k])
+                        for k in self.reference_params))
+        if not same:
+            raise ModelError("reference integrals are shared only between materials of the same "
+                             "model, reference wavelengths and parameters")
+        self.__dict__["_row_cache"] = other.__dict__.setdefault("_row_cache", {})
+
     def _reference_rows(self, theta_deg, rtol):
         th_deg = np.asarray(theta_deg, dtype=np.float64)
         key = (th_deg.tobytes(), float(rtol))
@@ -206,7 +220,7 @@ class InterpolatedMaterial:
                                             rtol=rtol)
             parts.append(np.asarray(res.value))          # (m, n_θ, 4)
             errs.append(float(np.max(np.asarray(res.error))))
-        if len(cache) >= 8:
+        if len(cache) >= 16:
             cache.pop(next(iter(cache)))
         cache[key] = (parts, max(errs) if errs else 0.0)
         return cache[key]

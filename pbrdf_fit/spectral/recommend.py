@@ -90,9 +90,14 @@ def recommend(model, reference_wavelengths, reference_params, dhr, theta_lab_deg
         APPROACHES.get_checked(name)
     undefined = [a for a in approaches if n_ref < APPROACHES[a].min_references]
     approaches = tuple(a for a in approaches if a not in undefined)
+    first = None
     for name in approaches:
         mat = interpolate(model, reference_wavelengths, reference_params, name, dhr=dhr,
                           theta_lab_deg=theta_lab_deg or dhr.theta_i_deg, negative_gain=negative_gain)
+        if first is None:
+            first = mat
+        else:                   # the approaches share the reference integrals of their checks
+            mat.share_reference_integrals(first)
         if mat.theta_lab_deg is None:
             mat.theta_lab_deg = theta_lab_deg or dhr.theta_i_deg
         report, agree = check_material(mat, dhr, theta_deg, rtol=rtol)
