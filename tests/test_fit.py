@@ -722,3 +722,22 @@ def test_t1_judges_the_sphere_spectrum_even_when_the_likelihood_leaves_it_out():
     with pytest.raises(FitError, match=r"t1_reference=False .* likelihood.dhr = 'data' fits it"):
         fit(table, PAINT[0], PAINT_PRIORS, dhr=with_sigma, t1_reference=False,
             **{**kw, "likelihood": {**FAST, "dhr": "data"}})
+
+
+def test_pointwise_and_predictions_of_a_batch_equal_those_of_each_point():
+    """The InferenceData's log-likelihood and predictions come from one batched evaluation; they
+    equal the single-point pointwise log-likelihood and the batched predictions."""
+    from fit_cases import PAINT_TRUTH
+
+    obj = two_wavelength_paint({"dhr": "data", "bound": False})
+    u = np.asarray(obj.space.to_u([PAINT_TRUTH[e.param] for e in obj.space.entries]))
+    U = u[None, :] + 1e-3 * np.random.default_rng(3).standard_normal((5, u.size))
+    pw, (f, m) = obj.pointwise_predict_batch(U, chunk=4)
+    f_ref, m_ref = obj.predict_batch(U)
+    np.testing.assert_allclose(f, f_ref, rtol=1e-12)
+    np.testing.assert_allclose(m, m_ref, rtol=1e-12, atol=1e-15)
+    for i, row in enumerate(U):
+        one = obj.pointwise(row)
+        assert set(one) == set(pw) and {"f00", "dhr"} <= set(one)
+        for k, v in one.items():
+            np.testing.assert_allclose(pw[k][i], v, rtol=1e-12, atol=1e-12)

@@ -66,11 +66,10 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
     step = max(1, int(np.ceil(nc * nd / max_draws)))
     sel = np.arange(0, nd, step)
     flat = U[:, sel].reshape(nc * sel.size, -1)
-    pw = objective.pointwise_batch(flat)
+    pw, (f, m) = objective.pointwise_predict_batch(flat)
     loglik = {"f00": pw["f00"].reshape(nc, sel.size, -1)}
     obs_dims = {"f00": ["obs"]}
     observed = {"f00": data.f00}
-    f, m = objective.predict_batch(flat)
     rng = np.random.default_rng(seed)
     rel = data.f00_sigma / data.f00 if objective.options.f00_residual == "log" else None
     if rel is not None:

@@ -217,9 +217,11 @@ class Objective:
 
     # ------------------------------------------------------------------ pure functions
     def _pointwise(self, u, a):
-        o = self.options
         p = self.space.params(u)
-        comps = self._components(p, a)
+        return self._pointwise_of(p, self._components(p, a), a)
+
+    def _pointwise_of(self, p, comps, a):
+        o = self.options
         f = comps[(0, 0)]
         d, s = a["f00"], a["f00_sigma"]
         if o.f00_residual == "log":
@@ -265,8 +267,15 @@ class Objective:
 
     def _predict(self, u, a):
         """Model F00 (n,) and normalized elements (n, ne) at the data geometries."""
+        return self._predict_of(self._components(self.space.params(u), a))
+
+    def _pointwise_and_predict(self, u, a):
+        """(:meth:`_pointwise`, :meth:`_predict`) from one evaluation of the model."""
         p = self.space.params(u)
         comps = self._components(p, a)
+        return self._pointwise_of(p, comps, a), self._predict_of(comps)
+
+    def _predict_of(self, comps):
         f = comps[(0, 0)]
         fsafe = safe_denominator(f)
         ij = self.data.element_index()
@@ -362,7 +371,8 @@ class Objective:
         self.j_pointwise = jax.jit(self._pointwise)
         self._build_constraints()
         self.j_predict_batch = jax.jit(jax.vmap(self._predict, in_axes=(0, None)))
-        self.j_pointwise_batch = jax.jit(jax.vmap(self._pointwise, in_axes=(0, None)))
+        self.j_pointwise_predict_batch = jax.jit(jax.vmap(self._pointwise_and_predict,
+                                                          in_axes=(0, None)))
 
     def _build_constraints(self):
         """The jitted functions whose shapes depend on the number of bound slots."""
@@ -488,13 +498,18 @@ class Objective:
             ms.append(np.asarray(m))
         return np.concatenate(fs), np.concatenate(ms)
 
-    def pointwise_batch(self, U, chunk=64) -> dict:
-        out = {}
+    def pointwise_predict_batch(self, U, chunk=64):
+        """(pointwise log-likelihood {part: (k, ...)}, :meth:`predict_batch`) of ``U`` from one
+        model evaluation per row (what the posterior's InferenceData needs)."""
+        out, fs, ms = {}, [], []
         for i in range(0, len(U), chunk):
-            part = self.j_pointwise_batch(jnp.asarray(U[i:i + chunk], dtype=jnp.float64), self.arrays)
+            part, (f, m) = self.j_pointwise_predict_batch(jnp.asarray(U[i:i + chunk], dtype=jnp.float64),
+                                                          self.arrays)
             for k, v in part.items():
                 out.setdefault(k, []).append(np.asarray(v))
-        return {k: np.concatenate(v) for k, v in out.items()}
+            fs.append(np.asarray(f))
+            ms.append(np.asarray(m))
+        return {k: np.concatenate(v) for k, v in out.items()}, (np.concatenate(fs), np.concatenate(ms))
 
     def pointwise(self, u) -> dict:
         return {k: np.asarray(v) for k, v in
