@@ -375,6 +375,13 @@ def _run_chain(sampler, start_state, remaining, progress, check_every, tau_facto
     return False, tau, False
 
 
+def _walkers_as_chains(steps):
+    """An arviz dataset of a chain slice (steps, walkers, ndim), the walkers as chains."""
+    import arviz as az
+
+    return az.convert_to_dataset(np.transpose(steps, (1, 0, 2)))
+
+
 def _max_r_hat(sampler, discard):
     """Largest rank-normalized split R-hat (arviz) over the walkers of the second half of the
     chain after ``discard`` steps."""
@@ -382,7 +389,7 @@ def _max_r_hat(sampler, discard):
 
     chain = sampler.get_chain()
     kept = chain[discard + (chain.shape[0] - discard) // 2:]
-    return float(np.max(az.rhat(az.convert_to_dataset(np.transpose(kept, (1, 0, 2))))["x"].values))
+    return float(np.max(az.rhat(_walkers_as_chains(kept))["x"].values))
 
 
 def _kept_diagnostics(sampler, tau, adapt_steps):
@@ -392,7 +399,7 @@ def _kept_diagnostics(sampler, tau, adapt_steps):
 
     chain = sampler.get_chain()
     burn, thin = burn_thin(tau, chain.shape[0], adapt_steps)
-    ds = az.convert_to_dataset(np.transpose(chain[burn::thin], (1, 0, 2)))
+    ds = _walkers_as_chains(chain[burn::thin])
     return (float(np.max(az.rhat(ds)["x"].values)),
             float(np.min(az.ess(ds, method="bulk")["x"].values)))
 

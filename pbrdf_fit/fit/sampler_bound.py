@@ -95,16 +95,14 @@ def sampler_dhr_order(obj, u) -> tuple[int, dict | None]:
     lowest of :data:`DHR_ORDERS` whose error against the adaptive DHR (rtol 1e-9) is at most
     ``sampler_dhr_tol`` · σ_DHR at every wavelength; ``dhr_order`` when none is, when the tolerance
     is 0 or when the likelihood has no DHR term."""
-    import jax
-
-    from ..hemisphere.dhr import first_row_fixed, hemispherical_reflectance
+    from ..hemisphere.dhr import first_row_fixed_jit as fixed
+    from ..hemisphere.dhr import hemispherical_reflectance
 
     opt, d = obj.options, obj.data
     if opt.dhr == "none" or d.dhr is None or not opt.sampler_dhr_tol > 0:
         return opt.dhr_order, None
     p = obj.space.params_numpy(np.asarray(u, dtype=np.float64))
     exact = np.asarray(hemispherical_reflectance(obj.model, p, d.dhr_theta_i, rtol=1e-9).value)[..., 0]
-    fixed = jax.jit(first_row_fixed, static_argnums=(0, 3, 4))
     sigma = np.asarray(d.dhr_sigma, dtype=np.float64)
     record = {"tol_sigma": float(opt.sampler_dhr_tol), "order": opt.dhr_order, "errors_sigma": {}}
     for order in (o for o in DHR_ORDERS if o < opt.dhr_order):

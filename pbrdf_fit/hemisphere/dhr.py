@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -23,7 +24,8 @@ from .closed_forms import CLOSED_FORMS
 from .subsurface_rule import FIXED_ORDER, SUBSURFACE_ORDERS, TERM_RULES, term_rule_jit
 from .quadrature import RULES, integrate_fixed, integrate_tiled
 
-__all__ = ["Integral", "hemispherical_reflectance", "numeric_terms", "first_row_fixed"]
+__all__ = ["Integral", "hemispherical_reflectance", "numeric_terms", "first_row_fixed",
+           "first_row_fixed_jit"]
 
 
 class Integral(tuple):
@@ -106,6 +108,11 @@ def first_row_fixed(model, params, theta_i, rule="half_vector", order=64):
     if terms:
         r = r + integrate_fixed(model, params, theta_i, _rule_for(rule, terms), order, terms)
     return jnp.broadcast_to(r, jnp.broadcast_shapes(jnp.shape(r), (4,)))
+
+
+#: :func:`first_row_fixed` compiled (model, rule and order static): for callers outside a traced
+#: function, one cached kernel per (model, rule, order, shape)
+first_row_fixed_jit = jax.jit(first_row_fixed, static_argnums=(0, 3, 4))
 
 
 def _rule_for(rule, terms):

@@ -504,32 +504,19 @@ BAND_ORDERS = (16, 24, 32)
 BAND_TOL = 1e-3
 
 
-def _fixed_first_row():
-    import jax
-
-    from ..hemisphere.dhr import first_row_fixed
-
-    global _FIXED
-    if _FIXED is None:
-        _FIXED = jax.jit(first_row_fixed, static_argnums=(0, 3, 4))
-    return _FIXED
-
-
-_FIXED = None
-
-
 def _dhr_bands(inputs, model, th, r_map):
     """(N, n_λ, n_θ, 3): r0, r0 + |r⃗| and the emission DoLP (+inf where e0 ≤ 0) at posterior
     draws (None without a posterior), at the lowest of :data:`BAND_ORDERS` whose first row at the
     MAP is within :data:`BAND_TOL` of ``r_map`` (the MAP's adaptive curve, (n_λ, n_θ, 4));
     adaptive (rtol 1e-4) when none is."""
     from ..hemisphere import hemispherical_reflectance
+    from ..hemisphere.dhr import first_row_fixed_jit as fixed
 
     wl = np.asarray(inputs.result.wavelengths, float)
     draws = band_draws(inputs, per_draw=wl.size * th.size)
     if draws is None:
         return None
-    fixed, theta = _fixed_first_row(), np.radians(th)
+    theta = np.radians(th)
     mp = {k: np.asarray(v, float)[:, None] for k, v in inputs.result.map_params.items()}
     p = {k: v[:, :, None] for k, v in draws.items()}
     for order in BAND_ORDERS:
