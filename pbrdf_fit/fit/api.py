@@ -21,7 +21,7 @@ from ..checks.suitability import run_suitability
 from ..errors import FitError
 from ..models import Model
 from ..models import model as build_model
-from .data import _dhr_at, fit_data
+from .data import fit_data, lab_dhr_at
 from .diagnostics import bfmi, convergence, kept_draws, posterior_predictive_check, to_inference_data
 from .exchange import exchange_map
 from .likelihood import LikelihoodOptions, Objective
@@ -110,7 +110,7 @@ def lab_dhr(objective, dhr=None, dhr_theta_deg=None, t1_reference=True):
     if dhr is None:
         return None, None
     try:
-        return _dhr_at(dhr, d.wavelengths, dhr_theta_deg), None
+        return lab_dhr_at(dhr, d.wavelengths, dhr_theta_deg), None
     except FitError as e:
         return None, f"T1 not computed: {e}"
 

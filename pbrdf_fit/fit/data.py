@@ -17,7 +17,7 @@ from ..errors import DataError, FitError
 from ..io.column_map import ELEMENTS
 from ..io.goniometer import table_geometry
 
-__all__ = ["FitData", "fit_data"]
+__all__ = ["FitData", "fit_data", "lab_dhr_at"]
 
 WAVELENGTH_MATCH_UM = 1e-9
 
@@ -125,13 +125,17 @@ def fit_data(tables, wavelengths=None, dhr=None, dhr_theta_deg=None, elements=Tr
         m[ok, k], s[ok, k], mask[ok, k] = v[ok], sv[ok], True
     d = ds = dtheta = None
     if dhr is not None:
-        d, ds, dtheta = _dhr_at(dhr, wl, dhr_theta_deg)
+        d, ds, dtheta = lab_dhr_at(dhr, wl, dhr_theta_deg)
     return FitData(wl, idx, ti, tr, ph, table["f00"].to_numpy(np.float64),
                    table["f00_sigma"].to_numpy(np.float64), names, m, s, mask, d, ds, dtheta,
                    source=";".join(sorted(set(map(str, table["source_file"])))))
 
 
-def _dhr_at(spectrum, wl, theta_deg):
+def lab_dhr_at(spectrum, wl, theta_deg):
+    """(DHR, σ, θi in rad) of a sphere ``spectrum`` at the fit wavelengths ``wl``; ``theta_deg``
+    when the spectrum does not state its incidence angle. Raises :class:`FitError` for a spectrum
+    that cannot be compared with the model's DHR (no angle, diffuse-only, no uncertainty, not
+    covering ``wl``)."""
     theta = spectrum.theta_i_deg if theta_deg is None else theta_deg
     if theta is None:
         raise FitError("the DHR spectrum does not state its incidence angle; pass dhr_theta_deg")

@@ -20,9 +20,8 @@ steps, at a bulk ESS of 6,051; R-hat over 32 walkers is the slower criterion (1.
 steps, 1.008 at 1,200, with τ ≈ 6).
 
 With ``backend_path`` the chain is written to HDF5 as it grows (:class:`BufferedChainFile`: every
-second and when sampling ends); calling again with the
-same file resumes from the last saved step (nothing saved is lost, the chain continues from its
-last state).
+second and when sampling ends); calling again with the same file resumes from the last saved step
+(nothing saved is lost, the chain continues from its last state).
 """
 
 from __future__ import annotations
