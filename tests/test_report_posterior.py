@@ -78,7 +78,8 @@ def test_dhr_band_draws_come_from_the_posterior_and_give_the_closed_form():
     res = SimpleNamespace(idata=idata, wavelengths=[0.6], map_params={"rho_L": [0.7]}, model=lambda: m)
     r_map = np.zeros((1, THETA_CURVE_DEG.size, 4))
     r_map[..., 0] = 0.7
-    bands = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG, r_map)
+    bands, how = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG, r_map)
+    assert how.startswith(f"The bands ({bands.shape[0]} draws) use quadrature order 16")
     n = bands.shape[0]
     want = rho.reshape(-1)[np.linspace(0, rho.size - 1, n).round().astype(int)]
     np.testing.assert_allclose(bands[:, 0, :, 0], np.repeat(want[:, None], THETA_CURVE_DEG.size, 1),
@@ -105,7 +106,8 @@ def test_dhr_bands_are_drawn_to_display_accuracy_against_the_adaptive_integral()
     th = np.radians(THETA_CURVE_DEG)
     r_map = np.asarray(hemispherical_reflectance(m, {k: np.asarray(v)[:, None] for k, v in mp.items()},
                                                  th[None, :], rtol=1e-8).value)
-    bands = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG, r_map)
+    bands, how = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG, r_map)
+    assert "quadrature order" in how or "adaptive integrals" in how
     flat = {k: v.reshape(-1)[:, None, None] for k, v in draws.items()}
     exact = np.asarray(hemispherical_reflectance(m, flat, th[None, None, :], rtol=1e-8).value)
     assert bands.shape == (4, 1, th.size, 3)

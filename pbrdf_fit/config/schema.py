@@ -288,12 +288,13 @@ def _top_after(out, raw, path, ctx):
                           f"{sp['approach']!r} needs data.dhr.path (a sphere spectrum); use "
                           "approach: I without one")
     from ..fit import LikelihoodOptions
+    from ..fit.api import t1_reference_conflict
 
     fitted = out["fit"]["likelihood"].get("dhr", LikelihoodOptions.dhr)
     if not out["data"]["dhr"]["t1_reference"] and fitted != "none":
-        raise ConfigError(f"{where(ctx, line_of(raw, 'data'))}: data.dhr.t1_reference = false says the "
-                          f"sphere spectrum is not this sample's DHR, but fit.likelihood.dhr = {fitted!r} "
-                          "fits it; set fit.likelihood.dhr: none")
+        raise ConfigError(f"{where(ctx, line_of(raw, 'data'))}: "
+                          + t1_reference_conflict(fitted, "data.dhr.t1_reference = false",
+                                                  "fit.likelihood.dhr"))
     held = set(out["data"]["held_out"])
     both = [g for g in out["data"]["goniometer"] if g in held]
     if both:

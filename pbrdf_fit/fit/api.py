@@ -31,7 +31,7 @@ from .result import FitResult
 from .sample import default_nwalkers, sample_posterior
 from .sampler_bound import sampler_density
 
-__all__ = ["fit", "prepare", "suitability_of"]
+__all__ = ["fit", "prepare", "suitability_of", "t1_reference_conflict"]
 
 
 def _options(cls, value, what):
@@ -86,6 +86,13 @@ def suitability_of(objective, params, rtol=1e-6, lab=None):
     return run_suitability(objective.model, params, data.wavelengths, rtol=rtol, **kw)
 
 
+def t1_reference_conflict(fitted, t1_key="t1_reference=False", dhr_key="likelihood.dhr"):
+    """The one text of the refusal of a sphere that is not T1's reference but is fitted (by
+    ``fit()`` and by the run-file schema, which name the keys their own way)."""
+    return (f"{t1_key} says the sphere spectrum is not this sample's DHR, but {dhr_key} = "
+            f"{fitted!r} fits it; set {dhr_key} to 'none'")
+
+
 def lab_dhr(objective, dhr=None, dhr_theta_deg=None, t1_reference=True):
     """(the lab DHR for T1 as (DHR, σ, θi in rad) or None, why T1 is not computed or None).
 
@@ -98,9 +105,7 @@ def lab_dhr(objective, dhr=None, dhr_theta_deg=None, t1_reference=True):
     d = objective.data
     if not t1_reference:
         if d.dhr is not None:
-            raise FitError(f"t1_reference=False (data.dhr.t1_reference in a run file) says the sphere "
-                           f"spectrum is not this sample's DHR, but likelihood.dhr = "
-                           f"{objective.options.dhr!r} fits it; use likelihood.dhr = 'none'")
+            raise FitError(t1_reference_conflict(objective.options.dhr))
         if dhr is None:
             return None, None
         return None, ("T1 not computed: the sphere spectrum is not T1's reference (t1_reference "

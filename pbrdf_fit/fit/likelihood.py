@@ -127,16 +127,25 @@ def _logdensity(r, log_sigma, opts):
 
 #: bound angles are padded to a multiple of this many slots (a padding slot is inactive)
 BOUND_SLOT_BUCKET = 4
-#: rows of one compiled sampler-density call (half of the default 32-walker ensemble)
-SAMPLER_CHUNK = 16
-
-
 def sampler_chunk(nwalkers: int) -> int:
     """Rows of one compiled sampler-density call for an ensemble of ``nwalkers``: half of it (a
     stretch half-ensemble; a whole one is two calls), rounded up to a multiple of 8, so that 32
     walkers give 16, 16 give 8 and 34 give 24 (not 17 rows padded to 32)."""
     half = (int(nwalkers) + 1) // 2
     return max(8, -(-half // 8) * 8)
+
+
+#: rows of one compiled sampler-density call when no walker count is given (32 walkers' chunk)
+SAMPLER_CHUNK = sampler_chunk(32)
+
+
+def _in_chunks(fn, U, arrays, chunk):
+    """``fn(U[i:i + chunk], arrays)`` over the rows of ``U``, its outputs (any pytree of arrays)
+    concatenated along the first axis."""
+    parts = [jax.tree_util.tree_map(np.asarray, fn(jnp.asarray(U[i:i + chunk], dtype=jnp.float64),
+                                                   arrays))
+             for i in range(0, len(U), int(chunk))]
+    return jax.tree_util.tree_map(lambda *a: np.concatenate(a), *parts)
 
 
 def bound_slots(theta_grid_deg, bucket=BOUND_SLOT_BUCKET) -> dict:
@@ -491,25 +500,12 @@ class Objective:
 
     def predict_batch(self, U, chunk=64):
         """(F00 (k, n), elements (k, n, ne)) for coordinates ``U`` (k, ndim), in chunks."""
-        fs, ms = [], []
-        for i in range(0, len(U), chunk):
-            f, m = self.j_predict_batch(jnp.asarray(U[i:i + chunk], dtype=jnp.float64), self.arrays)
-            fs.append(np.asarray(f))
-            ms.append(np.asarray(m))
-        return np.concatenate(fs), np.concatenate(ms)
+        return _in_chunks(self.j_predict_batch, U, self.arrays, chunk)
 
     def pointwise_predict_batch(self, U, chunk=64):
         """(pointwise log-likelihood {part: (k, ...)}, :meth:`predict_batch`) of ``U`` from one
         model evaluation per row (what the posterior's InferenceData needs)."""
-        out, fs, ms = {}, [], []
-        for i in range(0, len(U), chunk):
-            part, (f, m) = self.j_pointwise_predict_batch(jnp.asarray(U[i:i + chunk], dtype=jnp.float64),
-                                                          self.arrays)
-            for k, v in part.items():
-                out.setdefault(k, []).append(np.asarray(v))
-            fs.append(np.asarray(f))
-            ms.append(np.asarray(m))
-        return {k: np.concatenate(v) for k, v in out.items()}, (np.concatenate(fs), np.concatenate(ms))
+        return _in_chunks(self.j_pointwise_predict_batch, U, self.arrays, chunk)
 
     def pointwise(self, u) -> dict:
         return {k: np.asarray(v) for k, v in

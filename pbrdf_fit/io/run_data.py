@@ -9,7 +9,11 @@ from __future__ import annotations
 from .dhr_spectra import load_dhr_spectrum
 from .goniometer_formats import load_goniometer
 
-__all__ = ["load_run_data"]
+__all__ = ["DHR_LOADER_KEYS", "load_run_data"]
+
+# the keys of ``data.dhr`` that describe the file (load_dhr_spectrum's keywords); the section's
+# other keys (``path`` aside) are fit options, e.g. ``t1_reference``
+DHR_LOADER_KEYS = ("format", "wavelength_unit", "value_unit", "theta_i_deg", "specular_included")
 
 
 def load_run_data(data):
@@ -18,6 +22,6 @@ def load_run_data(data):
                               on_invalid=data["on_invalid"]) for p in data["goniometer"]]
     sd = None
     if data["dhr"].get("path"):
-        kw = {k: v for k, v in data["dhr"].items() if k not in ("path", "t1_reference") and v is not None}
+        kw = {k: data["dhr"][k] for k in DHR_LOADER_KEYS if data["dhr"].get(k) is not None}
         sd = load_dhr_spectrum(data["dhr"]["path"], on_invalid=data["on_invalid"], **kw)
     return tables, sd

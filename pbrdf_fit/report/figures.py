@@ -31,6 +31,9 @@ THETA_CURVE_DEG = np.concatenate([np.linspace(0, 80, 41), np.linspace(81, 89.9, 
 
 @dataclass(frozen=True)
 class Figure:
+    """One report figure: ``make(inputs)`` returns a matplotlib figure, None (nothing to draw
+    for this run), or (figure, a sentence the caption gains: how this drawing was made)."""
+
     section: str
     title: str
     caption: str
@@ -432,7 +435,7 @@ def fig_dhr_theta(inputs):
     wl = np.asarray(res.wavelengths, float)[:, None]
     p = {k: np.asarray(v, float)[:, None] for k, v in res.map_params.items()}
     R = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, :], wl, rtol=1e-5).value)
-    bands = _dhr_bands(inputs, model, th, R)
+    bands, how = _dhr_bands(inputs, model, th, R)
     fig, (ax, ax2) = _subplots(1, 2, figsize=(11.0, 4))
     d_map = dolp(emissivity_from_first_row(R))                               # (nλ, nθ)
     top = max(1.2, float(np.max(np.where(np.isfinite(d_map), d_map, 0.0))) * 1.05)
@@ -466,7 +469,7 @@ def fig_dhr_theta(inputs):
     ax2.set_ylim(0, top * 1.02)
     ax2.legend(fontsize=7)
     fig.tight_layout()
-    return fig
+    return fig if how is None else (fig, how)
 
 
 BAND_MAX_DRAWS = 32
@@ -505,28 +508,35 @@ BAND_TOL = 1e-3
 
 
 def _dhr_bands(inputs, model, th, r_map):
-    """(N, n_λ, n_θ, 3): r0, r0 + |r⃗| and the emission DoLP (+inf where e0 ≤ 0) at posterior
-    draws (None without a posterior), at the lowest of :data:`BAND_ORDERS` whose first row at the
-    MAP is within :data:`BAND_TOL` of ``r_map`` (the MAP's adaptive curve, (n_λ, n_θ, 4));
-    adaptive (rtol 1e-4) when none is."""
+    """((N, n_λ, n_θ, 3): r0, r0 + |r⃗| and the emission DoLP (+inf where e0 ≤ 0) at posterior
+    draws, how they were integrated (a sentence for the caption)), or (None, None) without a
+    posterior. The order is the lowest of :data:`BAND_ORDERS` whose first row at the MAP is within
+    :data:`BAND_TOL` of ``r_map`` (the MAP's adaptive curve, (n_λ, n_θ, 4)); adaptive (rtol 1e-4)
+    when none is."""
     from ..hemisphere import hemispherical_reflectance
     from ..hemisphere.dhr import first_row_fixed_jit as fixed
 
     wl = np.asarray(inputs.result.wavelengths, float)
     draws = band_draws(inputs, per_draw=wl.size * th.size)
     if draws is None:
-        return None
+        return None, None
     theta = np.radians(th)
     mp = {k: np.asarray(v, float)[:, None] for k, v in inputs.result.map_params.items()}
     p = {k: v[:, :, None] for k, v in draws.items()}
+    n = next(iter(draws.values())).shape[0]
     for order in BAND_ORDERS:
-        if np.max(np.abs(np.asarray(fixed(model, mp, theta[None, :], "auto", order)) - r_map)) <= BAND_TOL:
+        err = float(np.max(np.abs(np.asarray(fixed(model, mp, theta[None, :], "auto", order)) - r_map)))
+        if err <= BAND_TOL:
             r = np.asarray(fixed(model, p, theta[None, None, :], "auto", order))
+            how = (f"The bands ({n} draws) use quadrature order {order}: within {err:.1e} of the "
+                   f"adaptive curve at the MAP (display tolerance {BAND_TOL:g}).")
             break
     else:
         r = np.asarray(hemispherical_reflectance(model, p, theta[None, None, :], wl[None, :, None],
                                                  rtol=1e-4).value)
-    return np.stack([r[..., 0], polarized_bound(r), dolp(emissivity_from_first_row(r))], -1)
+        how = (f"The bands ({n} draws) are adaptive integrals (rtol 1e-4): no fixed order of "
+               f"{BAND_ORDERS} was within {BAND_TOL:g} of the MAP's adaptive curve.")
+    return np.stack([r[..., 0], polarized_bound(r), dolp(emissivity_from_first_row(r))], -1), how
 
 
 def material_grid(inputs, n_lambda=48):

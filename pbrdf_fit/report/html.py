@@ -101,15 +101,19 @@ def render_report(inputs, progress=None) -> tuple[str, dict]:
     sections, seconds, failed = {}, {}, {}
     for key, fig in FIGURES.items():
         t0 = time.perf_counter()
+        caption = fig.caption
         try:
             f = fig.make(inputs)
+            if isinstance(f, tuple):            # (figure, what this drawing adds to the caption)
+                f, extra = f
+                caption = f"{caption} {extra}"
         except Exception as exc:  # one broken picture must not cost the whole report
             failed[key] = f"{type(exc).__name__}: {exc}"
             f = None
         seconds[key] = time.perf_counter() - t0
         if f is not None:
             sections.setdefault(fig.section, []).append(
-                {"key": key, "title": fig.title, "caption": fig.caption, "uri": to_data_uri(f)})
+                {"key": key, "title": fig.title, "caption": caption, "uri": to_data_uri(f)})
         if progress is not None:
             progress(key)
     suit = summary["suitability"]

@@ -120,6 +120,8 @@ class InterpolatedMaterial:
     specular_included: bool | None = None
     negative_gain_policy: str = "clamp"
     negative_gain: dict = field(default_factory=dict)
+    # the reference integrals per (θ grid, rtol): a cache, never serialized or compared
+    _row_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     # ------------------------------------------------------------------ weights
     def weights(self, wavelength):
@@ -186,7 +188,7 @@ class InterpolatedMaterial:
     def has_rows(self, theta_deg, rtol) -> bool:
         """Whether the reference integrals for this θ grid and ``rtol`` are already kept."""
         key = (np.asarray(theta_deg, dtype=np.float64).tobytes(), float(rtol))
-        return key in self.__dict__.get("_row_cache", {})
+        return key in self._row_cache
 
     def share_reference_integrals(self, other: "InterpolatedMaterial") -> None:
         """Keep the reference integrals in ``other``'s store: they depend on the model, the
@@ -200,12 +202,12 @@ class InterpolatedMaterial:
         if not same:
             raise ModelError("reference integrals are shared only between materials of the same "
                              "model, reference wavelengths and parameters")
-        self.__dict__["_row_cache"] = other.__dict__.setdefault("_row_cache", {})
+        self._row_cache = other._row_cache
 
     def _reference_rows(self, theta_deg, rtol):
         th_deg = np.asarray(theta_deg, dtype=np.float64)
         key = (th_deg.tobytes(), float(rtol))
-        cache = self.__dict__.setdefault("_row_cache", {})
+        cache = self._row_cache
         if key in cache:
             return cache[key]
         th = np.radians(th_deg)
