@@ -339,12 +339,16 @@ def test_stall_rule_counts_only_feasible_gains_above_its_threshold():
 
 def test_stalled_local_run_returns_its_best_feasible_point():
     """The stall stop goes through nlopt's forced stop: the run ends early, says so, and returns
-    the best feasible point it evaluated (an active DHR constraint, SLSQP from the start)."""
-    pinned = two_wavelength_paint(dict(bound=False, dhr="constraint"), dhr=(0.45, 0.45))
+    the best feasible point it evaluated (an active DHR constraint, SLSQP from the start).
+    (The lab DHR of (0.45, 0.45) made a poor case: its first feasible point came 4 evaluations
+    before SLSQP's own convergence, at 39 evaluations both ways, with numpy 2.4 / nlopt here; at
+    the default (0.55, 0.7) the full run takes 82 and the cut one 37.)"""
+    pinned = two_wavelength_paint(dict(bound=False, dhr="constraint"))
     full = find_map(pinned, n_starts=1, unconstrained_first=False)
     cut = find_map(pinned, n_starts=1, unconstrained_first=False, stall_nats=1e9, stall_window=3)
     assert "stalled" not in full.termination and "stalled" in cut.termination
     assert cut.feasible and cut.n_evaluations < full.n_evaluations
+    assert np.max(full.constraints) > -1e-6                  # the DHR constraint is active
     assert cut.logpost <= full.logpost + 1e-9 * abs(full.logpost)
     np.testing.assert_allclose(cut.logpost, pinned.logpost(cut.u)[0], rtol=1e-12)
 

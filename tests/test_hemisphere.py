@@ -164,17 +164,19 @@ def test_bad_requests_raise():
 @pytest.mark.parametrize("preset", list(pf.PRESETS))
 def test_dhr_gradients_finite_for_every_preset(preset):
     """Zero-width bands, h on the normal, the V-groove cuts and the Maxwell–Beard cusp must not
-    leak NaN into gradients (θ = 0 exactly, oblique, 89.999°)."""
+    leak NaN into gradients (θ = 0 exactly, oblique, 89.999°). Jitted, as every caller runs it
+    (eagerly, each of the 7 presets took 15-50 s of op-by-op dispatch)."""
     from model_cases import params_for
 
     m = pf.model(preset)
     th = jnp.radians(jnp.array([0.0, 60.0, 89.999]))
 
+    @jax.jit
     def f(p):
         return jnp.sum(first_row_fixed(m, p, th, order=8)[..., :2])
 
     p0 = {k: jnp.asarray(v) for k, v in params_for(m).items()}
-    g = jax.grad(f)(p0)
+    g = jax.jit(jax.grad(f))(p0)
     assert all(np.isfinite(float(v)) for v in g.values()), g
     # and they are the derivatives: central differences of the same rule (interior parameters)
     h = 1e-6

@@ -152,8 +152,8 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
         if grad.size:
             grad[:] = np.nan_to_num(g) / scale
         best.value(u, float(val))
-        if best.stalled:
-            opt.force_stop()
+        if best.stalled:        # at once: opt.force_stop() lets SLSQP finish its iteration first
+            raise nlopt.ForcedStop
         return val / scale
 
     opt.set_max_objective(f)

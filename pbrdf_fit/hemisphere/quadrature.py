@@ -207,27 +207,29 @@ def _rule_half_vector(model, params, theta_i, nodes, terms):
     kinked = spec.shadowing == "torrance_sparrow"
     cusp = spec.shadowing == "maxwell_beard"
     (x, wx), phi_nodes = nodes
-    p = expand_params(params, 2)
+    # every band in one evaluation of the model on (…, band, τ node, φh node). A loop over the
+    # bands put one copy of the model per band into the program (7 for the V-groove), and XLA's
+    # compile time grows with the program: the gradient of a 3-angle order-8 first row of
+    # torrance_sparrow compiled in 32 s (13,984 HLO lines), now 6.4 s (2,354); priest_germer
+    # 13 → 6 s. Values equal to round-off (≤ 2e-16 relative; 1.5e-14 at θi = 89.999° where
+    # r0 ≈ 1,500), the same execution time.
+    p = expand_params(params, 3)
     scale = dist.slope_scale(p[dist.roughness.name])
-    ti = jnp.asarray(theta_i)[..., None, None]
+    ti = jnp.asarray(theta_i)[..., None, None, None]
     X, WX = jnp.asarray(x)[:, None], jnp.asarray(wx)[:, None]
-    breaks = [jnp.tan(b) for b in _radial_breaks(ti, kinked, cusp)]
-    out = 0.0
-    for band, (sa, sb) in enumerate(zip(breaks[:-1], breaks[1:])):
-        tau_b = (sb - sa) / (scale + sb - sa)
-        if band == 0:  # [0, s1]: full circle, no arc edge at s = 0
-            tau, dtau = tau_b * X, tau_b * WX
-        else:
-            tau = tau_b * X * X * (3.0 - 2.0 * X)
-            dtau = tau_b * 6.0 * X * (1.0 - X) * WX
-        sn = sa + scale * tau / (1.0 - tau)
-        ds = scale / (1.0 - tau) ** 2 * dtau
-        ph, wph = _phi_panels(ti, sn, phi_nodes, kinked)
-        tr, phr, w = _hv_weights(ti, sn, ds, ph, wph)
-        row = first_row(model, p, ti, tr, phr, ("specular",))
-        row = [row[0], row[1], None, None]  # r_2 = r_3 = 0 by isotropy (see _phi_panels)
-        out = out + weighted_sum(row, w, (-2, -1))
-    return out
+    breaks = jnp.concatenate([jnp.tan(b) for b in _radial_breaks(ti, kinked, cusp)], axis=-3)
+    sa, sb = breaks[..., :-1, :, :], breaks[..., 1:, :, :]
+    tau_b = (sb - sa) / (scale + sb - sa)
+    first = (np.arange(sa.shape[-3]) == 0)[:, None, None]   # [0, s1]: full circle, no arc edge
+    tau = jnp.where(first, tau_b * X, tau_b * X * X * (3.0 - 2.0 * X))
+    dtau = jnp.where(first, tau_b * WX, tau_b * 6.0 * X * (1.0 - X) * WX)
+    sn = sa + scale * tau / (1.0 - tau)
+    ds = scale / (1.0 - tau) ** 2 * dtau
+    ph, wph = _phi_panels(ti, sn, phi_nodes, kinked)
+    tr, phr, w = _hv_weights(ti, sn, ds, ph, wph)
+    row = first_row(model, p, ti, tr, phr, ("specular",))
+    row = [row[0], row[1], None, None]  # r_2 = r_3 = 0 by isotropy (see _phi_panels)
+    return weighted_sum(row, w, (-3, -2, -1))
 
 
 @dataclass(frozen=True)
