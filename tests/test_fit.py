@@ -279,7 +279,7 @@ def test_coloured_constraint_jacobian_equals_the_dense_one():
     obj = two_wavelength_paint(dict(bound=True, dhr="constraint", order=8, sampler_order=4))
     assert obj.space.ndim == 7 and obj._seeds.shape[0] == 4          # n, k, ρ_L per λ; σ shared
     u = obj.space.to_u([1.5, 1.6, 0.01, 0.05, 0.2, 0.5, 0.7])
-    dense = np.asarray(jax.jacfwd(obj.constraints_fn)(u, obj.arrays, obj.bound_slots))
+    dense = np.asarray(jax.jit(jax.jacfwd(obj.constraints_fn))(u, obj.arrays, obj.bound_slots))
     g, jac = obj.constraints(u)
     assert jac.shape == dense.shape == (obj.n_constraints, 7) and np.all(np.isfinite(jac))
     np.testing.assert_allclose(jac, dense, rtol=1e-12, atol=1e-15)
@@ -729,8 +729,10 @@ def test_t1_judges_the_sphere_spectrum_even_when_the_likelihood_leaves_it_out():
 
 
 def test_pointwise_and_predictions_of_a_batch_equal_those_of_each_point():
-    """The InferenceData's log-likelihood and predictions come from one batched evaluation; they
-    equal the single-point pointwise log-likelihood and the batched predictions."""
+    """The InferenceData's log-likelihood and predictions come from one batched evaluation (5 rows
+    in chunks of 4: the last one padded); they equal the single-point pointwise log-likelihood
+    and the batched predictions, and ``loglik`` (the MAP objective less the log prior) is their
+    sum, as is its own kernel's value outside the prior's support."""
     from fit_cases import PAINT_TRUTH
 
     obj = two_wavelength_paint({"dhr": "data", "bound": False})
@@ -745,3 +747,8 @@ def test_pointwise_and_predictions_of_a_batch_equal_those_of_each_point():
         assert set(one) == set(pw) and {"f00", "dhr"} <= set(one)
         for k, v in one.items():
             np.testing.assert_allclose(pw[k][i], v, rtol=1e-12, atol=1e-12)
+        total = sum(float(np.sum(v)) for v in one.values())
+        np.testing.assert_allclose(obj.loglik(row), total, rtol=1e-12)
+    outside = u.copy()
+    outside[0] = obj.space.bounds_u()[1][0] + 1.0               # n beyond its upper bound
+    assert not np.isfinite(obj.logpost(outside)[0]) and np.isfinite(obj.loglik(outside))

@@ -141,11 +141,14 @@ SAMPLER_CHUNK = sampler_chunk(32)
 
 def _in_chunks(fn, U, arrays, chunk):
     """``fn(U[i:i + chunk], arrays)`` over the rows of ``U``, its outputs (any pytree of arrays)
-    concatenated along the first axis."""
-    parts = [jax.tree_util.tree_map(np.asarray, fn(jnp.asarray(U[i:i + chunk], dtype=jnp.float64),
-                                                   arrays))
-             for i in range(0, len(U), int(chunk))]
-    return jax.tree_util.tree_map(lambda *a: np.concatenate(a), *parts)
+    concatenated along the first axis. The last chunk is padded (with its last row) to the
+    chunk's shape, so that ``fn`` compiles once (a second shape cost 5 s on the main job)."""
+    U = np.atleast_2d(np.asarray(U, dtype=np.float64))
+    n, c = len(U), int(min(chunk, len(U)))
+    Up = np.concatenate([U, np.repeat(U[-1:], (-n) % c, axis=0)]) if n % c else U
+    parts = [jax.tree_util.tree_map(np.asarray, fn(jnp.asarray(Up[i:i + c]), arrays))
+             for i in range(0, len(Up), c)]
+    return jax.tree_util.tree_map(lambda *a: np.concatenate(a)[:n], *parts)
 
 
 def bound_slots(theta_grid_deg, bucket=BOUND_SLOT_BUCKET) -> dict:
@@ -376,6 +379,7 @@ class Objective:
                                                    for e in self.space.entries]))
         self._log_coordinate = np.array([e.coordinate == "log" for e in self.space.entries], float)
         self.j_loglik = jax.jit(self._loglik)
+        self.j_log_prior = jax.jit(lambda u: self.space.log_prior(u, jacobian=False))
         self.j_logpost = jax.jit(jax.value_and_grad(self.logpost_fn))
         self.j_pointwise = jax.jit(self._pointwise)
         self._build_constraints()
@@ -451,7 +455,14 @@ class Objective:
         return val + U @ self._log_coordinate, grad + self._log_coordinate
 
     def loglik(self, u) -> float:
-        return float(self.j_loglik(jnp.asarray(u, dtype=jnp.float64), self.arrays))
+        """The (tempered) log-likelihood at ``u``: the MAP objective less the log prior, from
+        kernels the MAP has compiled (a kernel of its own compiled for 4 s on the main job, to be
+        called once); inside the prior's support only, else from its own kernel."""
+        u = jnp.asarray(u, dtype=jnp.float64)
+        lp = float(self.j_log_prior(u))
+        if np.isfinite(lp):
+            return float(self.j_logpost(u, self.arrays)[0]) - lp
+        return float(self.j_loglik(u, self.arrays))
 
     def constraints(self, u):
         """Constraint values g(u) (≤ 0 is feasible) and their Jacobian (rows, ndim)."""
