@@ -12,6 +12,7 @@ rule and order are attached to the result.
 from __future__ import annotations
 
 import time
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -61,6 +62,18 @@ def _closed(model, params, theta_i, term_order=FIXED_ORDER):
             out = out + CLOSED_FORMS[t.name](t, params, theta_i)
         elif t.name in TERM_RULES:
             out = out + TERM_RULES[t.name](t, params, theta_i, term_order)
+    return out
+
+
+@partial(jax.jit, static_argnums=0)
+def _closed_forms_jit(model, params, theta_i):
+    """The closed-form terms' first row, compiled once per (model, batch bucket): evaluated
+    op by op it compiled ~100 small kernels (Fresnel, transmittances) per model and bucket,
+    ~10 s of a cold main job."""
+    out = 0.0
+    for t in model.terms:
+        if t.name in CLOSED_FORMS:
+            out = out + CLOSED_FORMS[t.name](t, params, theta_i)
     return out
 
 
@@ -212,10 +225,8 @@ def _adaptive(model, p, ti, rtol, atol, rule, order, max_order, settle=None, siz
     """The adaptive integral of a flat batch ``ti`` whose first ``size`` points are real (the
     rest padding, never integrated by the numeric rules)."""
     size = int(ti.shape[0]) if size is None else int(size)
-    exact = 0.0
-    for t in model.terms:
-        if t.name in CLOSED_FORMS:
-            exact = exact + CLOSED_FORMS[t.name](t, p, ti)
+    exact = _closed_forms_jit(model, p, ti) if any(t.name in CLOSED_FORMS for t in model.terms) \
+        else 0.0
     semi, semi_err, semi_ok = _term_rules_adaptive(model, p, ti, rtol, atol)
     closed = jnp.broadcast_to(exact + semi, jnp.shape(ti) + (4,))
     semi_err = jnp.broadcast_to(semi_err, jnp.shape(closed))
