@@ -127,6 +127,8 @@ def _logdensity(r, log_sigma, opts):
 
 #: bound angles are padded to a multiple of this many slots (a padding slot is inactive)
 BOUND_SLOT_BUCKET = 4
+
+
 def sampler_chunk(nwalkers: int) -> int:
     """Rows of one compiled sampler-density call for an ensemble of ``nwalkers``: half of it (a
     stretch half-ensemble; a whole one is two calls), rounded up to a multiple of 8, so that 32
