@@ -185,8 +185,8 @@ def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rt
     value, error, rule_name, hi, ok = _adaptive(model, flat_p, flat_ti, rtol, atol, rule, order,
                                                 max_order, settle, size)
 
-    def unflat(a):
-        return jnp.reshape(a[:size], shape + (4,))
+    def unflat(a):     # host-side (numpy): an eager jnp op compiles a kernel per shape
+        return jnp.asarray(np.reshape(np.asarray(a)[:size], shape + (4,)))
 
     res = Integral(unflat(value), unflat(error), rule_name, hi, time.perf_counter() - t0)
     res.converged = ok
@@ -213,9 +213,9 @@ def _bucket(ti, p, shape):
     size = int(np.prod(shape)) if shape else 1
     bucket = bucket_size(size)
 
-    def flat(a):
-        a = jnp.reshape(jnp.broadcast_to(a, shape), (size,))
-        return jnp.concatenate([a, jnp.broadcast_to(a[-1:], (bucket - size,))])
+    def flat(a):       # host-side (numpy), as unflat in hemispherical_reflectance
+        a = np.reshape(np.broadcast_to(np.asarray(a), shape), (size,))
+        return jnp.asarray(np.concatenate([a, np.broadcast_to(a[-1:], (bucket - size,))]))
 
     flat_p = {k: (v if jnp.ndim(v) == 0 else flat(v)) for k, v in p.items()}
     return flat(ti), flat_p, size
@@ -295,5 +295,5 @@ def _gather(ti, p, idx, n):
         return ti, p, m
     bucket = bucket_size(m)
     take = np.concatenate([idx, np.full(bucket - m, idx[-1])])
-    return (jnp.asarray(ti)[take],
-            {k: (v if jnp.ndim(v) == 0 else jnp.asarray(v)[take]) for k, v in p.items()}, m)
+    return (jnp.asarray(np.asarray(ti)[take]),        # host-side gathers (no kernel per shape)
+            {k: (v if jnp.ndim(v) == 0 else jnp.asarray(np.asarray(v)[take])) for k, v in p.items()}, m)
