@@ -26,6 +26,15 @@ def require_x64() -> None:
         )
 
 
+def to_device(a):
+    """A host (numpy) array as a JAX array, by ``jax.device_put``: ``jnp.asarray`` of a numpy
+    array compiles (JAX 0.10) an identity kernel for every new shape, 20–70 ms each."""
+    import jax
+    import numpy as np
+
+    return jax.device_put(np.asarray(a))
+
+
 def enable_compile_cache(path=None, min_compile_seconds=0.0) -> str:
     """Turn on JAX's persistent compilation cache (opt-in; CLI and tests call it).
 

@@ -171,18 +171,21 @@ def test_dhr_gradients_finite_for_every_preset(preset):
     m = pf.model(preset)
     th = jnp.radians(jnp.array([0.0, 60.0, 89.999]))
 
-    @jax.jit
     def f(p):
         return jnp.sum(first_row_fixed(m, p, th, order=8)[..., :2])
 
+    # one compiled program for the values and the gradient (a separate value kernel compiled
+    # the whole rule a second time)
+    f_and_grad = jax.jit(jax.value_and_grad(f))
     p0 = {k: jnp.asarray(v) for k, v in params_for(m).items()}
-    g = jax.jit(jax.grad(f))(p0)
+    g = f_and_grad(p0)[1]
     assert all(np.isfinite(float(v)) for v in g.values()), g
     # and they are the derivatives: central differences of the same rule (interior parameters)
     h = 1e-6
     for k in ("n", "sigma", "alpha", "g"):
         if k in p0:
-            fd = (float(f({**p0, k: p0[k] + h})) - float(f({**p0, k: p0[k] - h}))) / (2 * h)
+            fd = (float(f_and_grad({**p0, k: p0[k] + h})[0])
+                  - float(f_and_grad({**p0, k: p0[k] - h})[0])) / (2 * h)
             assert abs(float(g[k]) - fd) < 1e-5 * max(1.0, abs(fd)), (k, float(g[k]), fd)
 
 

@@ -82,7 +82,6 @@ def test_the_sampler_drops_only_angles_out_of_reach_and_keeps_the_same_density(f
     density, rec = sampler_bound.sampler_density(obj, u)
     reach = obj.options.sampler_sigmas
     expect = (distance < reach)
-    expect[np.argmin(distance)] = True
     assert rec["mode"] == "active" and rec["theta_deg"] == grid[expect].tolist()
     assert rec["dropped_deg"] == grid[~expect].tolist() and rec["dropped_deg"]       # some dropped
     assert rec["min_distance_sigmas_dropped"] >= reach
@@ -100,6 +99,54 @@ def test_the_sampler_drops_only_angles_out_of_reach_and_keeps_the_same_density(f
     sub, _ = sampler_bound.sampler_density(obj, u, off)
     slots = obj.bound_slots["theta"].size
     np.testing.assert_array_equal(sub.bound_offset, off.reshape(-1, slots)[:, :grid.size][:, expect].ravel())
+
+
+def _out_of_reach(monkeypatch):
+    """Make the Laplace step report every angle far from its limit (g − 1, σ = 1e-9)."""
+    real = sampler_bound.laplace_bound_sigma
+
+    def far(obj, u):
+        g, _ = real(obj, u)
+        return g - 1.0, np.full_like(g, 1e-9)
+    monkeypatch.setattr(sampler_bound, "laplace_bound_sigma", far)
+
+
+def test_a_posterior_that_reaches_no_angle_samples_without_a_bound(fitted, monkeypatch):
+    obj, u = fitted
+    _out_of_reach(monkeypatch)
+    density, rec = sampler_bound.sampler_density(obj, u, np.arange(obj.n_bound, dtype=float))
+    assert rec["theta_deg"] == [] and rec["dropped_deg"] == list(obj.options.theta_grid_deg)
+    sub = density.objective
+    assert sub.n_bound == 0 and sub.n_constraints == 0 and not sub.options.bound
+    assert density.bound_offset.shape == (0,)
+    U = u[None, :] + 1e-4 * np.random.default_rng(3).standard_normal((5, u.size))
+    U[-1, [e.param for e in obj.space.entries].index("rho_L")] += 0.1    # beyond the bound
+    full, _ = obj.sampler_density().batch_logprob(U)
+    cheap, _ = density.batch_logprob(U)
+    ok = np.isfinite(full)
+    assert ok[:-1].all() and not ok[-1] and np.all(np.isfinite(cheap))
+    np.testing.assert_allclose(cheap[ok], full[ok], rtol=1e-12)
+
+
+def test_draws_that_break_a_left_out_angle_are_caught_and_sampled_again(monkeypatch):
+    """The Laplace reach is an approximation: told that no angle is reachable (false here: the
+    MAP of this coat sits on its grazing bound), the sampler draws without a bound, the check on
+    the kept draws finds draws beyond it, and the posterior is sampled again with every angle."""
+    from pbrdf_fit.fit import fit
+
+    table = synthetic_table(MODEL, TRUTH, 0.6328, np.random.default_rng(5), rel=0.02,
+                            elements=("m01", "m22", "m23"))
+    _out_of_reach(monkeypatch)
+    res = fit(table, MODEL, PRIORS, likelihood=dict(dhr="none", continuum=False),
+              optimizer={"n_starts": 1}, n_check_draws=0, progress=False,
+              sampler={"max_steps": 40, "nwalkers": 8, "check_every": 20})
+    rec = res.integrals["sampler_bound"]
+    first = rec["resampled"]["first"]
+    assert first["theta_deg"] == [] and first["draws"]["violations"] > 0
+    assert first["draws"]["draws_checked"] <= sampler_bound.DRAWS_CHECKED
+    assert rec["mode"] == "all" and rec["dropped_deg"] == [] and "draws" not in rec
+    assert "broke the bound" in rec["resampled"]["reason"] and rec["resampled"]["first_seconds"] > 0
+    assert res.sampling["steps"] == 40 and res.sampling["resumed_from"] == 0
 
 
 def test_a_posterior_without_curvature_keeps_every_angle(fitted, monkeypatch):

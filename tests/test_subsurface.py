@@ -242,22 +242,22 @@ def test_gradients_finite_everywhere_and_match_differences():
     tr = jnp.radians(jnp.array([0.0, 30.0, 89.999]))
     ph = jnp.array([0.0, 2.0, np.pi])
 
-    @jax.jit
     def f(q):
         F = BULK.components(q, th, tr, ph)[(0, 0)]
         return jnp.sum(F) + jnp.sum(first_row_fixed(BULK, q, th)[..., :2])
 
-    grad = jax.jit(jax.grad(f))
+    f_and_grad = jax.jit(jax.value_and_grad(f))    # one compiled program for both
     for n_b, om, g in [(1.0, 1.0, 0.999), (1.0, 0.0, -0.999), (2.5, 1.0, -0.999),
                        (1.35, 0.9, 0.0), (1.35, 0.5, 0.6)]:
         q = dict(n_b=jnp.asarray(n_b), omega_b=jnp.asarray(om), g_hg=jnp.asarray(g))
-        gr = grad(q)
+        gr = f_and_grad(q)[1]
         assert all(np.isfinite(float(v)) for v in gr.values()), (n_b, om, g, gr)
     q = dict(n_b=jnp.asarray(1.35), omega_b=jnp.asarray(0.7), g_hg=jnp.asarray(0.6))
-    gr = grad(q)
+    gr = f_and_grad(q)[1]
     for k in q:
         h = 1e-6
-        fd = (float(f({**q, k: q[k] + h})) - float(f({**q, k: q[k] - h}))) / (2 * h)
+        fd = (float(f_and_grad({**q, k: q[k] + h})[0])
+              - float(f_and_grad({**q, k: q[k] - h})[0])) / (2 * h)
         assert abs(float(gr[k]) - fd) < 1e-5 * max(1.0, abs(fd)), (k, float(gr[k]), fd)
 
 

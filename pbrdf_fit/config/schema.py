@@ -311,17 +311,15 @@ def _goniometer(value, path, ctx, line):
 @cache
 def run_schema() -> Map:
     from ..io import ON_INVALID
+    from ..io.run_data import DHR_LOADER_KEYS
     from ..spectral.interpolation import APPROACHES, NEGATIVE_GAIN
 
-    dhr = Map({
-        "path": (Optional(PathNode()), None),
-        "format": (Optional(Str()), None),
-        "theta_i_deg": (Optional(Float(0.0, 90.0, upper_open=True)), None),
-        "specular_included": (Optional(Bool()), None),
-        "wavelength_unit": (Optional(Str()), None),
-        "value_unit": (Optional(Str()), None),
-        "t1_reference": (Bool(), True),
-    })
+    # the sphere-spectrum loader's keywords (io.run_data passes exactly these to it), each optional
+    loader = {"format": Str(), "wavelength_unit": Str(), "value_unit": Str(),
+              "theta_i_deg": Float(0.0, 90.0, upper_open=True), "specular_included": Bool()}
+    dhr = Map({"path": (Optional(PathNode()), None),
+               **{k: (Optional(loader[k]), None) for k in DHR_LOADER_KEYS},
+               "t1_reference": (Bool(), True)})
     data = Map({
         "goniometer": (Custom(_goniometer, "a list of goniometer files"), None),
         "format": (Optional(Str()), None),

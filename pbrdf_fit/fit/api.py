@@ -29,7 +29,7 @@ from .optimize import MapResult, find_map, start_coordinates
 from .parameters import ParameterSpace
 from .result import FitResult
 from .sample import default_nwalkers, sample_posterior
-from .sampler_bound import sampler_density
+from .sampler_bound import bound_on_draws, sampler_density
 
 __all__ = ["fit", "prepare", "suitability_of", "t1_reference_conflict"]
 
@@ -202,16 +202,32 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                        f"(termination: {mp.termination}); the posterior is not sampled from an "
                        "infeasible point. Loosen the priors or check the data.")
     t = time.perf_counter()
-    density, integrals["sampler_bound"] = sampler_density(
-        obj, mp.u, None if calib is None else calib.sampler_offset, obj.options.sampler_angles,
-        (sampler or {}).get("nwalkers") or default_nwalkers(space.ndim))
+    offset = None if calib is None else calib.sampler_offset
+    nwalkers = (sampler or {}).get("nwalkers") or default_nwalkers(space.ndim)
+    density, integrals["sampler_bound"] = sampler_density(obj, mp.u, offset,
+                                                          obj.options.sampler_angles, nwalkers)
     timings["sampler_bound_s"] = time.perf_counter() - t
     t = time.perf_counter()
     density.batch_logprob(np.asarray(mp.u)[None, :])     # compiles the sampler's density
     timings["compile_s"]["sampler"] = time.perf_counter() - t
     smp = sample_posterior(density, mp.u, seed=seed, progress=progress, backend_path=backend_path,
                            **dict(sampler or {}))
-    timings["sample_s"] = smp.seconds
+    seconds = smp.seconds
+    if integrals["sampler_bound"]["dropped_deg"]:       # the Laplace reach, checked on the chain
+        draws = bound_on_draws(obj, kept_draws(smp)[0])
+        integrals["sampler_bound"]["draws"] = draws
+        if draws["violations"]:
+            first = integrals["sampler_bound"]
+            density, integrals["sampler_bound"] = sampler_density(obj, mp.u, offset, "all", nwalkers)
+            integrals["sampler_bound"]["resampled"] = {
+                "reason": f"{draws['violations']} of {draws['draws_checked']} checked draws broke "
+                          "the bound at an angle the sampler had left out", "first": first,
+                "first_seconds": smp.seconds}
+            smp = sample_posterior(density, mp.u, seed=seed, progress=progress,
+                                   backend_path=backend_path,
+                                   **{**dict(sampler or {}), "resume": False})
+            seconds += smp.seconds
+    timings["sample_s"] = seconds
     t = time.perf_counter()
     idata = to_inference_data(obj, smp, seed=seed)
     result.idata = idata

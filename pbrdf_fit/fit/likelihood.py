@@ -40,7 +40,7 @@ from jax.scipy.special import gammaln
 
 from .._numerics import safe_denominator
 from ..errors import FitError
-from ..hemisphere.dhr import first_row_fixed, hemispherical_reflectance
+from ..hemisphere.dhr import first_row_fixed, first_row_fixed_jit, hemispherical_reflectance
 from ..hemisphere.emissivity import polarized_bound
 from .data import FitData
 from .sampler_bound import SAMPLER_ANGLES
@@ -418,6 +418,16 @@ class Objective:
             new._build_constraints()
         return new
 
+    def without_bound(self) -> Objective:
+        """The same problem with no bound rows (a sampler density whose posterior reaches no
+        angle's limit); the constraint functions are rebuilt, the log posterior is kept."""
+        new = copy.copy(self)
+        new.options = replace(self.options, bound=False)
+        new.n_bound = 0
+        new.compile_seconds = dict(self.compile_seconds)
+        new._build_constraints()
+        return new
+
     def with_dhr_order(self, order: int) -> Objective:
         """The same problem with the DHR term at quadrature order ``order`` (its functions are
         rebuilt, so they compile again on first use)."""
@@ -566,7 +576,7 @@ class Objective:
         b_ref = polarized_bound(np.asarray(ref))
         err = {}
         for order in (o.order, o.sampler_order):
-            inner = np.asarray(first_row_fixed(self.model, pb, jnp.asarray(grid), o.rule, order))
+            inner = np.asarray(first_row_fixed_jit(self.model, pb, jnp.asarray(grid), o.rule, order))
             err[order] = np.where(active, polarized_bound(inner) - b_ref, 0.0)
         record = {"max_abs_error": float(np.max(np.abs(err[o.order]))), "margin": o.margin,
                   "rule": o.rule, "order": o.order, "sampler_order": o.sampler_order,

@@ -11,11 +11,18 @@ deviations of the bound under the Laplace approximation of the posterior at the 
 
 (the Hessian by central differences of the compiled gradient, 2·ndim evaluations; coordinates
 pinned on a prior bound are truncated there, see :func:`laplace_bound_sigma`). An angle is
-kept when, at some wavelength, g > −``sigmas`` · σ_g; the angle closest to its limit in those
-units is always kept. When the Hessian is not negative definite (a flat or multimodal posterior)
-every angle is kept. A truncated posterior (parameters on a prior bound) is narrower than its
-Laplace approximation, so σ_g errs on the safe side. Whatever the sampler's boundary, the accurate
-T2/T3 on posterior draws remain the verdict (``FitResult.draw_checks``).
+kept when, at some wavelength, g > −``sigmas`` · σ_g; where no angle is, the sampler's density
+has no bound at all (the main job: every angle 65–680 σ from its limit; the nearest one, kept
+until now, was 85% of the density's cost). When the Hessian is not negative definite (a flat or
+multimodal posterior) every angle is kept. A truncated posterior (parameters on a prior bound) is
+narrower than its Laplace approximation, so σ_g errs on the safe side.
+
+The approximation is then checked on the chain itself (:func:`bound_on_draws`): the optimizer's
+bound (order ``order``, every angle of the final set, with its margin) at up to
+:data:`DRAWS_CHECKED` of the kept draws; if any breaks it, the posterior is sampled again with
+every angle (``FitResult.integrals["sampler_bound"]["draws"]`` records both). Whatever the
+sampler's boundary, the accurate T2/T3 on posterior draws remain the verdict
+(``FitResult.draw_checks``).
 
 The sampler's DHR term gets the same treatment (:func:`sampler_dhr_order`): the sphere's DHR
 enters the likelihood through a fixed-order quadrature (``dhr_order`` 32: 4,096 nodes per
@@ -29,13 +36,15 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["SAMPLER_ANGLES", "DHR_ORDERS", "laplace_bound_sigma", "sampler_dhr_order",
-           "sampler_density"]
+__all__ = ["SAMPLER_ANGLES", "DHR_ORDERS", "DRAWS_CHECKED", "laplace_bound_sigma",
+           "sampler_dhr_order", "sampler_density", "bound_on_draws"]
 
 #: ``likelihood.sampler_angles``: which bound angles the sampler evaluates
 SAMPLER_ANGLES = ("active", "all")
 #: the DHR term's candidate orders for the sampler, cheapest first (below ``dhr_order`` only)
 DHR_ORDERS = (8, 12, 16, 24)
+#: how many kept draws (evenly spaced over the kept chain) :func:`bound_on_draws` checks
+DRAWS_CHECKED = 128
 
 
 def laplace_bound_sigma(obj, u, rel_step=1e-5):
@@ -144,13 +153,27 @@ def _reached_angles(obj, u, offset, mode):
     g, sigma = g.reshape(nl, m)[:, :grid.size], sigma.reshape(nl, m)[:, :grid.size]
     distance = -g / np.maximum(sigma, 1e-300)            # σ units to the limit (≤ 0: on it)
     keep = np.any(distance < sigmas, axis=0)
-    keep[np.argmin(np.min(distance, axis=0))] = True
     kept = grid[keep]
     record.update(theta_deg=kept.tolist(), dropped_deg=grid[~keep].tolist(), sigmas=sigmas,
                   min_distance_sigmas_dropped=(float(np.min(distance[:, ~keep]))
                                                if np.any(~keep) else None))
     if keep.all():
         return obj, offset, record
+    if not keep.any():
+        return obj.without_bound(), np.zeros(0), record
     if offset is not None:
         offset = np.asarray(offset, float).reshape(nl, m)[:, :grid.size][:, keep].ravel()
     return obj.with_theta_grid(kept, bucket=1), offset, record
+
+
+def bound_on_draws(obj, draws, n_max=DRAWS_CHECKED) -> dict:
+    """The optimizer's bound rows of ``obj`` (every angle, order ``order``, with the margin:
+    ``g ≤ 0`` holds at the MAP) at up to ``n_max`` of ``draws`` (…, ndim), evenly spaced: how a
+    sampler that left angles out can be checked on what it drew. Returns ``draws_checked``,
+    ``max_g`` (the largest g) and ``violations`` (draws with some g > 0)."""
+    flat = np.asarray(draws, dtype=np.float64).reshape(-1, obj.space.ndim)
+    pick = flat[np.unique(np.linspace(0, len(flat) - 1, min(n_max, len(flat))).astype(int))]
+    g = np.array([obj.constraint_values(u)[:obj.n_bound] for u in pick]).reshape(len(pick), -1)
+    worst = np.max(g, axis=1) if g.size else np.full(len(pick), -np.inf)
+    return {"draws_checked": int(len(pick)), "max_g": float(np.max(worst)) if len(pick) else None,
+            "violations": int(np.count_nonzero(worst > 0.0))}

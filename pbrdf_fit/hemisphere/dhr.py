@@ -12,13 +12,12 @@ rule and order are attached to the result.
 from __future__ import annotations
 
 import time
-from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._jax import require_x64
+from .._jax import require_x64, to_device
 from ..errors import ModelError
 from ..models.pbrdf import Model, validate_angles, validate_params
 from .closed_forms import CLOSED_FORMS
@@ -54,26 +53,27 @@ def numeric_terms(model: Model) -> tuple[str, ...]:
                  and t.name not in TERM_RULES)
 
 
-def _closed(model, params, theta_i, term_order=FIXED_ORDER):
-    """Closed forms plus the dedicated term rules at ``term_order``."""
+def _closed_form_terms(model, params, theta_i):
+    """The closed-form terms' first row (0.0 when the model has none)."""
     out = 0.0
     for t in model.terms:
         if t.name in CLOSED_FORMS:
             out = out + CLOSED_FORMS[t.name](t, params, theta_i)
-        elif t.name in TERM_RULES:
-            out = out + TERM_RULES[t.name](t, params, theta_i, term_order)
     return out
 
 
-@partial(jax.jit, static_argnums=0)
-def _closed_forms_jit(model, params, theta_i):
-    """The closed-form terms' first row, compiled once per (model, batch bucket): evaluated
-    op by op it compiled ~100 small kernels (Fresnel, transmittances) per model and bucket,
-    ~10 s of a cold main job."""
-    out = 0.0
+#: :func:`_closed_form_terms` compiled once per (model, batch bucket), for the adaptive driver
+#: (never traced): evaluated op by op it compiled ~100 small kernels (Fresnel, transmittances) per
+#: model and bucket, ~10 s of a cold main job
+_closed_forms_jit = jax.jit(_closed_form_terms, static_argnums=0)
+
+
+def _closed(model, params, theta_i, term_order=FIXED_ORDER):
+    """Closed forms plus the dedicated term rules at ``term_order``."""
+    out = _closed_form_terms(model, params, theta_i)
     for t in model.terms:
-        if t.name in CLOSED_FORMS:
-            out = out + CLOSED_FORMS[t.name](t, params, theta_i)
+        if t.name in TERM_RULES:
+            out = out + TERM_RULES[t.name](t, params, theta_i, term_order)
     return out
 
 
@@ -110,8 +110,8 @@ def _distinct_sets(term, params, theta_i):
                      for k in names], -1)
     uniq, index = np.unique(cols, axis=0, return_inverse=True)
     uniq = np.concatenate([uniq, np.repeat(uniq[-1:], bucket_size(len(uniq)) - len(uniq), 0)])
-    sets = {**params, **{k: jnp.asarray(uniq[:, j]) for j, k in enumerate(names)}}
-    return sets, jnp.asarray(np.reshape(index, shape))
+    sets = {**params, **{k: to_device(uniq[:, j]) for j, k in enumerate(names)}}
+    return sets, to_device(np.reshape(index, shape))
 
 
 def first_row_fixed(model, params, theta_i, rule="half_vector", order=64):
@@ -185,8 +185,8 @@ def hemispherical_reflectance(model: Model, params, theta_i, wavelength=0.55, rt
     value, error, rule_name, hi, ok = _adaptive(model, flat_p, flat_ti, rtol, atol, rule, order,
                                                 max_order, settle, size)
 
-    def unflat(a):     # host-side (numpy): an eager jnp op compiles a kernel per shape
-        return jnp.asarray(np.reshape(np.asarray(a)[:size], shape + (4,)))
+    def unflat(a):     # host-side (numpy): an eager jnp op compiles a kernel per shape (to_device)
+        return to_device(np.reshape(np.asarray(a)[:size], shape + (4,)))
 
     res = Integral(unflat(value), unflat(error), rule_name, hi, time.perf_counter() - t0)
     res.converged = ok
@@ -215,7 +215,7 @@ def _bucket(ti, p, shape):
 
     def flat(a):       # host-side (numpy), as unflat in hemispherical_reflectance
         a = np.reshape(np.broadcast_to(np.asarray(a), shape), (size,))
-        return jnp.asarray(np.concatenate([a, np.broadcast_to(a[-1:], (bucket - size,))]))
+        return to_device(np.concatenate([a, np.broadcast_to(a[-1:], (bucket - size,))]))
 
     flat_p = {k: (v if jnp.ndim(v) == 0 else flat(v)) for k, v in p.items()}
     return flat(ti), flat_p, size
@@ -284,7 +284,7 @@ def _ladder(model, p, ti, closed, semi_err, rtol, atol, rule_name, terms, seq, s
         active, prev = active[~done], cur[~done]
         if active.size == 0:
             break
-    return jnp.asarray(value), jnp.asarray(error), used, active
+    return to_device(value), to_device(error), used, active
 
 
 def _gather(ti, p, idx, n):
@@ -295,5 +295,5 @@ def _gather(ti, p, idx, n):
         return ti, p, m
     bucket = bucket_size(m)
     take = np.concatenate([idx, np.full(bucket - m, idx[-1])])
-    return (jnp.asarray(np.asarray(ti)[take]),        # host-side gathers (no kernel per shape)
-            {k: (v if jnp.ndim(v) == 0 else jnp.asarray(np.asarray(v)[take])) for k, v in p.items()}, m)
+    return (to_device(np.asarray(ti)[take]),        # host-side gathers (no kernel per shape)
+            {k: (v if jnp.ndim(v) == 0 else to_device(np.asarray(v)[take])) for k, v in p.items()}, m)

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._jax import require_x64
+from .._jax import require_x64, to_device
 from ..errors import ModelError
 from ..params import ParamSpec, check_value
 from ..physics.geometry import geometry
@@ -156,7 +156,7 @@ def validate_params(model: Model, params) -> dict:
             except (TypeError, ValueError) as e:
                 raise ModelError(f"parameter {name!r} = {v!r} is not a real number or array") from e
             spec.check(arr, where=f"model {model.name!r}")
-            out[name] = jnp.asarray(arr)
+            out[name] = to_device(arr)
         else:
             out[name] = v
     return out
@@ -179,7 +179,7 @@ def validate_angles(**angles):
             check_value(name, arr, 0.0, math.inf, lower_open=True, unit="µm", kind="wavelength")
         else:
             check_value(name, arr, -math.inf, math.inf, unit="rad", kind="angle")
-        out.append(jnp.asarray(arr))
+        out.append(to_device(arr))
     return out
 
 
@@ -212,4 +212,34 @@ def mueller_brdf(model: Model, params, theta_i, theta_r, phi, wavelength=0.55):
     p = validate_params(model, params)
     ti, tr, ph, wl = validate_angles(theta_i=theta_i, theta_r=theta_r, phi=phi,
                                      wavelength=wavelength)
-    return _evaluate_jit(model, p, ti, tr, ph, wl)
+    arrays = (ti, tr, ph, wl, *p.values())
+    if not all(_is_concrete(a) for a in arrays):       # inside the caller's trace: inlined
+        return _evaluate_jit(model, p, ti, tr, ph, wl)
+    shape = np.broadcast_shapes(*(np.shape(a) for a in arrays))
+    size = math.prod(shape)
+    if size > PUBLIC_MAX_PADDED:
+        return _evaluate_jit(model, p, ti, tr, ph, wl)
+    bucket = public_bucket(size)
+
+    def flat(a):   # host-side: broadcast, flatten, pad by repeating the last point (in domain)
+        a = np.reshape(np.broadcast_to(np.asarray(a), shape), (size,))
+        return to_device(np.concatenate([a, np.broadcast_to(a[-1:], (bucket - size,))]))
+
+    def kept(a):   # scalar parameters and wavelength stay scalars (one compiled kernel for all)
+        return a if np.ndim(a) == 0 else flat(a)
+
+    F = _evaluate_jit(model, {k: kept(v) for k, v in p.items()}, flat(ti), flat(tr), flat(ph),
+                      kept(wl))
+    return to_device(np.asarray(F)[:size].reshape(shape + (4, 4)))
+
+
+#: :func:`mueller_brdf` pads a batch of at most this many geometries to :func:`public_bucket`
+#: points; a larger one runs at its own shape (its evaluation outweighs a compilation)
+PUBLIC_MAX_PADDED = 1 << 16
+
+
+def public_bucket(size: int) -> int:
+    """The batch size that :func:`mueller_brdf` pads ``size`` geometries to: 256 or the next
+    power of two (at most 2× the work of a call that costs milliseconds), so that calls of
+    different sizes share a few compiled kernels."""
+    return max(256, 1 << max(int(size) - 1, 0).bit_length())

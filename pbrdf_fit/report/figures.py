@@ -69,22 +69,18 @@ def _rows_at(table, wl):
     return table[np.abs(table["wavelength_um"].to_numpy() - wl) < 1e-9]
 
 
-def _bucketed_mueller(inputs, ti, tr, phi, wl):
-    """mueller_brdf at 1-D angle arrays (radians), padded to a power-of-two length so that every
-    figure and wavelength shares a handful of compiled shapes."""
+def _map_mueller(inputs, ti, tr, phi, wl):
+    """The MAP's Mueller BRDF (n, 4, 4) at 1-D angle arrays (radians); ``mueller_brdf`` pads
+    them to a few batch sizes, so every figure and wavelength shares a handful of kernels."""
     from ..models import mueller_brdf
 
-    n = ti.size
-    size = max(256, 1 << int(np.ceil(np.log2(max(n, 1)))))
-    pad = lambda a: np.concatenate([a, np.full(size - n, a[-1] if n else 0.0)])  # noqa: E731
-    F = mueller_brdf(inputs.result.model(), inputs.result.params_at(wl), pad(ti), pad(tr), pad(phi), wl)
-    return np.asarray(F)[:n]
+    return np.asarray(mueller_brdf(inputs.result.model(), inputs.result.params_at(wl), ti, tr, phi, wl))
 
 
 def model_at_rows(inputs, rows, wl):
     """Model Mueller BRDF (n, 4, 4) at the geometry of table ``rows`` with the MAP at ``wl``."""
     r = np.radians
-    return _bucketed_mueller(inputs, r(rows["theta_i_deg"].to_numpy(float)),
+    return _map_mueller(inputs, r(rows["theta_i_deg"].to_numpy(float)),
                              r(rows["theta_r_deg"].to_numpy(float)), r(rows["phi_deg"].to_numpy(float)),
                              wl)
 
@@ -140,8 +136,8 @@ def fig_cuts(inputs):
                 signed = np.where(np.cos(np.radians(s["phi_deg"])) > 0, 1, -1) * s["theta_r_deg"]
                 ax.plot(signed, s["f00"], ".", ms=3, color=color)
             tr = np.linspace(-89, 89, 357)
-            F = _bucketed_mueller(inputs, np.full(tr.size, np.radians(ti)), np.radians(np.abs(tr)),
-                                  np.where(tr >= 0, 0.0, np.pi), wl)
+            F = _map_mueller(inputs, np.full(tr.size, np.radians(ti)), np.radians(np.abs(tr)),
+                             np.where(tr >= 0, 0.0, np.pi), wl)
             ax.plot(tr, F[..., 0, 0], "-", lw=1, color=color, label=f"θi = {ti:g}°")
         ax.set_yscale("log")
         ax.set_xlabel("signed θr (deg)")
