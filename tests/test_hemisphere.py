@@ -207,8 +207,9 @@ def test_every_order_runs_through_one_compiled_tile_kernel(preset, params):
     tiled = {o: np.asarray(integrate_tiled(m, p, ti, "half_vector", o, ("specular",)))
              for o in (16, 32, 64)}
     assert compile_stats()["compiles"] == before["compiles"]
+    fixed = jax.jit(integrate_fixed, static_argnums=(0, 3, 4, 5))   # op by op: ~3x slower
     for o, t in tiled.items():
-        ref = np.asarray(integrate_fixed(m, p, ti, "half_vector", o, ("specular",)))
+        ref = np.asarray(fixed(m, p, ti, "half_vector", o, ("specular",)))
         np.testing.assert_allclose(t, ref, rtol=1e-13, atol=1e-15)
 
 

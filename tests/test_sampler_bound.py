@@ -201,7 +201,7 @@ def test_the_sampler_dhr_term_uses_the_lowest_order_within_its_tolerance():
     """Against the adaptive DHR (rtol 1e-10), the chosen order's error is within
     sampler_dhr_tol · σ at both wavelengths and every cheaper candidate's is not; the sampler's
     density then moves by at most what that error can move a Gaussian term."""
-    from pbrdf_fit.hemisphere.dhr import first_row_fixed, hemispherical_reflectance
+    from pbrdf_fit.hemisphere.dhr import first_row_fixed_jit, hemispherical_reflectance
 
     obj, u = _paint_at_truth()
     order, rec = sampler_bound.sampler_dhr_order(obj, u)
@@ -210,7 +210,7 @@ def test_the_sampler_dhr_term_uses_the_lowest_order_within_its_tolerance():
     exact = np.asarray(hemispherical_reflectance(obj.model, p, d.dhr_theta_i, rtol=1e-10).value)[:, 0]
 
     def err(o):
-        value = np.asarray(first_row_fixed(obj.model, p, d.dhr_theta_i, "gauss_legendre", o))[:, 0]
+        value = np.asarray(first_row_fixed_jit(obj.model, p, d.dhr_theta_i, "gauss_legendre", o))[:, 0]
         return np.max(np.abs(value - exact) / d.dhr_sigma)
 
     assert order < obj.options.dhr_order and rec["order"] == order

@@ -82,7 +82,8 @@ def test_single_scattering_dhr_against_monte_carlo(mc_table):
     ti = np.radians(d.theta_i_deg.to_numpy())
     mi = np.sqrt(1 - np.sin(ti) ** 2 / p["n_b"] ** 2)
     t0 = np.asarray(ss.transmittances(p["n_b"], np.cos(ti), mi)[0])
-    r_ss = t0 * p["omega_b"] * np.asarray(ss.escape_integral(mi, p["g_hg"], 64, n=p["n_b"]))
+    escape = jax.jit(ss.escape_integral, static_argnums=2)
+    r_ss = t0 * p["omega_b"] * np.asarray(escape(mi, p["g_hg"], 64, n=p["n_b"]))
     z = (r_ss - d["first"].to_numpy()) / d["first_se"].to_numpy()
     assert np.all(np.abs(z) < N_SIGMA), z
 
@@ -191,13 +192,14 @@ def test_all_transmitted_light_leaves_at_unit_albedo(energy_grid):
 
 
 def test_albedo_quadrature_converged():
-    mu = jnp.asarray([0.1, 0.3, 0.6, 1.0])[:, None]
+    # jitted (order static): op by op, each of the four calls compiled every operation anew
+    escape = jax.jit(ss.escape_integral, static_argnums=2)
+    mu = jnp.asarray([0.1, 0.3, 0.6, 1.0, 1e-4])[:, None]
     g = jnp.asarray(GRID_G)[None, :]
-    ref = ss.escape_integral(mu, g, 160)
-    err = np.abs(np.asarray(ss.escape_integral(mu, g, ss.ALBEDO_ORDER) - ref))
-    assert err[0].max() < 3.2e-7 and err[1:].max() < 5e-9, err  # ALBEDO_ORDER's comment
-    low = np.abs(np.asarray(ss.escape_integral(1e-4, g, ss.ALBEDO_ORDER) -
-                            ss.escape_integral(1e-4, g, 160)))
+    ref = escape(mu, g, 160)
+    err = np.abs(np.asarray(escape(mu, g, ss.ALBEDO_ORDER) - ref))
+    assert err[0].max() < 3.2e-7 and err[1:4].max() < 5e-9, err  # ALBEDO_ORDER's comment
+    low = err[4]
     assert low.max() < 1e-5, low.max()  # the grazing, n_b = 1 limitation above
 
 
