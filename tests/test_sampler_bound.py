@@ -25,12 +25,12 @@ PRIORS = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.2},
               rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
 
 
-def _fit(priors):
+def _fit(priors, **options):
     table = synthetic_table(MODEL, TRUTH, 0.6328, np.random.default_rng(5), rel=0.02,
                             elements=("m01", "m22", "m23"))
     data = fit_data(table)
     obj = Objective(MODEL, ParameterSpace(MODEL, data.wavelengths, priors), data,
-                    LikelihoodOptions(dhr="none", order=8, sampler_order=4))
+                    LikelihoodOptions(**{"dhr": "none", "order": 8, "sampler_order": 4, **options}))
     mp = find_map(obj, n_starts=1, seed=0)
     assert mp.feasible
     return obj, mp.u
@@ -131,22 +131,24 @@ def test_a_posterior_that_reaches_no_angle_samples_without_a_bound(fitted, monke
 def test_draws_that_break_a_left_out_angle_are_caught_and_sampled_again(monkeypatch):
     """The Laplace reach is an approximation: told that no angle is reachable (false here: the
     MAP of this coat sits on its grazing bound), the sampler draws without a bound, the check on
-    the kept draws finds draws beyond it, and the posterior is sampled again with every angle."""
-    from pbrdf_fit.fit import fit
-
-    table = synthetic_table(MODEL, TRUTH, 0.6328, np.random.default_rng(5), rel=0.02,
-                            elements=("m01", "m22", "m23"))
+    the kept draws finds draws beyond it, and the posterior is sampled again with every angle.
+    (The fit's default orders: at the fixture's order 8 the MAP is infeasible for the sampler's
+    order-4 bound even after its correction, so no walker could start.)"""
+    obj, u = _fit(PRIORS, order=16, sampler_order=8)
+    offset = obj.calibrate_margin(u).sampler_offset
     _out_of_reach(monkeypatch)
-    res = fit(table, MODEL, PRIORS, likelihood=dict(dhr="none", continuum=False),
-              optimizer={"n_starts": 1}, n_check_draws=0, progress=False,
-              sampler={"max_steps": 40, "nwalkers": 8, "check_every": 20})
-    rec = res.integrals["sampler_bound"]
+    density, rec = sampler_bound.sampler_density(obj, u, offset, nwalkers=8)
+    assert rec["theta_deg"] == [] and density.objective.n_bound == 0
+    smp, rec = sampler_bound.sample_within_reach(obj, u, density, rec, offset, max_steps=40,
+                                                 nwalkers=8, check_every=20, progress=False)
     first = rec["resampled"]["first"]
     assert first["theta_deg"] == [] and first["draws"]["violations"] > 0
     assert first["draws"]["draws_checked"] <= sampler_bound.DRAWS_CHECKED
-    assert rec["mode"] == "all" and rec["dropped_deg"] == [] and "draws" not in rec
     assert "broke the bound" in rec["resampled"]["reason"] and rec["resampled"]["first_seconds"] > 0
-    assert res.sampling["steps"] == 40 and res.sampling["resumed_from"] == 0
+    assert rec["mode"] == "all" and rec["dropped_deg"] == [] and "draws" not in rec
+    assert smp.steps == 40 and smp.resumed_from == 0
+    # the second chain keeps to the bound: the same check finds nothing
+    assert sampler_bound.bound_on_draws(obj, smp.chain[20:])["violations"] == 0
 
 
 def test_a_posterior_without_curvature_keeps_every_angle(fitted, monkeypatch):

@@ -28,8 +28,8 @@ from .likelihood import LikelihoodOptions, Objective
 from .optimize import MapResult, find_map, start_coordinates
 from .parameters import ParameterSpace
 from .result import FitResult
-from .sample import default_nwalkers, sample_posterior
-from .sampler_bound import bound_on_draws, sampler_density
+from .sample import default_nwalkers
+from .sampler_bound import sample_within_reach, sampler_density
 
 __all__ = ["fit", "prepare", "suitability_of", "t1_reference_conflict"]
 
@@ -204,30 +204,16 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
     t = time.perf_counter()
     offset = None if calib is None else calib.sampler_offset
     nwalkers = (sampler or {}).get("nwalkers") or default_nwalkers(space.ndim)
-    density, integrals["sampler_bound"] = sampler_density(obj, mp.u, offset,
-                                                          obj.options.sampler_angles, nwalkers)
+    density, record = sampler_density(obj, mp.u, offset, obj.options.sampler_angles, nwalkers)
     timings["sampler_bound_s"] = time.perf_counter() - t
     t = time.perf_counter()
     density.batch_logprob(np.asarray(mp.u)[None, :])     # compiles the sampler's density
     timings["compile_s"]["sampler"] = time.perf_counter() - t
-    smp = sample_posterior(density, mp.u, seed=seed, progress=progress, backend_path=backend_path,
-                           **dict(sampler or {}))
-    seconds = smp.seconds
-    if integrals["sampler_bound"]["dropped_deg"]:       # the Laplace reach, checked on the chain
-        draws = bound_on_draws(obj, kept_draws(smp)[0])
-        integrals["sampler_bound"]["draws"] = draws
-        if draws["violations"]:
-            first = integrals["sampler_bound"]
-            density, integrals["sampler_bound"] = sampler_density(obj, mp.u, offset, "all", nwalkers)
-            integrals["sampler_bound"]["resampled"] = {
-                "reason": f"{draws['violations']} of {draws['draws_checked']} checked draws broke "
-                          "the bound at an angle the sampler had left out", "first": first,
-                "first_seconds": smp.seconds}
-            smp = sample_posterior(density, mp.u, seed=seed, progress=progress,
-                                   backend_path=backend_path,
-                                   **{**dict(sampler or {}), "resume": False})
-            seconds += smp.seconds
-    timings["sample_s"] = seconds
+    smp, integrals["sampler_bound"] = sample_within_reach(
+        obj, mp.u, density, record, offset, seed=seed, progress=progress,
+        backend_path=backend_path, **dict(sampler or {}))
+    timings["sample_s"] = smp.seconds + integrals["sampler_bound"].get("resampled", {}).get(
+        "first_seconds", 0.0)
     t = time.perf_counter()
     idata = to_inference_data(obj, smp, seed=seed)
     result.idata = idata

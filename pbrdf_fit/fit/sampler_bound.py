@@ -37,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["SAMPLER_ANGLES", "DHR_ORDERS", "DRAWS_CHECKED", "laplace_bound_sigma",
-           "sampler_dhr_order", "sampler_density", "bound_on_draws"]
+           "sampler_dhr_order", "sampler_density", "bound_on_draws", "sample_within_reach"]
 
 #: ``likelihood.sampler_angles``: which bound angles the sampler evaluates
 SAMPLER_ANGLES = ("active", "all")
@@ -177,3 +177,26 @@ def bound_on_draws(obj, draws, n_max=DRAWS_CHECKED) -> dict:
     worst = np.max(g, axis=1) if g.size else np.full(len(pick), -np.inf)
     return {"draws_checked": int(len(pick)), "max_g": float(np.max(worst)) if len(pick) else None,
             "violations": int(np.count_nonzero(worst > 0.0))}
+
+
+def sample_within_reach(obj, u, density, record, offset, **sample_kw):
+    """(the posterior sample, its ``record``) of ``density`` (from :func:`sampler_density` for
+    the MAP ``u`` of ``obj``), checked on the chain when angles were left out
+    (:func:`bound_on_draws`, ``record["draws"]``): if a kept draw breaks the bound, the posterior
+    is sampled again with every angle (``record["resampled"]``: why, the first record and its
+    sampling seconds); ``sample_kw`` go to :func:`~pbrdf_fit.fit.sample.sample_posterior`."""
+    from .diagnostics import kept_draws
+    from .sample import default_nwalkers, sample_posterior
+
+    smp = sample_posterior(density, u, **sample_kw)
+    if not record["dropped_deg"]:
+        return smp, record
+    record["draws"] = draws = bound_on_draws(obj, kept_draws(smp)[0])
+    if not draws["violations"]:
+        return smp, record
+    nwalkers = sample_kw.get("nwalkers") or default_nwalkers(obj.space.ndim)
+    density, new = sampler_density(obj, u, offset, "all", nwalkers)
+    new["resampled"] = {"reason": f"{draws['violations']} of {draws['draws_checked']} checked "
+                                  "draws broke the bound at an angle the sampler had left out",
+                        "first": record, "first_seconds": smp.seconds}
+    return sample_posterior(density, u, **{**sample_kw, "resume": False}), new
