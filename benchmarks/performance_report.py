@@ -213,7 +213,7 @@ def sampler_bound(d):
              f"ball around the MAP) with the bound at every angle of the final set against the bound "
              f"at the angles the posterior reaches (within 8 Laplace σ of the limit), medians of "
              f"{d['repeats']} interleaved.", ""]
-    rows = [[r["case"], r["walkers"], len(r["angles_all_deg"]), ", ".join(f"{a:g}" for a in r["angles_kept_deg"]),
+    rows = [[r["case"], r["walkers"], len(r["angles_all_deg"]), ", ".join(f"{a:g}" for a in r["angles_kept_deg"]) or "none",
              r["nearest_dropped_sigmas"], r["step_s_all"], r["step_s_active"], r["speedup"],
              r["laplace_s"], r["max_abs_difference_where_both_finite"]] for r in d["cases"]]
     return lines + _table(["problem", "walkers", "angles (all)", "kept (deg)", "nearest dropped (σ)",

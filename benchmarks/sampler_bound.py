@@ -103,7 +103,7 @@ def measure(name, build, repeats):
             "speedup": med["all"] / med["active"],
             "finite_all": int(np.isfinite(vals["all"]).sum()),
             "finite_active": int(np.isfinite(vals["active"]).sum()),
-            "max_abs_difference_where_both_finite": float(np.max(np.abs(vals["all"] - vals["active"])[both]))
+            "max_abs_difference_where_both_finite": float(np.max(np.abs(vals["all"][both] - vals["active"][both])))
             if both.any() else None}
 
 
