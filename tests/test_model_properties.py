@@ -70,6 +70,28 @@ def test_batch_shapes_broadcast(label, m):
     assert np.abs(np.asarray(F[1, 2, 3, 4]) - F1).max() <= JIT_EAGER_REL * np.abs(F1).max()
 
 
+def test_public_calls_of_different_sizes_share_one_compiled_kernel():
+    """pf.mueller_brdf pads up to 256 geometries to 256: after the first call, calls of other
+    sizes and shapes (a scalar, 60 points as a 3×4×5 grid, 200) compile nothing, and their values
+    are those of the unpadded jitted model."""
+    from pbrdf_fit._jax import compile_stats
+
+    m = pf.model("ggx_smith")
+    p = params_for(m)
+    pf.mueller_brdf(m, p, 0.1, 0.2, 0.3)
+    rng = np.random.default_rng(7)
+    reference = jax.jit(m.evaluate)
+    for shape in [(), (3, 4, 5), (200,)]:
+        ti, tr, ph = rng.uniform(0, 1.5, (3,) + shape)
+        before = compile_stats()["compiles"]
+        F = np.asarray(pf.mueller_brdf(m, p, ti, tr, ph))
+        assert compile_stats()["compiles"] == before, shape
+        assert F.shape == shape + (4, 4)
+        ref = np.asarray(reference({k: jnp.asarray(v) for k, v in p.items()}, ti, tr, ph))
+        assert np.all(np.abs(F - ref) <= JIT_EAGER_REL * np.abs(ref).max(axis=(-1, -2), keepdims=True))
+    assert pf.mueller_brdf(m, p, np.zeros(0), np.zeros(0), np.zeros(0)).shape == (0, 4, 4)
+
+
 def _lobe_integral(m, p, theta_i, scale, n_nodes=96, width=9.0):
     """∫ F cos θr dΩr over the specular lobe, in facet-slope space (numpy/JAX, no package quadrature).
 

@@ -20,7 +20,7 @@ narrower than its Laplace approximation, so σ_g errs on the safe side.
 The approximation is then checked on the chain itself (:func:`bound_on_draws`): the optimizer's
 bound (order ``order``, every angle of the final set, with its margin) at up to
 :data:`DRAWS_CHECKED` of the kept draws; if any breaks it, the posterior is sampled again with
-every angle (``FitResult.integrals["sampler_bound"]["draws"]`` records both). Whatever the
+every angle (``FitResult.integrals["sampler_bound"]``: ``draws``, ``resampled``). Whatever the
 sampler's boundary, the accurate T2/T3 on posterior draws remain the verdict
 (``FitResult.draw_checks``).
 

@@ -217,7 +217,7 @@ def mueller_brdf(model: Model, params, theta_i, theta_r, phi, wavelength=0.55):
         return _evaluate_jit(model, p, ti, tr, ph, wl)
     shape = np.broadcast_shapes(*(np.shape(a) for a in arrays))
     size = math.prod(shape)
-    if size > PUBLIC_MAX_PADDED:
+    if size == 0 or size > PUBLIC_MAX_PADDED:
         return _evaluate_jit(model, p, ti, tr, ph, wl)
     bucket = public_bucket(size)
 
