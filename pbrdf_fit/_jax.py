@@ -35,6 +35,17 @@ def to_device(a):
     return jax.device_put(np.asarray(a))
 
 
+def padded_flat(a, shape, bucket):
+    """``a`` broadcast to ``shape``, flattened and padded to ``bucket`` points by repeating its
+    last point (which stays in every domain), on the device: host-side, so that batches of any
+    size reach a kernel compiled for the bucket without an eager op per shape."""
+    import numpy as np
+
+    size = int(np.prod(shape))
+    a = np.reshape(np.broadcast_to(np.asarray(a), shape), (size,))
+    return to_device(np.concatenate([a, np.broadcast_to(a[-1:], (bucket - size,))]))
+
+
 def enable_compile_cache(path=None, min_compile_seconds=0.0) -> str:
     """Turn on JAX's persistent compilation cache (opt-in; CLI and tests call it).
 

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._jax import require_x64, to_device
+from .._jax import padded_flat, require_x64, to_device
 from ..errors import ModelError
 from ..models.pbrdf import Model, validate_angles, validate_params
 from .closed_forms import CLOSED_FORMS
@@ -213,9 +213,8 @@ def _bucket(ti, p, shape):
     size = int(np.prod(shape)) if shape else 1
     bucket = bucket_size(size)
 
-    def flat(a):       # host-side (numpy), as unflat in hemispherical_reflectance
-        a = np.reshape(np.broadcast_to(np.asarray(a), shape), (size,))
-        return to_device(np.concatenate([a, np.broadcast_to(a[-1:], (bucket - size,))]))
+    def flat(a):
+        return padded_flat(a, shape, bucket)
 
     flat_p = {k: (v if jnp.ndim(v) == 0 else flat(v)) for k, v in p.items()}
     return flat(ti), flat_p, size

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._jax import require_x64, to_device
+from .._jax import padded_flat, require_x64, to_device
 from ..errors import ModelError
 from ..params import ParamSpec, check_value
 from ..physics.geometry import geometry
@@ -221,9 +221,8 @@ def mueller_brdf(model: Model, params, theta_i, theta_r, phi, wavelength=0.55):
         return _evaluate_jit(model, p, ti, tr, ph, wl)
     bucket = public_bucket(size)
 
-    def flat(a):   # host-side: broadcast, flatten, pad by repeating the last point (in domain)
-        a = np.reshape(np.broadcast_to(np.asarray(a), shape), (size,))
-        return to_device(np.concatenate([a, np.broadcast_to(a[-1:], (bucket - size,))]))
+    def flat(a):
+        return padded_flat(a, shape, bucket)
 
     def kept(a):   # scalar parameters and wavelength stay scalars (one compiled kernel for all)
         return a if np.ndim(a) == 0 else flat(a)
