@@ -66,7 +66,7 @@ def ptfe_problem(bulk=("lambertian",), bound=True):
         priors["rho_L"] = {"prior": "uniform", "lower": 0.0, "upper": 1.5}
     else:
         priors["rho_B"] = {"prior": "uniform", "lower": 0.0, "upper": 0.999}
-    return dict(tables=pf.load_goniometer(NIST / "PTFE.data.csv"), preset="priest_germer_shadowed",
+    return dict(tables=pf.load_goniometer(NIST / "PTFE.data.csv"), model="priest_germer_shadowed",
                 parameters=priors, model_options={"bulk": tuple(bulk)}, wavelengths=[0.532],
                 likelihood=dict(dhr="none", bound=bound))
 
@@ -83,7 +83,7 @@ def paint_problem():
                   k={"prior": "uniform", "lower": 0.0, "upper": 0.5},
                   sigma={"prior": "log_uniform", "lower": 0.01, "upper": 1.0, "shared": True},
                   rho_B={"prior": "uniform", "lower": 0.0, "upper": 0.99})
-    return dict(tables=tables, preset="priest_germer_shadowed", parameters=priors,
+    return dict(tables=tables, model="priest_germer_shadowed", parameters=priors,
                 model_options=dict(bulk=("polarized_bulk",)), dhr=sd)
 
 
