@@ -196,11 +196,9 @@ def _sun(ctx: RenderContext) -> Contribution:
     out = np.zeros((spec.wavelengths.size, ctx.ncomp, geom.n_samples))
     lit = np.flatnonzero(sun.lit)
     if lit.size:
-        cos_i = np.cos(sun.theta_i)
-        for k, lam in enumerate(spec.wavelengths):
-            col = ctx.material.first_column(sun.theta_i, sun.theta_r, sun.phi, k, lam,
-                                            not spec.stokes, ctx.counts)
-            out[k][:, lit] = (col * cos_i[:, None]).T
+        cols = ctx.material.first_columns(sun.theta_i, sun.theta_r, sun.phi, spec.wavelengths,
+                                          not spec.stokes, ctx.counts)      # (n_λ, n_lit, n_c)
+        out[:, :, lit] = np.swapaxes(cols * np.cos(sun.theta_i)[:, None], 1, 2)
         # where θv = 0 the local basis is the model's θr → 0 limit along φ (elsewhere identical)
         normal_view = lit[sun.theta_r < 1e-9]
         geom.s_local[normal_view] = sun.s_out[sun.theta_r < 1e-9]

@@ -6,8 +6,11 @@
   the parameters at each of the scene's wavelengths.
 
 The adapter exposes only the two things a scene ever needs — the first-row table r_j(θ) and the
-first column F_j0 of the Mueller BRDF at given geometries — and counts its work in the renderer's
-``counts`` dict where it is done. An adapter keeps the tables it has built (per θ grid, λ grid and
+first column F_j0 of the Mueller BRDF at given geometries, for all the scene's wavelengths at once
+— and counts its work in the renderer's ``counts`` dict where it is done (``brdf_evaluations``:
+one per geometry and scene wavelength). An interpolated material evaluates its reference
+wavelengths once for every scene wavelength (the interpolation is linear in the BRDF), and a
+spectrally flat ``(model, params)`` material once for all of them. An adapter keeps the tables it has built (per θ grid, λ grid and
 accuracy): pass the same adapter (``as_scene_material(...)``) to several renders of one geometry
 — S0 and Stokes, with and without sun — and the table is integrated once (later renders count no
 ``table_integrals``).
@@ -69,8 +72,9 @@ class SceneMaterial:
         """r_j (n_θ, n_λ, 4) at θ (radians) and λ (µm) and the largest error estimate."""
         raise NotImplementedError
 
-    def first_column(self, theta_i, theta_r, phi, k, wavelength, s0_only, counts):
-        """F_j0 (n, 4) — or F00 (n, 1) for ``s0_only`` — at the ``k``-th scene wavelength."""
+    def first_columns(self, theta_i, theta_r, phi, wavelengths, s0_only, counts):
+        """F_j0 (n_λ, n, 4) — or F00 (n_λ, n, 1) for ``s0_only`` — at 1-D geometry arrays (n,)
+        and the scene's wavelengths (n_λ,), all of them."""
         raise NotImplementedError
 
 
@@ -112,12 +116,18 @@ class _ModelMaterial(SceneMaterial):
             counts["table_integrals"] += theta.size * lam.size
         return np.array(r, dtype=np.float64), float(np.max(np.asarray(res.error)))
 
-    def first_column(self, theta_i, theta_r, phi, k, wavelength, s0_only, counts):
-        p = {name: jnp.asarray(v if v.ndim == 0 else v[k]) for name, v in self.params.items()}
-        out = _first_column(self.model, p, jnp.asarray(theta_i), jnp.asarray(theta_r),
-                            jnp.asarray(phi), bool(s0_only))
-        counts["brdf_evaluations"] += int(np.size(theta_i))
-        return np.asarray(out, dtype=np.float64)
+    def first_columns(self, theta_i, theta_r, phi, wavelengths, s0_only, counts):
+        angles = tuple(jnp.asarray(a) for a in (theta_i, theta_r, phi))
+        nl = len(wavelengths)
+
+        def at(k):
+            p = {name: jnp.asarray(v if v.ndim == 0 else v[k]) for name, v in self.params.items()}
+            return np.asarray(_first_column(self.model, p, *angles, bool(s0_only)), dtype=np.float64)
+
+        counts["brdf_evaluations"] += int(np.size(theta_i)) * nl
+        if self.flat:       # the same parameters at every wavelength: one evaluation serves all
+            return np.broadcast_to(at(0), (nl,) + np.shape(theta_i) + (1 if s0_only else 4,))
+        return np.stack([at(k) for k in range(nl)])
 
 
 class _InterpolatedMaterial(SceneMaterial):
@@ -144,12 +154,22 @@ class _InterpolatedMaterial(SceneMaterial):
                                           * self.material.reference_wavelengths.size)
         return np.asarray(r, dtype=np.float64), float(err)
 
-    def first_column(self, theta_i, theta_r, phi, k, wavelength, s0_only, counts):
-        n = int(np.size(theta_i))
-        F = self.material.mueller(theta_i, theta_r, phi, np.full(n, float(wavelength)))
-        counts["brdf_evaluations"] += n
-        F = np.asarray(F, dtype=np.float64)
-        return F[:, :1, 0] if s0_only else F[:, :, 0]
+    def first_columns(self, theta_i, theta_r, phi, wavelengths, s0_only, counts):
+        mat, n = self.material, int(np.size(theta_i))
+        angles = tuple(jnp.asarray(a) for a in (theta_i, theta_r, phi))
+        parts = []
+        for sub in split_terms(mat.model):   # (surface, bulk) at each reference wavelength, once
+            if sub is None:
+                parts.append(None)
+                continue
+            p = {k: v for k, v in mat.reference_params.items() if k in sub.parameter_names}
+            parts.append(np.stack([
+                np.asarray(_first_column(sub, {k: jnp.asarray(float(v[j])) for k, v in p.items()},
+                                         *angles, bool(s0_only)), dtype=np.float64)
+                for j in range(mat.reference_wavelengths.size)]))
+        counts["brdf_evaluations"] += n * len(wavelengths)
+        return np.stack([mat.combine_parts(parts[0], parts[1], np.full(n, float(lam)))
+                         for lam in wavelengths])
 
 
 def as_scene_material(material, wavelengths) -> SceneMaterial:

@@ -278,20 +278,21 @@ def _cone_angles(cone, normals, views, theta_v) -> _ConeAngles:
                        cone.cos_i * cone.weight, np.cos(2 * eta), np.sin(2 * eta))
 
 
-def _brdf_weights(material, angles: _ConeAngles, k, lam, s0_only, counts):
-    """F_j0(ωi → v) cos θi dωi ``(m, q, n_c)`` at the cone nodes, S1/S2 in the local basis
-    unit(n × v) (rotated from the model's s axis where θv → 0, elsewhere it is the same)."""
+def _brdf_weights(material, angles: _ConeAngles, wavelengths, s0_only, counts):
+    """F_j0(ωi → v) cos θi dωi ``(n_λ, m, q, n_c)`` at the cone nodes, for every scene wavelength
+    (one call per chunk serves them all), S1/S2 in the local basis unit(n × v) (rotated from the
+    model's s axis where θv → 0, elsewhere it is the same)."""
     m, q = angles.cos_weight.shape
-    nc = 1 if s0_only else 4
-    col = np.empty((m * q, nc))
+    nc, nl = 1 if s0_only else 4, len(wavelengths)
+    col = np.empty((nl, m * q, nc))
     for lo in range(0, m * q, _CHUNK):
         part = [a[lo:lo + _CHUNK] for a in angles.flat]
         size = part[0].size
         pad = [np.pad(a, (0, _CHUNK - size), mode="edge") for a in part]
-        got = material.first_column(*pad, k, lam, s0_only, {"brdf_evaluations": 0})
-        col[lo:lo + size] = got[:size]
-        counts["brdf_evaluations"] += size
-    col = col.reshape(m, q, nc) * angles.cos_weight[..., None]
+        got = material.first_columns(*pad, wavelengths, s0_only, {"brdf_evaluations": 0})
+        col[:, lo:lo + size] = got[:, :size]
+        counts["brdf_evaluations"] += size * nl
+    col = col.reshape(nl, m, q, nc) * angles.cos_weight[..., None]
     if not s0_only:
         c2, s2 = angles.c2, angles.s2
         s1_, s2_ = col[..., 1].copy(), col[..., 2].copy()
@@ -345,11 +346,11 @@ def _field_setup(grid, theta_top) -> _FieldSetup:
                        int(np.prod(grid)))
 
 
-def _solve_field(material, r0, k, lam, counts, setup: _FieldSetup):
-    """Iterate ΔL_field = Σ W (r_0(θh) + ΔL_field(hit) − 1) from ΔL = 0 (module docstring)."""
+def _solve_field(weights, r0, setup: _FieldSetup):
+    """Iterate ΔL_field = Σ W (r_0(θh) + ΔL_field(hit) − 1) from ΔL = 0 (module docstring);
+    ``weights`` (m, q, 1) are the field rule's :func:`_brdf_weights` at one wavelength."""
     cone = setup.angles.cone
-    w, scaled = _albedo_bound(_brdf_weights(material, setup.angles, k, lam, True, counts),
-                              r0(setup.theta_v[cone.sel]))
+    w, scaled = _albedo_bound(weights, r0(setup.theta_v[cone.sel]))
     w = w[..., 0]
     base = r0(cone.theta_h) - 1.0
     # one step is affine in the field: new = c + M field, with
@@ -441,15 +442,20 @@ def self_image(ctx):
             "scaled_pixels": 0, "scaled_field_nodes": 0, "iterations": [], "remaining_change": [],
             "first_order_max": 0.0, "max_abs": 0.0, "cone_quadrature_error": 0.0,
             "field_error": 0.0, "field_error_estimate": 0.0}
-    for k, lam in enumerate(spec.wavelengths):
+    if cone.sel.size:      # every wavelength's weights from one pass over each rule's nodes
+        lams = spec.wavelengths
+        w_pixel = _brdf_weights(ctx.material, pixel_angles, lams, s0_only, ctx.counts)
+        w_field = _brdf_weights(ctx.material, setup.angles, lams, True, ctx.counts)
+        w_check = [_brdf_weights(ctx.material, a, lams, True, ctx.counts)[..., 0]
+                   for a in check_angles]
+    for k in range(nl):
         if not cone.sel.size:
             info["iterations"].append(0)
             info["remaining_change"].append(0.0)
             continue
         r0 = _r0_spline(ctx, k)
-        field = _solve_field(ctx.material, r0, k, lam, ctx.counts, setup)
-        w, scaled = _albedo_bound(_brdf_weights(ctx.material, pixel_angles, k, lam, s0_only,
-                                                ctx.counts), r0(geom.theta_v[cone.sel]))
+        field = _solve_field(w_field[k], r0, setup)
+        w, scaled = _albedo_bound(w_pixel[k], r0(geom.theta_v[cone.sel]))
         info["scaled_pixels"] += scaled
         info["scaled_field_nodes"] += field.scaled
         img = r0(cone.theta_h) - 1.0 + np.sum(hit_w * field.values[hit_idx], axis=-1)
@@ -465,15 +471,15 @@ def self_image(ctx):
         info["field_error_estimate"] = max(info["field_error_estimate"], info["field_error"]
                                            * float(np.max(np.sum(w[..., 0], axis=-1))))
         info["cone_quadrature_error"] = max(info["cone_quadrature_error"], _rule_error(
-            ctx, check_angles, r0, k, lam))
+            check_angles, [w[k] for w in w_check], r0))
     info["brdf_evaluations"] = ctx.counts["brdf_evaluations"] - evaluations_before
     info["seconds"] = time.perf_counter() - t0
     return out, info
 
 
-def _rule_error(ctx, check_angles, r0, k, lam):
+def _rule_error(check_angles, weights, r0):
     """max |first-order ΔS0(pixel rule) − ΔS0(doubled rule)| at the check samples (their cone
-    angles under both rules, ``check_angles``)."""
-    coarse, ref = (np.sum(_brdf_weights(ctx.material, a, k, lam, True, ctx.counts)[..., 0]
-                          * (r0(a.cone.theta_h) - 1), -1) for a in check_angles)
+    angles under both rules, ``check_angles``, and S0 weights at one wavelength, ``weights``)."""
+    coarse, ref = (np.sum(w * (r0(a.cone.theta_h) - 1), -1) for a, w in zip(check_angles, weights,
+                                                                            strict=True))
     return float(np.max(np.abs(coarse - ref), initial=0.0))

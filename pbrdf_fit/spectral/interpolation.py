@@ -246,21 +246,30 @@ class InterpolatedMaterial:
                                          theta_r, phi, float(self.reference_wavelengths[j])))
                  * np.ones(lam.shape + (1, 1)) for j in range(self.reference_wavelengths.size)]
             out.append(np.stack(F))                         # (m, n, 4, 4)
-        return self._combine_rows(out[0], out[1], lam)
+        return self.combine_parts(out[0], out[1], lam)
 
-    def _combine_rows(self, surf, bulk, lam):
+    def combine_parts(self, surf, bulk, wavelength):
+        """The material at ``wavelength`` (n,) from its parts' values at the reference
+        wavelengths, ``surf`` and ``bulk`` (m, n, ...) — any per-geometry quantity linear in the
+        BRDF (the Mueller matrix, one of its columns) — or None for a part the model lacks:
+        linear in λ between the bracketing reference wavelengths, then the approach's gain."""
+        lam = np.asarray(wavelength, dtype=np.float64)
         k, t = self.weights(lam)
         idx = np.arange(lam.size)
+        m = self.reference_wavelengths.size
+
+        def column(v, a):   # (n,) against a (n, ...)
+            return v.reshape((-1,) + (1,) * (a.ndim - 1))
 
         def pick(a):
             if a is None:
                 return 0.0
-            m = self.reference_wavelengths.size
             lo, hi = a[k, idx], a[np.minimum(k + 1, m - 1), idx]
-            return (1.0 - t)[:, None, None] * lo + t[:, None, None] * hi
+            return column(1.0 - t, lo) * lo + column(t, hi) * hi
 
         s, b = pick(surf), pick(bulk)
-        return APPROACHES[self.approach].combine(s, b, self.gain_at(lam)[:, None, None])
+        shape = next(a for a in (surf, bulk) if a is not None)[0]
+        return APPROACHES[self.approach].combine(s, b, column(self.gain_at(lam), shape))
 
     @classmethod
     def from_dict(cls, d, model) -> "InterpolatedMaterial":
