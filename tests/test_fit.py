@@ -473,6 +473,65 @@ def test_independence_t_decorrelates_and_resumes_to_the_same_chain(tmp_path):
                          **kw)
 
 
+class _BananaObjective:
+    """A curved ridge: x ~ N(0, 1), y | x ~ N(x², 0.1²), and two standard normals (a t covers
+    it poorly: the mass is a thin parabola)."""
+
+    class space:
+        ndim = 4
+
+        @staticmethod
+        def bounds_u():
+            return np.full(4, -np.inf), np.full(4, np.inf)
+
+    # a diverging trial trajectory (the step tuning tries long ones) overflows: inf, as a JAX
+    # density gives it, without numpy's warning
+    @np.errstate(over="ignore", invalid="ignore")
+    def batch_logprob(self, U):
+        U = np.atleast_2d(U)
+        x, y = U[:, 0], U[:, 1]
+        return (-0.5 * x**2 - 0.5 * ((y - x**2) / 0.1) ** 2 - 0.5 * np.sum(U[:, 2:] ** 2, 1),
+                np.zeros(len(U), bool))
+
+    @np.errstate(over="ignore", invalid="ignore")
+    def batch_smooth_logprob(self, U):
+        U = np.atleast_2d(U)
+        x, y = U[:, 0], U[:, 1]
+        r = (y - x**2) / 0.01
+        grad = np.column_stack([-x + 2 * x * r, -r, -U[:, 2], -U[:, 3]])
+        return self.batch_logprob(U)[0], grad
+
+
+def test_auto_moves_pick_independence_t_on_an_ellipse_and_hmc_on_a_ridge():
+    """``moves: auto`` runs independence_t's pilot and, from adapt/2 on, keeps it where its
+    importance weights cover the posterior (a correlated Gaussian: the very chain of
+    ``independence_t``, bit for bit) and switches to HMC on a curved ridge, where its τ is less
+    than half the independence-t's; each decision is recorded with its weight-ESS fraction."""
+    from pbrdf_fit.fit.moves import AUTO_MIN_ESS
+
+    r = np.random.default_rng(0)
+    a = r.normal(size=(6, 6))
+    gauss = _GaussianObjective(a @ a.T + 0.1 * np.eye(6))
+    kw = dict(nwalkers=16, check_every=100, tau_factor=1e9, progress=False, seed=2, init_scale=0.1,
+              max_steps=500, adapt_steps=400)
+    auto = sample_posterior(gauss, np.zeros(6), moves="auto", **kw)
+    plain = sample_posterior(gauss, np.zeros(6), moves="independence_t", **kw)
+    np.testing.assert_array_equal(auto.chain, plain.chain)
+    assert [c["step"] for c in auto.move_choice] == [200, 400]
+    assert all(c["moves"] == "independence_t" and c["weight_ess_fraction"] >= AUTO_MIN_ESS
+               for c in auto.move_choice), auto.move_choice
+    assert auto.moves == "auto" and plain.move_choice == []
+
+    kw.update(max_steps=1400, init_scale=0.05)
+    ridge = sample_posterior(_BananaObjective(), np.zeros(4), moves="auto", **kw)
+    last = ridge.move_choice[-1]
+    assert last["moves"] == "hmc" and last["weight_ess_fraction"] < AUTO_MIN_ESS, ridge.move_choice
+    assert np.all(np.isfinite(ridge.move_stats["energy"][400:]))          # HMC ran after the pilot
+    # what the switch buys: τ 7–13 steps against 25–43 with the independence-t kept
+    stuck = sample_posterior(_BananaObjective(), np.zeros(4), moves="independence_t", **kw)
+    assert np.max(ridge.tau) < np.max(stuck.tau) / 2, (ridge.tau, stuck.tau)
+
+
 def test_stopping_rule_can_also_require_r_hat():
     """With ``r_hat_below`` the autocorrelation rule alone no longer stops the chain: an
     unreachable R-hat (below 1) runs it to max_steps unconverged, a loose one stops where the

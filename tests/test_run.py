@@ -105,6 +105,7 @@ def test_init_writes_a_valid_commented_starter(tmp_path, capsys):
     cfg = load_config(path)
     assert set(cfg["parameters"]) == {"n", "k", "sigma", "rho_B"}
     assert cfg["model"]["options"] == {"bulk": ["polarized_bulk"]}
+    assert cfg["fit"]["sampler"]["moves"] == "auto" and cfg["fit"]["sampler"]["ess_above"] == 400
     assert path.read_text().count("#") > 20
     assert main(["init", str(path)]) == 2           # never overwrites without --force
     assert "exists" in capsys.readouterr().err

@@ -221,7 +221,8 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                        "tau": smp.tau.tolist(), "acceptance_mean": float(np.mean(smp.acceptance)),
                        "resumed_from": smp.resumed_from, "nan_count": smp.nan_count,
                        "burn_thin": list(smp.burn_thin()), "backend_path": smp.backend_path,
-                       "moves": smp.moves, "adapt_steps": smp.adapt_steps,
+                       "moves": smp.moves, "move_choice": smp.move_choice,
+                       "adapt_steps": smp.adapt_steps,
                        "stopped_by": smp.stopped_by}
     if smp.move_stats:                                  # HMC: E-BFMI and divergences, kept draws
         ss = idata.sample_stats

@@ -89,7 +89,8 @@ class Whitened:
     def at_u(self, U):
         """(log π, ∇ₓ log π, ok) at the points U (n, d) of the box coordinates themselves."""
         val, grad = self.vg(U)
-        gx = grad @ self.chol
+        with np.errstate(over="ignore", invalid="ignore"):   # a non-finite gradient: ok False
+            gx = grad @ self.chol
         ok = np.isfinite(val) & np.all(np.isfinite(gx), axis=1)
         return np.where(ok, val, -np.inf), np.where(ok[:, None], gx, 0.0), ok
 
@@ -120,6 +121,7 @@ class Whitened:
         return X + left[:, None] * P, P, ~hit
 
 
+@np.errstate(over="ignore", invalid="ignore")     # a diverging trajectory ends with ok False
 def _leapfrog(target, X, P, g, eps, n_steps):
     """``n_steps`` leapfrog steps of size ``eps`` from (X, P) with gradient g at X, reflecting off
     the box; returns the end (X, P, log π, grad, u, ok) — ok False once a value or gradient was
@@ -186,7 +188,8 @@ class HMCMove(emcee.moves.Move):
         # the acceptance test uses the exact sampler density (constraints included) at both ends
         new_lp, new_blobs = model.compute_log_prob_fn(u1)
         new_lp = np.where(ok, new_lp, -np.inf)
-        log_ratio = (new_lp - 0.5 * np.sum(P1 * P1, 1)) - (state.log_prob - 0.5 * np.sum(P * P, 1))
+        with np.errstate(over="ignore", invalid="ignore"):     # a diverged trajectory: rejected
+            log_ratio = (new_lp - 0.5 * np.sum(P1 * P1, 1)) - (state.log_prob - 0.5 * np.sum(P * P, 1))
         accepted = np.log(model.random.rand(n)) < np.where(np.isnan(log_ratio), -np.inf, log_ratio)
         self.record.append({"energy": -state.log_prob + 0.5 * np.sum(P * P, 1),
                             "n_steps": np.full(n, float(n_steps)), "step_size": np.full(n, self.step),
@@ -207,8 +210,10 @@ def tune_step(target, starts, *, accept=0.75, n_leapfrog=4, seed=12345, lo=1e-3,
     P = np.random.RandomState(seed).randn(*X.shape)
 
     def acceptance(eps):
-        _, P1, lp1, _, _, ok = _leapfrog(target, X, P, g, eps, n_leapfrog)
-        dh = (lp1 - 0.5 * np.sum(P1 * P1, 1)) - (lp - 0.5 * np.sum(P * P, 1))
+        # a step far too long diverges (momenta overflow): its trajectories count as rejected
+        with np.errstate(over="ignore", invalid="ignore"):
+            _, P1, lp1, _, _, ok = _leapfrog(target, X, P, g, eps, n_leapfrog)
+            dh = (lp1 - 0.5 * np.sum(P1 * P1, 1)) - (lp - 0.5 * np.sum(P * P, 1))
         a = np.where(ok & ok0 & np.isfinite(dh), np.exp(np.minimum(dh, 0.0)), 0.0)
         return float(np.mean(a[ok0])) if ok0.any() else 0.0
 

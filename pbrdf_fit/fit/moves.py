@@ -38,6 +38,11 @@
     500 / 600 / 700 / 800 steps with bulk ESS 1,066–3,857 (independence_t after 2,500 steps:
     R-hat 1.385, ESS 74). The R-hat that remains is the pilot's transient (the ensemble reaches
     the posterior's width only at ~300 steps), not slow mixing.
+``auto``
+    ``independence_t``'s pilot, then from half of it on whichever of ``independence_t`` and
+    ``hmc`` suits the posterior: the independence-t is kept where its importance weights on the
+    pilot have an effective-sample-size fraction of at least :data:`AUTO_MIN_ESS`
+    (:class:`PilotAuto`). Where it is kept, the chain is ``independence_t``'s bit for bit.
 """
 
 from __future__ import annotations
@@ -51,7 +56,8 @@ from scipy.linalg import solve_triangular
 from ..registry import Registry
 from .hmc import HMCMove, Whitened, floored_cholesky, tune_step, whitening
 
-__all__ = ["MOVES", "FixedMoves", "PilotIndependenceT", "IndependenceT", "PilotHMC"]
+__all__ = ["MOVES", "FixedMoves", "PilotIndependenceT", "IndependenceT", "PilotHMC", "PilotAuto",
+           "AUTO_MIN_ESS", "AUTO_PROPOSALS", "weight_ess_fraction"]
 
 
 class IndependenceT:
@@ -80,11 +86,14 @@ class IndependenceT:
         z = solve_triangular(self.chol, (y - self.mean).T, lower=True)
         return -0.5 * (self.df + self.d) * np.log1p(np.sum(z * z, axis=0) / self.df) + logjac
 
-    def __call__(self, coords, random):
-        n = coords.shape[0]
+    def draw(self, n, random):
+        """``n`` proposals (n, d)."""
         z = random.randn(n, self.d)
         w = random.chisquare(self.df, size=n)
-        new = _to_x(self.mean + (z @ self.chol.T) * np.sqrt(self.df / w)[:, None], self.edges)
+        return _to_x(self.mean + (z @ self.chol.T) * np.sqrt(self.df / w)[:, None], self.edges)
+
+    def __call__(self, coords, random):
+        new = self.draw(coords.shape[0], random)
         return new, self.log_q(coords) - self.log_q(new)
 
     @classmethod
@@ -125,23 +134,33 @@ def _to_x(y, edges):
     return x
 
 
-class FixedMoves:
-    """A move set used for the whole chain."""
+class _Schedule:
+    """What every move set answers: whether it learns from a pilot, its rounds, its moves, and
+    which schedule serves a phase (:meth:`resolve`: itself, except for ``auto``)."""
 
     adaptive = False
-
-    def __init__(self, make):
-        self._make = make
 
     @staticmethod
     def rounds(adapt_steps):
         return []
 
+    def resolve(self, pilot, objective, adapt_steps):
+        """(the schedule whose :meth:`moves` serve the phase after ``pilot``, its record or
+        None)."""
+        return self, None
+
+
+class FixedMoves(_Schedule):
+    """A move set used for the whole chain."""
+
+    def __init__(self, make):
+        self._make = make
+
     def moves(self, pilot=None, objective=None):
         return self._make()
 
 
-class _PilotRounds:
+class _PilotRounds(_Schedule):
     """A move set learnt in a pilot of ``adapt_steps`` steps: stretch up to adapt/4, then the
     set's own moves, rebuilt from the chain so far at adapt/4, adapt/2 and adapt (the pilot's
     end, after which they are fixed)."""
@@ -197,6 +216,67 @@ class PilotHMC(_PilotRounds):
         return HMCMove(target, step, min(self.max_leapfrog, math.ceil(self.length / step)))
 
 
+class PilotAuto(_PilotRounds):
+    """``independence_t`` or ``hmc``, whichever suits the posterior, judged on the pilot.
+
+    Up to adapt/2 the pilot is that of ``independence_t`` (stretch, then the mixture): cheap, one
+    density evaluation per step. From adapt/2 on, at each round, the independence-t of
+    :class:`PilotIndependenceT` is fitted to the second half of the chain so far and its
+    importance weights w = π/q are taken at :data:`AUTO_PROPOSALS` fresh proposals (a fixed seed:
+    a resumed chain decides alike). Their effective-sample-size fraction (Σw)² / (n Σw²) is near 1
+    where the t covers the posterior and near 0 where it misses part of it (a curved ridge, a
+    coordinate piled on a bound): an independence proposal then sticks (τ ~ 100 steps) where HMC
+    follows the gradient (τ ~ 2, at ~10 gradient evaluations a step). At or above
+    :data:`AUTO_MIN_ESS` the phase runs ``independence_t``'s moves, below it ``hmc``'s (built from
+    the same pilot). The decision of the last round (the pilot's end) is the chain's.
+
+    Measured (the default seed and 256 proposals, on the pilots of earlier chains): the main job
+    0.26 and 0.40 at steps 100 and 200 of its 200-step pilot (other proposal seeds 0.29–0.37:
+    independence_t converges there in 800 steps); the 5-λ paint 0.009 and 0.058 at the same
+    steps (seeds up to 0.12; independence_t: R-hat 1.45 after 2,000 steps, hmc: 1.012 at 800);
+    the test's curved ridge 0.21 then 0.03 (τ 7–13 steps with hmc, 25–43 with independence_t).
+    """
+
+    def __init__(self, min_ess=None, n=None):
+        self.min_ess = AUTO_MIN_ESS if min_ess is None else float(min_ess)
+        self.n = AUTO_PROPOSALS if n is None else int(n)
+
+    def moves(self, pilot=None, objective=None):
+        return MOVES["independence_t"].moves(pilot, objective)
+
+    def resolve(self, pilot, objective, adapt_steps):
+        if pilot is None or pilot.shape[0] < max(1, int(adapt_steps) // 2):
+            return self, None
+        ess = weight_ess_fraction(objective, pilot[pilot.shape[0] // 2:], self.n)
+        name = "independence_t" if ess >= self.min_ess else "hmc"
+        return MOVES[name], {"step": int(pilot.shape[0]), "moves": name,
+                             "weight_ess_fraction": ess, "min_ess": self.min_ess,
+                             "proposals": self.n}
+
+
+#: ``auto``: the independence-t's importance-weight ESS fraction on the pilot at or above which
+#: it is kept (below: hmc); see :class:`PilotAuto`
+AUTO_MIN_ESS = 0.2
+#: ``auto``: proposals whose weights judge the independence-t (as many density evaluations)
+AUTO_PROPOSALS = 256
+
+
+def weight_ess_fraction(objective, samples, n=AUTO_PROPOSALS, seed=20261217) -> float:
+    """(Σw)² / (n Σw²) of the importance weights w = π/q of ``n`` proposals of the independence-t
+    that :class:`PilotIndependenceT` fits to ``samples`` (…, ndim), π the sampler density
+    ``objective.batch_logprob`` (a proposal at zero density has w = 0); 0 when none has w > 0."""
+    sched = MOVES["independence_t"]
+    q = IndependenceT.from_samples(samples, objective.space.bounds_u(), df=sched.df,
+                                   scale=sched.scale)
+    y = q.draw(n, np.random.RandomState(seed))
+    lw = np.asarray(objective.batch_logprob(y)[0], dtype=np.float64) - q.log_q(y)
+    lw = lw[np.isfinite(lw)]
+    if not lw.size:
+        return 0.0
+    w = np.exp(lw - lw.max())
+    return float(w.sum() ** 2 / (n * np.sum(w * w)))
+
+
 #: Move sets by name (``sampler: {moves: ...}``); see the module docstring.
 MOVES = Registry("emcee move")
 MOVES.register("stretch", FixedMoves(lambda: emcee.moves.StretchMove()))
@@ -204,3 +284,4 @@ MOVES.register("de_snooker", FixedMoves(
     lambda: [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]))
 MOVES.register("independence_t", PilotIndependenceT())
 MOVES.register("hmc", PilotHMC())
+MOVES.register("auto", PilotAuto())

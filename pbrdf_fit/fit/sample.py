@@ -6,8 +6,8 @@ physical constraints fail (a prior boundary, evaluated at the cheaper ``sampler_
 are mapped to ``-inf`` and counted (:attr:`SampleResult.nan_count`).
 
 Moves are named in :data:`~pbrdf_fit.fit.moves.MOVES`; an adaptive set (``independence_t``,
-``hmc``) learns its proposal during an ``adapt_steps`` pilot, which is burn-in: it is excluded from
-τ and always discarded.
+``hmc``, ``auto``: one of the two, picked on the pilot) learns its proposal during an
+``adapt_steps`` pilot, which is burn-in: it is excluded from τ and always discarded.
 
 Stopping rule: every ``check_every`` steps the integrated autocorrelation time τ of each coordinate is
 estimated (``emcee.autocorr``, after the pilot); sampling stops when the chain after the pilot is
@@ -157,6 +157,9 @@ class SampleResult:
     #: (steps, walkers), NaN/False for steps without one: the pilot, or steps saved by an earlier
     #: call that this one resumed); empty for other move sets
     move_stats: dict = field(default_factory=dict)
+    #: moves ``auto``: per phase it decided (this call's), the step, the move set picked and why
+    #: (:class:`~pbrdf_fit.fit.moves.PilotAuto`); the last is the chain's after the pilot
+    move_choice: list = field(default_factory=list)
 
     def burn_thin(self):
         return burn_thin(self.tau, self.steps, self.adapt_steps)
@@ -285,12 +288,16 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     # the saved chain before it, so a resumed chain gets the same ones
     edges = list(schedule.rounds(adapt)) + [max_steps]
     recorded = []                      # (first step, HMC move) per phase
+    choices = []                       # moves "auto": what each phase from adapt/2 on runs
     with _deferred_interrupt() as interrupt, _flushed(backend):
         for k, until in enumerate(edges):
             if backend.iteration >= until:
                 continue
-            move = schedule.moves(None if k == 0 else backend.get_chain()[:edges[k - 1]],
-                                  objective)
+            pilot = None if k == 0 else backend.get_chain()[:edges[k - 1]]
+            serving, choice = schedule.resolve(pilot, objective, adapt)
+            if choice is not None:
+                choices.append(choice)
+            move = serving.moves(pilot, objective)
             sampler = emcee.EnsembleSampler(nwalkers, ndim, log_prob, vectorize=True,
                                             backend=backend, moves=move)
             if start_state is not None:  # a fresh chain; a resumed one carries its random state
@@ -319,7 +326,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
                         nan_count=nan_count[0],
                         backend_path=None if backend_path is None else str(backend_path),
                         moves=moves, adapt_steps=adapt, stopped_by=stopped_by,
-                        move_stats=move_stats)
+                        move_stats=move_stats, move_choice=choices)
 
 
 @contextlib.contextmanager

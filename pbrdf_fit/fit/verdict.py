@@ -45,8 +45,14 @@ def posterior_status(result) -> dict | None:
     else:
         why = f"step budget reached ({s['steps']} steps) before the stopping rule"
     return {"converged": converged, "max_r_hat": max_r, "min_ess_bulk": min_b, "min_ess_tail": min_t,
-            "steps": int(s["steps"]), "moves": s.get("moves"), "stop_reason": why,
+            "steps": int(s["steps"]), "moves": _moves_run(s), "stop_reason": why,
             "sampler_rule_met": rule}
+
+
+def _moves_run(sampling):
+    """The move set the chain ran: its name, and for ``auto`` what the pilot picked."""
+    choice = sampling.get("move_choice") or []
+    return sampling.get("moves") + (f" → {choice[-1]['moves']}" if choice else "")
 
 
 def verdict(report, result) -> dict:
