@@ -74,7 +74,8 @@ class Whitened:
         self.face_unit = self.face_a / np.maximum(norm, 1e-300)
 
     def x_of_u(self, U):
-        return solve_triangular(self.chol, (np.asarray(U, np.float64) - self.mu).T, lower=True).T
+        return solve_triangular(self.chol, (np.asarray(U, np.float64) - self.mu).T, lower=True,
+                                check_finite=False).T     # as IndependenceT.log_q
 
     def u_of_x(self, X):
         return self.mu + X @ self.chol.T
