@@ -151,6 +151,33 @@ def test_draws_that_break_a_left_out_angle_are_caught_and_sampled_again(monkeypa
     assert sampler_bound.bound_on_draws(obj, smp.chain[20:])["violations"] == 0
 
 
+def test_the_second_chain_gets_what_is_left_of_the_time_budget(monkeypatch):
+    """Both chains share ``max_seconds``: after a first chain of 70 s of a 100 s budget the
+    second gets 30 s; after one that used it all, RESAMPLE_MIN_BUDGET of it (not a fresh 100 s)."""
+    import importlib
+
+    sample_mod = importlib.import_module("pbrdf_fit.fit.sample")   # pbrdf_fit.fit is also fit()
+    calls = []
+
+    def fake(density, u, **kw):
+        calls.append(kw)
+        return types.SimpleNamespace(seconds=spent, chain=np.zeros((4, 2, 1)))
+
+    monkeypatch.setattr(sample_mod, "sample_posterior", fake)
+    monkeypatch.setattr(sampler_bound, "bound_on_draws",
+                        lambda obj, draws: {"violations": 1, "draws_checked": 8, "max_g": 0.1})
+    monkeypatch.setattr(sampler_bound, "sampler_density", lambda *a: (None, {"dropped_deg": []}))
+    monkeypatch.setattr(importlib.import_module("pbrdf_fit.fit.diagnostics"), "kept_draws",
+                        lambda smp: (smp.chain, None))
+    obj = types.SimpleNamespace(space=types.SimpleNamespace(ndim=1))
+    for spent, second in ((70.0, 30.0), (150.0, 100.0 * sampler_bound.RESAMPLE_MIN_BUDGET)):
+        calls.clear()
+        _, rec = sampler_bound.sample_within_reach(obj, np.zeros(1), None, {"dropped_deg": [40.0]},
+                                                   None, max_seconds=100.0, nwalkers=2)
+        assert [c["max_seconds"] for c in calls] == [100.0, second]
+        assert calls[1]["resume"] is False and rec["resampled"]["max_seconds"] == second
+
+
 def test_a_posterior_without_curvature_keeps_every_angle(fitted, monkeypatch):
     obj, u = fitted
     saddle = types.SimpleNamespace(constraint_values=obj.constraint_values, n_bound=obj.n_bound,

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["SAMPLER_ANGLES", "DHR_ORDERS", "DRAWS_CHECKED", "laplace_bound_sigma",
+__all__ = ["SAMPLER_ANGLES", "DHR_ORDERS", "DRAWS_CHECKED", "RESAMPLE_MIN_BUDGET", "laplace_bound_sigma",
            "sampler_dhr_order", "sampler_density", "bound_on_draws", "sample_within_reach"]
 
 #: ``likelihood.sampler_angles``: which bound angles the sampler evaluates
@@ -45,6 +45,8 @@ SAMPLER_ANGLES = ("active", "all")
 DHR_ORDERS = (8, 12, 16, 24)
 #: how many kept draws (evenly spaced over the kept chain) :func:`bound_on_draws` checks
 DRAWS_CHECKED = 128
+#: a second chain (every angle) gets what is left of ``max_seconds``, at least this fraction of it
+RESAMPLE_MIN_BUDGET = 0.1
 
 
 def laplace_bound_sigma(obj, u, rel_step=1e-5):
@@ -184,7 +186,9 @@ def sample_within_reach(obj, u, density, record, offset, **sample_kw):
     the MAP ``u`` of ``obj``), checked on the chain when angles were left out
     (:func:`bound_on_draws`, ``record["draws"]``): if a kept draw breaks the bound, the posterior
     is sampled again with every angle (``record["resampled"]``: why, the first record and its
-    sampling seconds); ``sample_kw`` go to :func:`~pbrdf_fit.fit.sample.sample_posterior`."""
+    sampling seconds); ``sample_kw`` go to :func:`~pbrdf_fit.fit.sample.sample_posterior`. Both
+    chains share one ``max_seconds``: the second gets what the first left, at least
+    :data:`RESAMPLE_MIN_BUDGET` of it (so a run takes at most 1.1 × ``max_seconds`` sampling)."""
     from .diagnostics import kept_draws
     from .sample import default_nwalkers, sample_posterior
 
@@ -196,7 +200,12 @@ def sample_within_reach(obj, u, density, record, offset, **sample_kw):
         return smp, record
     nwalkers = sample_kw.get("nwalkers") or default_nwalkers(obj.space.ndim)
     density, new = sampler_density(obj, u, offset, "all", nwalkers)
+    kw = {**sample_kw, "resume": False}
+    if sample_kw.get("max_seconds") is not None:   # one budget for both chains (at least 10% left)
+        budget = float(sample_kw["max_seconds"])
+        kw["max_seconds"] = max(budget - smp.seconds, RESAMPLE_MIN_BUDGET * budget)
     new["resampled"] = {"reason": f"{draws['violations']} of {draws['draws_checked']} checked "
                                   "draws broke the bound at an angle the sampler had left out",
-                        "first": record, "first_seconds": smp.seconds}
-    return sample_posterior(density, u, **{**sample_kw, "resume": False}), new
+                        "first": record, "first_seconds": smp.seconds,
+                        "max_seconds": kw.get("max_seconds")}
+    return sample_posterior(density, u, **kw), new
