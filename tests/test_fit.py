@@ -502,34 +502,49 @@ class _BananaObjective:
         return self.batch_logprob(U)[0], grad
 
 
-def test_auto_moves_pick_independence_t_on_an_ellipse_and_hmc_on_a_ridge():
-    """``moves: auto`` runs independence_t's pilot and, from adapt/2 on, keeps it where its
-    importance weights cover the posterior (a correlated Gaussian: the very chain of
-    ``independence_t``, bit for bit) and switches to HMC on a curved ridge, where its τ is less
-    than half the independence-t's; each decision is recorded with its weight-ESS fraction."""
-    from pbrdf_fit.fit.moves import AUTO_MIN_ESS
+def test_auto_moves_judge_by_the_weights_of_the_independence_t():
+    """The statistic of ``moves: auto``: on exact samples of a correlated Gaussian the
+    independence-t's weight-ESS fraction is 0.69–0.73 over proposal seeds, on exact samples of a
+    curved ridge 0.04–0.07: far on either side of AUTO_MIN_ESS."""
+    from pbrdf_fit.fit.moves import AUTO_MIN_ESS, weight_ess_fraction
+
+    r = np.random.default_rng(0)
+    a = r.normal(size=(6, 6))
+    cov = a @ a.T + 0.1 * np.eye(6)
+    X = np.random.default_rng(1).multivariate_normal(np.zeros(6), cov, size=3200)
+    assert weight_ess_fraction(_GaussianObjective(cov), X) > 2 * AUTO_MIN_ESS
+    r = np.random.default_rng(2)
+    x = r.normal(size=3200)
+    ridge = np.column_stack([x, x**2 + 0.1 * r.normal(size=3200), r.normal(size=(3200, 2))])
+    assert weight_ess_fraction(_BananaObjective(), ridge) < AUTO_MIN_ESS / 2
+
+
+def test_auto_moves_run_hmcs_pilot_then_keep_hmc_or_switch(monkeypatch):
+    """``moves: auto`` runs hmc's pilot; from adapt/2 on it keeps HMC (then its chain is
+    ``hmc``'s bit for bit) or switches to the independence-t's moves (the chain is ``hmc``'s up to
+    adapt/2, then no HMC step), by the recorded weight-ESS fraction against its threshold. On a
+    correlated Gaussian the default threshold switches, and the independence-t's τ is short."""
+    from pbrdf_fit.fit.moves import AUTO_MIN_ESS, MOVES, PilotAuto
 
     r = np.random.default_rng(0)
     a = r.normal(size=(6, 6))
     gauss = _GaussianObjective(a @ a.T + 0.1 * np.eye(6))
     kw = dict(nwalkers=16, check_every=100, tau_factor=1e9, progress=False, seed=2, init_scale=0.1,
-              max_steps=500, adapt_steps=400)
+              max_steps=800, adapt_steps=400)
+    hmc = sample_posterior(gauss, np.zeros(6), moves="hmc", **kw)
     auto = sample_posterior(gauss, np.zeros(6), moves="auto", **kw)
-    plain = sample_posterior(gauss, np.zeros(6), moves="independence_t", **kw)
-    np.testing.assert_array_equal(auto.chain, plain.chain)
-    assert [c["step"] for c in auto.move_choice] == [200, 400]
-    assert all(c["moves"] == "independence_t" and c["weight_ess_fraction"] >= AUTO_MIN_ESS
-               for c in auto.move_choice), auto.move_choice
-    assert auto.moves == "auto" and plain.move_choice == []
-
-    kw.update(max_steps=1400, init_scale=0.05)
-    ridge = sample_posterior(_BananaObjective(), np.zeros(4), moves="auto", **kw)
-    last = ridge.move_choice[-1]
-    assert last["moves"] == "hmc" and last["weight_ess_fraction"] < AUTO_MIN_ESS, ridge.move_choice
-    assert np.all(np.isfinite(ridge.move_stats["energy"][400:]))          # HMC ran after the pilot
-    # what the switch buys: τ 7–13 steps against 25–43 with the independence-t kept
-    stuck = sample_posterior(_BananaObjective(), np.zeros(4), moves="independence_t", **kw)
-    assert np.max(ridge.tau) < np.max(stuck.tau) / 2, (ridge.tau, stuck.tau)
+    assert auto.moves == "auto" and hmc.move_choice == []
+    assert [(c["step"], c["moves"]) for c in auto.move_choice] == [(200, "independence_t"),
+                                                                  (400, "independence_t")]
+    assert all(c["weight_ess_fraction"] >= AUTO_MIN_ESS for c in auto.move_choice)
+    np.testing.assert_array_equal(auto.chain[:200], hmc.chain[:200])
+    assert np.all(np.isfinite(auto.move_stats["energy"][100:200]))    # HMC in the pilot ...
+    assert np.all(np.isnan(auto.move_stats["energy"][200:]))          # ... none after the switch
+    assert np.max(auto.tau) < 5, auto.tau
+    monkeypatch.setitem(MOVES._items, "auto", PilotAuto(min_ess=2.0))  # a fraction is ≤ 1: keep HMC
+    kept = sample_posterior(gauss, np.zeros(6), moves="auto", **kw)
+    assert [c["moves"] for c in kept.move_choice] == ["hmc", "hmc"]
+    np.testing.assert_array_equal(kept.chain, hmc.chain)
 
 
 def test_stopping_rule_can_also_require_r_hat():

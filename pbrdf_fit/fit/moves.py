@@ -39,10 +39,10 @@
     R-hat 1.385, ESS 74). The R-hat that remains is the pilot's transient (the ensemble reaches
     the posterior's width only at ~300 steps), not slow mixing.
 ``auto``
-    ``independence_t``'s pilot, then from half of it on whichever of ``independence_t`` and
-    ``hmc`` suits the posterior: the independence-t is kept where its importance weights on the
-    pilot have an effective-sample-size fraction of at least :data:`AUTO_MIN_ESS`
-    (:class:`PilotAuto`). Where it is kept, the chain is ``independence_t``'s bit for bit.
+    ``hmc``'s pilot, then from half of it on whichever of ``independence_t`` and ``hmc`` suits
+    the posterior: the independence-t where its importance weights on the pilot have an
+    effective-sample-size fraction of at least :data:`AUTO_MIN_ESS`, else HMC
+    (:class:`PilotAuto`). Where HMC is kept, the chain is ``hmc``'s bit for bit.
 """
 
 from __future__ import annotations
@@ -221,22 +221,28 @@ class PilotHMC(_PilotRounds):
 class PilotAuto(_PilotRounds):
     """``independence_t`` or ``hmc``, whichever suits the posterior, judged on the pilot.
 
-    Up to adapt/2 the pilot is that of ``independence_t`` (stretch, then the mixture): cheap, one
-    density evaluation per step. From adapt/2 on, at each round, the independence-t of
+    Up to adapt/2 the pilot is ``hmc``'s (stretch to adapt/4, then HMC whitened by it): the
+    samples the decision is judged on are then posterior-like even where an independence proposal
+    would stick. From adapt/2 on, at each round, the independence-t of
     :class:`PilotIndependenceT` is fitted to the second half of the chain so far and its
     importance weights w = π/q are taken at :data:`AUTO_PROPOSALS` fresh proposals (a fixed seed:
     a resumed chain decides alike). Their effective-sample-size fraction (Σw)² / (n Σw²) is near 1
     where the t covers the posterior and near 0 where it misses part of it (a curved ridge, a
     coordinate piled on a bound): an independence proposal then sticks (τ ~ 100 steps) where HMC
     follows the gradient (τ ~ 2, at ~10 gradient evaluations a step). At or above
-    :data:`AUTO_MIN_ESS` the phase runs ``independence_t``'s moves, below it ``hmc``'s (built from
-    the same pilot). The decision of the last round (the pilot's end) is the chain's.
+    :data:`AUTO_MIN_ESS` the phase runs ``independence_t``'s moves (one density evaluation a
+    step), below it ``hmc``'s; the decision of the last round (the pilot's end) is the chain's.
+    Where HMC is kept, the chain is ``hmc``'s bit for bit; where the independence-t is picked,
+    adapt/4 steps of HMC were its price.
 
-    Measured (the default seed and 256 proposals, on the pilots of earlier chains): the main job
-    0.26 and 0.40 at steps 100 and 200 of its 200-step pilot (other proposal seeds 0.29–0.37:
-    independence_t converges there in 800 steps); the 5-λ paint 0.009 and 0.058 at the same
-    steps (seeds up to 0.12; independence_t: R-hat 1.45 after 2,000 steps, hmc: 1.012 at 800);
-    the test's curved ridge 0.21 then 0.03 (τ 7–13 steps with hmc, 25–43 with independence_t).
+    Measured (the default seed and 256 proposals): the 5-λ paint 0.006 and 0.063 at steps 200
+    and 400 of the HMC pilot of a 400-step ``hmc`` run, which then converged at 950 steps (R-hat
+    1.009; an independence-t pilot there gave 0.010 / 0.077, and independence_t R-hat 1.45 after
+    2,000 steps); the main job 0.42 and 0.38 at steps 100 and 200 of its 200-step pilot:
+    independence-t, converged at 850 steps, 30 s of sampling where its explicit
+    ``independence_t`` takes 16 s (800 steps): the 50 HMC pilot steps are the price of a
+    decision that holds where the t fails. On exact samples the fraction is 0.69–0.73 for the
+    tests' correlated Gaussian and 0.04–0.07 for their curved ridge.
     """
 
     def __init__(self, min_ess=None, n=None):
@@ -244,7 +250,7 @@ class PilotAuto(_PilotRounds):
         self.n = AUTO_PROPOSALS if n is None else int(n)
 
     def moves(self, pilot=None, objective=None):
-        return MOVES["independence_t"].moves(pilot, objective)
+        return MOVES["hmc"].moves(pilot, objective)
 
     def resolve(self, pilot, objective, adapt_steps):
         if pilot is None or pilot.shape[0] < max(1, int(adapt_steps) // 2):
