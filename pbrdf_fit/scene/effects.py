@@ -196,7 +196,8 @@ def _sun(ctx: RenderContext) -> Contribution:
     out = np.zeros((spec.wavelengths.size, ctx.ncomp, geom.n_samples))
     lit = np.flatnonzero(sun.lit)
     if lit.size:
-        cols = ctx.material.first_columns(sun.theta_i, sun.theta_r, sun.phi, spec.wavelengths,
+        cols = ctx.material.first_columns(sun.theta_i, sun.theta_r, sun.phi,
+                                          range(spec.wavelengths.size), spec.wavelengths,
                                           not spec.stokes, ctx.counts)      # (n_λ, n_lit, n_c)
         out[:, :, lit] = np.swapaxes(cols * np.cos(sun.theta_i)[:, None], 1, 2)
         # where θv = 0 the local basis is the model's θr → 0 limit along φ (elsewhere identical)

@@ -6,14 +6,14 @@
   the parameters at each of the scene's wavelengths.
 
 The adapter exposes only the two things a scene ever needs — the first-row table r_j(θ) and the
-first column F_j0 of the Mueller BRDF at given geometries, for all the scene's wavelengths at once
-— and counts its work in the renderer's ``counts`` dict where it is done (``brdf_evaluations``:
-one per geometry and scene wavelength). An interpolated material evaluates its reference
-wavelengths once for every scene wavelength (the interpolation is linear in the BRDF), and a
-spectrally flat ``(model, params)`` material once for all of them. An adapter keeps the tables it has built (per θ grid, λ grid and
-accuracy): pass the same adapter (``as_scene_material(...)``) to several renders of one geometry
-— S0 and Stokes, with and without sun — and the table is integrated once (later renders count no
-``table_integrals``).
+first column F_j0 of the Mueller BRDF at given geometries, for several of the scene's wavelengths
+at once — and counts its work in the renderer's ``counts`` dict where it is done
+(``brdf_evaluations``: one per geometry and scene wavelength). An interpolated material evaluates
+its reference wavelengths once for all the wavelengths of a call (the interpolation is linear in
+the BRDF), a spectrally flat ``(model, params)`` material once for all of them. An adapter keeps
+the tables it has built (per θ grid, λ grid and accuracy): pass the same adapter
+(``as_scene_material(...)``) to several renders of one geometry — S0 and Stokes, with and without
+sun — and the table is integrated once (later renders count no ``table_integrals``).
 """
 
 from __future__ import annotations
@@ -72,9 +72,9 @@ class SceneMaterial:
         """r_j (n_θ, n_λ, 4) at θ (radians) and λ (µm) and the largest error estimate."""
         raise NotImplementedError
 
-    def first_columns(self, theta_i, theta_r, phi, wavelengths, s0_only, counts):
+    def first_columns(self, theta_i, theta_r, phi, ks, wavelengths, s0_only, counts):
         """F_j0 (n_λ, n, 4) — or F00 (n_λ, n, 1) for ``s0_only`` — at 1-D geometry arrays (n,)
-        and the scene's wavelengths (n_λ,), all of them."""
+        and the scene wavelengths ``wavelengths`` (n_λ,), whose indices in the scene are ``ks``."""
         raise NotImplementedError
 
 
@@ -116,9 +116,9 @@ class _ModelMaterial(SceneMaterial):
             counts["table_integrals"] += theta.size * lam.size
         return np.array(r, dtype=np.float64), float(np.max(np.asarray(res.error)))
 
-    def first_columns(self, theta_i, theta_r, phi, wavelengths, s0_only, counts):
+    def first_columns(self, theta_i, theta_r, phi, ks, wavelengths, s0_only, counts):
         angles = tuple(jnp.asarray(a) for a in (theta_i, theta_r, phi))
-        nl = len(wavelengths)
+        nl = len(ks)
 
         def at(k):
             p = {name: jnp.asarray(v if v.ndim == 0 else v[k]) for name, v in self.params.items()}
@@ -127,7 +127,7 @@ class _ModelMaterial(SceneMaterial):
         counts["brdf_evaluations"] += int(np.size(theta_i)) * nl
         if self.flat:       # the same parameters at every wavelength: one evaluation serves all
             return np.broadcast_to(at(0), (nl,) + np.shape(theta_i) + (1 if s0_only else 4,))
-        return np.stack([at(k) for k in range(nl)])
+        return np.stack([at(k) for k in ks])
 
 
 class _InterpolatedMaterial(SceneMaterial):
@@ -154,7 +154,7 @@ class _InterpolatedMaterial(SceneMaterial):
                                           * self.material.reference_wavelengths.size)
         return np.asarray(r, dtype=np.float64), float(err)
 
-    def first_columns(self, theta_i, theta_r, phi, wavelengths, s0_only, counts):
+    def first_columns(self, theta_i, theta_r, phi, ks, wavelengths, s0_only, counts):
         mat, n = self.material, int(np.size(theta_i))
         angles = tuple(jnp.asarray(a) for a in (theta_i, theta_r, phi))
         parts = []

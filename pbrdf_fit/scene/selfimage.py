@@ -80,6 +80,10 @@ CHECK_PIXELS = 48
 _IMAGE_CENTRE = np.array([0.0, 0.0, -1.0])
 _TINY = 1e-12
 _CHUNK = 32768      # BRDF evaluations per call (a fixed shape: jit compiles once)
+#: memory for the pixel rule's weights of the wavelengths evaluated together (those of one pass
+#: share an interpolated material's reference evaluations): the main job's 3 λ at 128 px take
+#: 87 MB; a 512-px scene takes ~460 MB per λ and then runs one λ at a time
+WEIGHT_BYTES = 256 * 2**20
 
 
 def _dot(a, b):
@@ -278,18 +282,18 @@ def _cone_angles(cone, normals, views, theta_v) -> _ConeAngles:
                        cone.cos_i * cone.weight, np.cos(2 * eta), np.sin(2 * eta))
 
 
-def _brdf_weights(material, angles: _ConeAngles, wavelengths, s0_only, counts):
-    """F_j0(ωi → v) cos θi dωi ``(n_λ, m, q, n_c)`` at the cone nodes, for every scene wavelength
-    (one call per chunk serves them all), S1/S2 in the local basis unit(n × v) (rotated from the
-    model's s axis where θv → 0, elsewhere it is the same)."""
+def _brdf_weights(material, angles: _ConeAngles, ks, wavelengths, s0_only, counts):
+    """F_j0(ωi → v) cos θi dωi ``(n_λ, m, q, n_c)`` at the cone nodes, for the scene wavelengths
+    ``wavelengths`` (their indices ``ks``; one call per chunk serves them all), S1/S2 in the local
+    basis unit(n × v) (rotated from the model's s axis where θv → 0, elsewhere it is the same)."""
     m, q = angles.cos_weight.shape
-    nc, nl = 1 if s0_only else 4, len(wavelengths)
+    nc, nl = 1 if s0_only else 4, len(ks)
     col = np.empty((nl, m * q, nc))
     for lo in range(0, m * q, _CHUNK):
         part = [a[lo:lo + _CHUNK] for a in angles.flat]
         size = part[0].size
         pad = [np.pad(a, (0, _CHUNK - size), mode="edge") for a in part]
-        got = material.first_columns(*pad, wavelengths, s0_only, {"brdf_evaluations": 0})
+        got = material.first_columns(*pad, ks, wavelengths, s0_only, {"brdf_evaluations": 0})
         col[:, lo:lo + size] = got[:, :size]
         counts["brdf_evaluations"] += size * nl
     col = col.reshape(nl, m, q, nc) * angles.cos_weight[..., None]
@@ -442,20 +446,26 @@ def self_image(ctx):
             "scaled_pixels": 0, "scaled_field_nodes": 0, "iterations": [], "remaining_change": [],
             "first_order_max": 0.0, "max_abs": 0.0, "cone_quadrature_error": 0.0,
             "field_error": 0.0, "field_error_estimate": 0.0}
+    lams = spec.wavelengths
     if cone.sel.size:      # every wavelength's weights from one pass over each rule's nodes
-        lams = spec.wavelengths
-        w_pixel = _brdf_weights(ctx.material, pixel_angles, lams, s0_only, ctx.counts)
-        w_field = _brdf_weights(ctx.material, setup.angles, lams, True, ctx.counts)
-        w_check = [_brdf_weights(ctx.material, a, lams, True, ctx.counts)[..., 0]
+        every = range(nl)
+        w_field = _brdf_weights(ctx.material, setup.angles, every, lams, True, ctx.counts)
+        w_check = [_brdf_weights(ctx.material, a, every, lams, True, ctx.counts)[..., 0]
                    for a in check_angles]
+        # the pixel weights of as many wavelengths as fit in WEIGHT_BYTES at a time
+        group = max(1, WEIGHT_BYTES // (8 * pixel_angles.cos_weight.size * nc))
     for k in range(nl):
         if not cone.sel.size:
             info["iterations"].append(0)
             info["remaining_change"].append(0.0)
             continue
+        if k % group == 0:
+            ks = range(k, min(k + group, nl))
+            w_pixel = _brdf_weights(ctx.material, pixel_angles, ks, lams[k:k + group], s0_only,
+                                    ctx.counts)
         r0 = _r0_spline(ctx, k)
         field = _solve_field(w_field[k], r0, setup)
-        w, scaled = _albedo_bound(w_pixel[k], r0(geom.theta_v[cone.sel]))
+        w, scaled = _albedo_bound(w_pixel[k % group], r0(geom.theta_v[cone.sel]))
         info["scaled_pixels"] += scaled
         info["scaled_field_nodes"] += field.scaled
         img = r0(cone.theta_h) - 1.0 + np.sum(hit_w * field.values[hit_idx], axis=-1)
@@ -471,7 +481,7 @@ def self_image(ctx):
         info["field_error_estimate"] = max(info["field_error_estimate"], info["field_error"]
                                            * float(np.max(np.sum(w[..., 0], axis=-1))))
         info["cone_quadrature_error"] = max(info["cone_quadrature_error"], _rule_error(
-            check_angles, [w[k] for w in w_check], r0))
+            check_angles, [wc[k] for wc in w_check], r0))
     info["brdf_evaluations"] = ctx.counts["brdf_evaluations"] - evaluations_before
     info["seconds"] = time.perf_counter() - t0
     return out, info
