@@ -519,6 +519,27 @@ def test_auto_moves_judge_by_the_weights_of_the_independence_t():
     assert weight_ess_fraction(_BananaObjective(), ridge) < AUTO_MIN_ESS / 2
 
 
+def test_auto_moves_keep_hmc_only_where_its_pilot_moved():
+    """A ridge whose pilot window [adapt/4, adapt/2) moved: the weights say hmc and it is kept.
+    The same second half frozen (every walker stuck, as HMC's pilot on the constrained PTFE fit):
+    no sample to judge on, and HMC could not move, so the independence-t is picked."""
+    from pbrdf_fit.fit.moves import AUTO_HMC_MOVED, AUTO_MIN_ESS, PilotAuto
+
+    r = np.random.default_rng(4)
+    x = r.normal(size=(200, 16))
+    pilot = np.stack([x, x**2 + 0.1 * r.normal(size=(200, 16)), r.normal(size=(200, 16)),
+                      r.normal(size=(200, 16))], -1)                     # exact ridge draws
+    auto = PilotAuto()
+    sched, rec = auto.resolve(pilot, _BananaObjective(), 400)
+    assert rec["moves"] == "hmc" and rec["hmc_pilot_moved"] == 1.0
+    assert rec["weight_ess_fraction"] < AUTO_MIN_ESS and sched is not auto
+    stuck = pilot.copy()
+    stuck[100:] = pilot[100]                                             # nothing moved
+    _, rec = auto.resolve(stuck, _BananaObjective(), 400)
+    assert rec["moves"] == "independence_t" and rec["hmc_pilot_moved"] < AUTO_HMC_MOVED
+    assert auto.resolve(pilot[:150], _BananaObjective(), 400) == (auto, None)   # before adapt/2
+
+
 def test_auto_moves_run_hmcs_pilot_then_keep_hmc_or_switch(monkeypatch):
     """``moves: auto`` runs hmc's pilot; from adapt/2 on it keeps HMC (then its chain is
     ``hmc``'s bit for bit) or switches to the independence-t's moves (the chain is ``hmc``'s up to

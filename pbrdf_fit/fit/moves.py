@@ -57,7 +57,7 @@ from ..registry import Registry
 from .hmc import HMCMove, Whitened, floored_cholesky, tune_step, whitening
 
 __all__ = ["MOVES", "FixedMoves", "PilotIndependenceT", "IndependenceT", "PilotHMC", "PilotAuto",
-           "AUTO_MIN_ESS", "AUTO_PROPOSALS", "weight_ess_fraction"]
+           "AUTO_MIN_ESS", "AUTO_PROPOSALS", "AUTO_HMC_MOVED", "weight_ess_fraction"]
 
 
 class IndependenceT:
@@ -233,7 +233,9 @@ class PilotAuto(_PilotRounds):
     :data:`AUTO_MIN_ESS` the phase runs ``independence_t``'s moves (one density evaluation a
     step), below it ``hmc``'s; the decision of the last round (the pilot's end) is the chain's.
     Where HMC is kept, the chain is ``hmc``'s bit for bit; where the independence-t is picked,
-    adapt/4 steps of HMC were its price.
+    adapt/4 steps of HMC were its price. HMC is kept only where its own pilot phase
+    [adapt/4, adapt/2) moved at least :data:`AUTO_HMC_MOVED` of the walkers: a pilot it could
+    not move is no sample to judge the t on, and HMC there is the worse choice.
 
     Measured (the default seed and 256 proposals): the 5-λ paint 0.006 and 0.063 at steps 200
     and 400 of the HMC pilot of a 400-step ``hmc`` run, which then converged at 950 steps (R-hat
@@ -253,13 +255,17 @@ class PilotAuto(_PilotRounds):
         return MOVES["hmc"].moves(pilot, objective)
 
     def resolve(self, pilot, objective, adapt_steps):
-        if pilot is None or pilot.shape[0] < max(1, int(adapt_steps) // 2):
+        rounds = self.rounds(adapt_steps)
+        if pilot is None or len(rounds) < 2 or pilot.shape[0] < rounds[1]:
             return self, None
+        # HMC's own pilot phase, [adapt/4, adapt/2): the share of walkers it moved
+        window = pilot[rounds[0]:rounds[1]]
+        moved = float(np.mean(np.any(window[1:] != window[:-1], axis=(0, 2)))) if len(window) > 1 else 0.0
         ess = weight_ess_fraction(objective, pilot[pilot.shape[0] // 2:], self.n)
-        name = "independence_t" if ess >= self.min_ess else "hmc"
+        name = "independence_t" if ess >= self.min_ess or moved < AUTO_HMC_MOVED else "hmc"
         return MOVES[name], {"step": int(pilot.shape[0]), "moves": name,
                              "weight_ess_fraction": ess, "min_ess": self.min_ess,
-                             "proposals": self.n}
+                             "hmc_pilot_moved": moved, "proposals": self.n}
 
 
 #: ``auto``: the independence-t's importance-weight ESS fraction on the pilot at or above which
@@ -267,6 +273,10 @@ class PilotAuto(_PilotRounds):
 AUTO_MIN_ESS = 0.2
 #: ``auto``: proposals whose weights judge the independence-t (as many density evaluations)
 AUTO_PROPOSALS = 256
+#: ``auto``: HMC is kept only if its pilot phase moved at least this share of the walkers (on the
+#: constrained NIST PTFE fit at 0.532 µm it moved none: every trajectory left the physical bound
+#: or the prior corner the posterior sits in, and the stuck pilot's weights said "hmc")
+AUTO_HMC_MOVED = 0.5
 
 
 def weight_ess_fraction(objective, samples, n=AUTO_PROPOSALS, seed=20261217) -> float:
