@@ -157,19 +157,11 @@ class _InterpolatedMaterial(SceneMaterial):
     def first_columns(self, theta_i, theta_r, phi, ks, wavelengths, s0_only, counts):
         mat, n = self.material, int(np.size(theta_i))
         angles = tuple(jnp.asarray(a) for a in (theta_i, theta_r, phi))
-        parts = []
-        for sub in split_terms(mat.model):   # (surface, bulk) at each reference wavelength, once
-            if sub is None:
-                parts.append(None)
-                continue
-            p = {k: v for k, v in mat.reference_params.items() if k in sub.parameter_names}
-            parts.append(np.stack([
-                np.asarray(_first_column(sub, {k: jnp.asarray(float(v[j])) for k, v in p.items()},
-                                         *angles, bool(s0_only)), dtype=np.float64)
-                for j in range(mat.reference_wavelengths.size)]))
+        # each part's first column at each reference wavelength, once for all ``wavelengths``
+        surf, bulk = mat.part_values(lambda sub, p, wl: _first_column(
+            sub, {k: jnp.asarray(v) for k, v in p.items()}, *angles, bool(s0_only)))
         counts["brdf_evaluations"] += n * len(wavelengths)
-        return np.stack([mat.combine_parts(parts[0], parts[1], np.full(n, float(lam)))
-                         for lam in wavelengths])
+        return np.stack([mat.combine_parts(surf, bulk, np.full(n, float(lam))) for lam in wavelengths])
 
 
 def as_scene_material(material, wavelengths) -> SceneMaterial:

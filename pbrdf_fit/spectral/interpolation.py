@@ -235,18 +235,25 @@ class InterpolatedMaterial:
         if part not in (None, "surface", "bulk"):
             raise ModelError(f"part = {part!r}; allowed None, 'surface', 'bulk'")
         lam = np.atleast_1d(np.asarray(wavelength, dtype=np.float64))
-        surf, bulk = split_terms(self.model)
+        surf, bulk = self.part_values(
+            lambda sub, p, wl: np.asarray(mueller_brdf(sub, p, theta_i, theta_r, phi, wl))
+            * np.ones(lam.shape + (1, 1)), part)
+        return self.combine_parts(surf, bulk, lam)
+
+    def part_values(self, evaluate, part=None):
+        """[surface, bulk]: ``evaluate(part_model, params, λ)`` at each reference wavelength λ
+        (scalar parameters there), stacked (m, ...) — what :meth:`combine_parts` takes; None for
+        a part the model lacks, or other than ``part`` when given."""
         out = []
-        for name, sub in (("surface", surf), ("bulk", bulk)):
+        for name, sub in zip(("surface", "bulk"), split_terms(self.model), strict=True):
             if sub is None or (part is not None and part != name):
                 out.append(None)
                 continue
             p = _subset(sub, self.reference_params)
-            F = [np.asarray(mueller_brdf(sub, {k: float(v[j]) for k, v in p.items()}, theta_i,
-                                         theta_r, phi, float(self.reference_wavelengths[j])))
-                 * np.ones(lam.shape + (1, 1)) for j in range(self.reference_wavelengths.size)]
-            out.append(np.stack(F))                         # (m, n, 4, 4)
-        return self.combine_parts(out[0], out[1], lam)
+            out.append(np.stack([np.asarray(evaluate(sub, {k: float(v[j]) for k, v in p.items()},
+                                                     float(wl)), dtype=np.float64)
+                                 for j, wl in enumerate(self.reference_wavelengths)]))
+        return out
 
     def combine_parts(self, surf, bulk, wavelength):
         """The material at ``wavelength`` (n,) from its parts' values at the reference
