@@ -148,7 +148,24 @@ def fit_posterior(fit, moves):
         lines += _table(["case", "moves", "steps run", "every", "pilot", "s/step", "converged at step",
                          "time to converged (s, MAP included)",
                          "final max R-hat", "final min ESS"], rows)
+        lines.append("")
+        for case, target in MOVES_TARGETS_S.items():
+            r = moves["cases"].get(case, {})
+            done = {mv: m["time_to_converged_s"] for mv, m in r.items()
+                    if isinstance(m, dict) and m.get("time_to_converged_s")}
+            if not done:
+                lines.append(f"- {case}: converged in ≤ {target / 60:g} min: **missed** (no move set "
+                             "converged in the steps run)")
+                continue
+            best = min(done, key=done.get)
+            lines.append(f"- {case}: converged in ≤ {target / 60:g} min: {_mark(done[best] <= target)} "
+                         f"({best}: {done[best] / 60:.1f} min, {done[best] / target:.2f}× the target)")
     return lines
+
+
+#: issue #20's posterior targets (seconds to a converged posterior, MAP included) per race case
+#: (ptfe_532 is one line of the four-line PTFE run that the 15-min target is about: not judged)
+MOVES_TARGETS_S = {"white_paint_5l": 600.0}
 
 
 def scaling(d):

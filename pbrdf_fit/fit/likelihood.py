@@ -139,6 +139,8 @@ def sampler_chunk(nwalkers: int) -> int:
 
 #: rows of one compiled sampler-density call when no walker count is given (32 walkers' chunk)
 SAMPLER_CHUNK = sampler_chunk(32)
+#: rows of one compiled call of the smooth density's gradient (HMC's force)
+GRADIENT_CHUNK = 8
 
 
 def _in_chunks(fn, U, arrays, chunk):
@@ -383,6 +385,7 @@ class Objective:
         self.j_loglik = jax.jit(self._loglik)
         self.j_log_prior = jax.jit(lambda u: self.space.log_prior(u, jacobian=False))
         self.j_logpost = jax.jit(jax.value_and_grad(self.logpost_fn))
+        self.j_batch_logpost = jax.jit(jax.vmap(jax.value_and_grad(self.logpost_fn), in_axes=(0, None)))
         self.j_pointwise = jax.jit(self._pointwise)
         self._build_constraints()
         self.j_predict_batch = jax.jit(jax.vmap(self._predict, in_axes=(0, None)))
@@ -457,13 +460,17 @@ class Objective:
     def batch_smooth_logprob(self, U):
         """The sampler density without its constraint indicator, and its gradient, at each row
         of ``U`` (n, ndim): what :class:`~pbrdf_fit.fit.hmc.HMCMove` integrates. It is the MAP
-        objective plus the log-coordinates' Jacobian Σ u (constant gradient 1), so it reuses the
-        compiled :attr:`j_logpost`; a loop of single points is faster on CPU than a vmapped
-        gradient (measured on the 5-λ paint, 34 points: 0.17 s against 0.28 s)."""
-        U = np.asarray(U, dtype=np.float64)
-        val, grad = np.empty(len(U)), np.empty(U.shape)
-        for i, u in enumerate(U):
-            val[i], grad[i] = self.logpost(u)
+        objective plus the log-coordinates' Jacobian Σ u (constant gradient 1), vmapped over
+        :data:`GRADIENT_CHUNK` rows per call (the last chunk padded, so one kernel serves every
+        batch). On the 5-λ paint, 34 points: 0.57 ms per point in chunks of 4 or 8, 1.0 ms in a
+        loop of single points, 1.36 ms in chunks of 17 (one vmapped call of 34 was slower still)."""
+        U = np.atleast_2d(np.asarray(U, dtype=np.float64))
+        n = len(U)
+        Up = np.concatenate([U, np.repeat(U[-1:], (-n) % GRADIENT_CHUNK, axis=0)])
+        parts = [self.j_batch_logpost(jnp.asarray(Up[i:i + GRADIENT_CHUNK]), self.arrays)
+                 for i in range(0, len(Up), GRADIENT_CHUNK)]
+        val = np.concatenate([np.asarray(v) for v, _ in parts])[:n]
+        grad = np.concatenate([np.asarray(g) for _, g in parts])[:n]
         return val + U @ self._log_coordinate, grad + self._log_coordinate
 
     def loglik(self, u) -> float:

@@ -250,6 +250,9 @@ class PolarizedBulk(Term):
 
     variant: str = "scatmech"
     name: str = "polarized_bulk"
+    #: r_i is a 48-node quadrature of the Fresnel reflectance per value of n: per data row it was
+    #: 77% of the 5-λ paint's likelihood (0.95 of 1.24 ms per point at 900 rows)
+    parameter_heavy = True
 
     def __post_init__(self):
         BULK_VARIANTS.get_checked(self.variant, "polarized bulk variant")
