@@ -200,3 +200,38 @@ def test_plan_ranks_reachable_measurements_and_the_report_shows_them(fast_run, t
     assert main(["plan", str(run), "--n", "2"]) == 0
     assert "Laplace approximation" in capsys.readouterr().out
     assert json.loads((run / "plan" / "plan.json").read_text())["posterior_source"].startswith("Laplace")
+
+
+def _png_of_uri(uri):
+    return np.asarray(Image.open(io.BytesIO(base64.b64decode(uri.split(",", 1)[1]))).convert("RGB"))
+
+
+def test_figures_are_cropped_like_savefig_tight_from_one_draw():
+    """``to_data_uri`` crops one rendering to the tight bounding box: the same picture as
+    ``savefig(bbox_inches="tight")`` (within a pixel of its size, nearly every pixel alike), a
+    figure with margins to lose loses them, and content reaching outside the canvas (a legend
+    placed beyond the axes) is kept whole, as savefig's tight box keeps it."""
+    from matplotlib.figure import Figure
+
+    from pbrdf_fit.report.figures import DPI, to_data_uri
+
+    def picture(outside):
+        fig = Figure(figsize=(6.0, 4.0))
+        ax = fig.subplots()
+        ax.plot([0, 1, 2], [1, 3, 2], label="a long legend label")
+        ax.set_xlabel("θ (deg)")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0) if outside else None)
+        fig.subplots_adjust(left=0.3, right=0.9, top=0.7, bottom=0.3)   # outside: past the right edge
+        return fig
+
+    for outside in (False, True):
+        ours = _png_of_uri(to_data_uri(picture(outside)))
+        buf = io.BytesIO()
+        picture(outside).savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+        ref = np.asarray(Image.open(buf).convert("RGB"))
+        assert abs(ours.shape[0] - ref.shape[0]) <= 1 and abs(ours.shape[1] - ref.shape[1]) <= 1
+        h, w = min(ours.shape[0], ref.shape[0]), min(ours.shape[1], ref.shape[1])
+        differ = np.abs(ours[:h, :w].astype(int) - ref[:h, :w]).sum(-1) > 60
+        assert differ.mean() < 0.05, (outside, differ.mean())
+        if not outside:   # margins cut: far smaller than the 480 × 320 px canvas
+            assert ours.shape[0] < 0.75 * 4.0 * DPI and ours.shape[1] < 0.85 * 6.0 * DPI

@@ -79,7 +79,11 @@ def test_dhr_band_draws_come_from_the_posterior_and_give_the_closed_form():
     r_map = np.zeros((1, THETA_CURVE_DEG.size, 4))
     r_map[..., 0] = 0.7
     bands, how = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG, r_map)
-    assert how.startswith(f"The bands ({bands.shape[0]} draws) use quadrature order 16")
+    from pbrdf_fit.report.figures import BAND_ORDERS
+
+    nt = THETA_CURVE_DEG.size            # a closed form: every angle at the lowest order
+    assert how.startswith(f"The bands ({bands.shape[0]} draws) use quadrature order {BAND_ORDERS[0]} "
+                          f"at {nt} of the {nt} angles")
     n = bands.shape[0]
     want = rho.reshape(-1)[np.linspace(0, rho.size - 1, n).round().astype(int)]
     np.testing.assert_allclose(bands[:, 0, :, 0], np.repeat(want[:, None], THETA_CURVE_DEG.size, 1),
@@ -89,9 +93,10 @@ def test_dhr_band_draws_come_from_the_posterior_and_give_the_closed_form():
 
 
 def test_dhr_bands_are_drawn_to_display_accuracy_against_the_adaptive_integral():
-    """The bands use a fixed quadrature order chosen at the MAP; on posterior draws of a rough
-    dielectric (up to θ = 89.9°, where the facet integral is hardest) they stay within
-    BAND_TOL of the adaptive integral at rtol 1e-8."""
+    """The bands use a fixed quadrature order chosen per angle at the MAP; on posterior draws of a
+    rough dielectric (up to θ = 89.9°, where the facet integral is hardest) they stay within
+    BAND_TOL of the adaptive integral at rtol 1e-8, and more than one order is used (low ones
+    away from grazing)."""
     import pbrdf_fit as pf
     from pbrdf_fit.hemisphere import hemispherical_reflectance
     from pbrdf_fit.report.figures import BAND_TOL, THETA_CURVE_DEG, _dhr_bands
@@ -108,6 +113,7 @@ def test_dhr_bands_are_drawn_to_display_accuracy_against_the_adaptive_integral()
                                                  th[None, :], rtol=1e-8).value)
     bands, how = _dhr_bands(SimpleNamespace(result=res), m, THETA_CURVE_DEG, r_map)
     assert "quadrature order" in how or "adaptive integrals" in how
+    assert how.count("order ") >= 2, how
     flat = {k: v.reshape(-1)[:, None, None] for k, v in draws.items()}
     exact = np.asarray(hemispherical_reflectance(m, flat, th[None, None, :], rtol=1e-8).value)
     assert bands.shape == (4, 1, th.size, 3)

@@ -168,8 +168,10 @@ class FitResult:
             idata.constant_data.attrs[_KEY] = meta.attrs[_KEY]
         else:
             idata.add_groups({"constant_data": meta})
+        # uncompressed: arviz's default zlib took 2.2 s of the main job's 56 MB and saved 22%
+        # (72 MB written in 0.4-0.55 s); the pointwise log-likelihood's doubles hardly compress
         with atomic_path(path, suffix=".nc") as tmp:
-            idata.to_netcdf(str(tmp), engine="h5netcdf")
+            idata.to_netcdf(str(tmp), engine="h5netcdf", compress=False)
         return path
 
     @classmethod

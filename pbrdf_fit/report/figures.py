@@ -58,9 +58,31 @@ def _subplots(nrows=1, ncols=1, *, figsize=None, **kw):
 
 
 def to_data_uri(fig) -> str:
-    """PNG data URI of a figure."""
+    """PNG data URI of a figure, cropped to its tight bounding box (plus matplotlib's
+    ``savefig.pad_inches``).
+
+    The figure is drawn once and the rendered pixels are cropped: ``savefig(bbox_inches="tight")``
+    draws it twice (a layout pass for the bounding box, then the render), 5.3 of the main job's
+    report seconds against 3.0-3.5 this way, with the same pictures (within a pixel of the same
+    size; the crop is not shifted by sub-pixel amounts). A figure whose content reaches outside
+    its canvas is saved the old way, which grows the canvas to hold it."""
+    from matplotlib import rcParams
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    canvas = FigureCanvasAgg(fig)
+    fig.set_dpi(DPI)
+    canvas.draw()
+    box = fig.get_tightbbox(canvas.get_renderer()).padded(rcParams["savefig.pad_inches"])
+    w, h = fig.get_size_inches()
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    if box.x0 < 0 or box.y0 < 0 or box.x1 > w or box.y1 > h:
+        fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    else:
+        img = np.asarray(canvas.buffer_rgba())
+        rows = slice(round((h - box.y1) * DPI), round((h - box.y0) * DPI))
+        cols = slice(round(box.x0 * DPI), round(box.x1 * DPI))
+        Image.fromarray(img[rows, cols]).save(buf, format="png")
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -499,16 +521,25 @@ def band_draws(inputs, n_max=BAND_MAX_DRAWS, per_draw=1):
 #: they must reach at the MAP against its adaptive curve: 1e-3, a quarter of a pixel of the DHR
 #: axis. On the main job order 16 has 1.2e-4 (at 89.9°) and costs 7.6 s for 32 draws × 2 λ × 53 θ,
 #: where the adaptive integral at rtol 1e-4 took 49 s (1e-3: 31 s; measured side by side).
-BAND_ORDERS = (16, 24, 32)
+BAND_ORDERS = (8, 16, 24, 32)
 BAND_TOL = 1e-3
+#: an angle's order must meet BAND_TOL / BAND_SAFETY at the MAP: the draws are not the MAP
+BAND_SAFETY = 4.0
+#: the angles integrated at one order are padded to a multiple of this
+BAND_ANGLE_BUCKET = 8
 
 
 def _dhr_bands(inputs, model, th, r_map):
     """((N, n_λ, n_θ, 3): r0, r0 + |r⃗| and the emission DoLP (+inf where e0 ≤ 0) at posterior
     draws, how they were integrated (a sentence for the caption)), or (None, None) without a
-    posterior. The order is the lowest of :data:`BAND_ORDERS` whose first row at the MAP is within
-    :data:`BAND_TOL` of ``r_map`` (the MAP's adaptive curve, (n_λ, n_θ, 4)); adaptive (rtol 1e-4)
-    when none is."""
+    posterior.
+
+    Each angle gets the lowest order of :data:`BAND_ORDERS` whose first row at the MAP is within
+    :data:`BAND_TOL` / :data:`BAND_SAFETY` of ``r_map`` (the MAP's adaptive curve, (n_λ, n_θ, 4))
+    there; an angle no order reaches is integrated adaptively (rtol 1e-4). Per angle, because the
+    facet integral is hard only near grazing: on the main job order 8 holds to 80° and order 16
+    is needed above, so the bands cost 2 s where order 16 everywhere cost 4-5 s. The angles of
+    one order are padded to a multiple of :data:`BAND_ANGLE_BUCKET`, so few shapes compile."""
     from ..hemisphere import hemispherical_reflectance
     from ..hemisphere.dhr import first_row_fixed_jit as fixed
 
@@ -520,18 +551,31 @@ def _dhr_bands(inputs, model, th, r_map):
     mp = {k: np.asarray(v, float)[:, None] for k, v in inputs.result.map_params.items()}
     p = {k: v[:, :, None] for k, v in draws.items()}
     n = next(iter(draws.values())).shape[0]
+    order_at = np.zeros(th.size, dtype=int)             # 0: adaptive
+    err_at = np.zeros(th.size)
     for order in BAND_ORDERS:
-        err = float(np.max(np.abs(np.asarray(fixed(model, mp, theta[None, :], "auto", order)) - r_map)))
-        if err <= BAND_TOL:
-            r = np.asarray(fixed(model, p, theta[None, None, :], "auto", order))
-            how = (f"The bands ({n} draws) use quadrature order {order}: within {err:.1e} of the "
-                   f"adaptive curve at the MAP (display tolerance {BAND_TOL:g}).")
+        todo = order_at == 0
+        if not todo.any():
             break
-    else:
-        r = np.asarray(hemispherical_reflectance(model, p, theta[None, None, :], wl[None, :, None],
-                                                 rtol=1e-4).value)
-        how = (f"The bands ({n} draws) are adaptive integrals (rtol 1e-4): no fixed order of "
-               f"{BAND_ORDERS} was within {BAND_TOL:g} of the MAP's adaptive curve.")
+        err = np.max(np.abs(np.asarray(fixed(model, mp, theta[None, :], "auto", order)) - r_map), axis=(0, 2))
+        take = todo & (err <= BAND_TOL / BAND_SAFETY)
+        order_at[take], err_at[take] = order, err[take]
+    r = np.empty((n, wl.size, th.size, 4))
+    for order in np.unique(order_at):
+        idx = np.flatnonzero(order_at == order)
+        pad = np.concatenate([idx, np.repeat(idx[-1:], (-idx.size) % BAND_ANGLE_BUCKET)])
+        at = theta[pad][None, None, :]
+        if order:
+            r[:, :, idx] = np.asarray(fixed(model, p, at, "auto", int(order)))[:, :, :idx.size]
+        else:
+            r[:, :, idx] = np.asarray(hemispherical_reflectance(model, p, at, wl[None, :, None],
+                                                                rtol=1e-4).value)[:, :, :idx.size]
+    used = ", ".join(f"order {o} at {np.count_nonzero(order_at == o)}" for o in np.unique(order_at) if o)
+    adaptive = np.count_nonzero(order_at == 0)
+    how = (f"The bands ({n} draws) use quadrature {used or 'no fixed order'} of the {th.size} angles"
+           + (f" and adaptive integrals (rtol 1e-4) at {adaptive}" if adaptive else "")
+           + (f": within {np.max(err_at):.1e} of the adaptive curve at the MAP" if used else "")
+           + f" (display tolerance {BAND_TOL:g}).")
     return np.stack([r[..., 0], polarized_bound(r), dolp(emissivity_from_first_row(r))], -1), how
 
 
