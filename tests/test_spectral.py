@@ -114,3 +114,30 @@ def test_approaches_of_one_fit_share_their_reference_integrals(tmp_path, monkeyp
     other = interpolate(MODEL, REF, {**PARAMS, "rho_L": PARAMS["rho_L"] + 0.1}, "II", dhr=sd)
     with pytest.raises(ModelError, match="shared only between materials of the same model"):
         other.share_reference_integrals(first)
+
+
+def test_a_grid_within_a_kept_grid_is_served_from_it(tmp_path, monkeypatch):
+    """Angles that a kept θ grid (same rtol) holds are picked out of it, not integrated again
+    (the export's emissivity angles lie within the suitability grid): the same rows and error
+    estimates as a material integrating them alone; a grid with an angle not kept, or another
+    rtol, is integrated."""
+    import pbrdf_fit.spectral.interpolation as interp
+
+    sd = _spectrum(tmp_path, lambda w: 0.45 + 0.2 * np.sin(5 * w))
+    big, sub, lam = [0.0, 20.0, 40.0, 80.0, 89.9], [89.9, 20.0, 40.0], np.array([0.5, 0.8])
+    alone = interpolate(MODEL, REF, PARAMS, "II", dhr=sd).first_row(sub, lam)
+    calls = []
+    real = interp.hemispherical_reflectance
+    monkeypatch.setattr(interp, "hemispherical_reflectance",
+                        lambda *a, **k: calls.append(1) or real(*a, **k))
+    mat = interpolate(MODEL, REF, PARAMS, "II", dhr=sd)
+    mat.first_row(big, lam)
+    n = len(calls)
+    assert mat.has_rows(sub, 1e-6) and not mat.has_rows(sub + [60.0], 1e-6)
+    r, err = mat.first_row(sub, lam)
+    assert len(calls) == n                          # served from the kept grid
+    np.testing.assert_allclose(r, alone[0], rtol=1e-13, atol=0)   # each point climbed its own ladder
+    assert err == pytest.approx(alone[1], rel=1e-6)
+    mat.first_row(sub + [60.0], lam)
+    mat.first_row(sub, lam, rtol=1e-7)
+    assert len(calls) == n + 4                      # surface and bulk, twice

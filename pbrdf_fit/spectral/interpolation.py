@@ -186,9 +186,26 @@ class InterpolatedMaterial:
         return np.asarray(emissivity_from_first_row(r)), err
 
     def has_rows(self, theta_deg, rtol) -> bool:
-        """Whether the reference integrals for this θ grid and ``rtol`` are already kept."""
-        key = (np.asarray(theta_deg, dtype=np.float64).tobytes(), float(rtol))
-        return key in self._row_cache
+        """Whether the reference integrals for this θ grid and ``rtol`` are already kept (as that
+        grid or within a larger one)."""
+        return self._kept_rows(np.asarray(theta_deg, dtype=np.float64), float(rtol)) is not None
+
+    def _kept_rows(self, th_deg, rtol):
+        """(parts, error per angle) of a θ grid at ``rtol`` from the store: the grid itself, or
+        the angles picked out of a kept grid holding every one of them (each point climbs its own
+        order ladder, so its value does not depend on the batch it was integrated in: the export's
+        91 angles are the suitability grid's less 89.5°, integrated once). None when not kept."""
+        hit = self._row_cache.get((th_deg.tobytes(), rtol))
+        if hit is not None:
+            return hit
+        for (grid_bytes, kept_rtol), (parts, err) in self._row_cache.items():
+            if kept_rtol != rtol:
+                continue
+            index = {t: i for i, t in enumerate(np.frombuffer(grid_bytes, dtype=np.float64).tolist())}
+            pos = [index.get(t) for t in th_deg.ravel().tolist()]
+            if None not in pos:
+                return [None if a is None else a[:, pos] for a in parts], err[pos]
+        return None
 
     def share_reference_integrals(self, other: "InterpolatedMaterial") -> None:
         """Keep the reference integrals in ``other``'s store: they depend on the model, the
@@ -205,14 +222,18 @@ class InterpolatedMaterial:
         self._row_cache = other._row_cache
 
     def _reference_rows(self, theta_deg, rtol):
+        """(parts (m, n_θ, 4) per term group, the largest error estimate) at the references."""
         th_deg = np.asarray(theta_deg, dtype=np.float64)
-        key = (th_deg.tobytes(), float(rtol))
-        cache = self._row_cache
-        if key in cache:
-            return cache[key]
+        kept = self._kept_rows(th_deg, float(rtol))
+        if kept is None:
+            kept = self._integrate_rows(th_deg, float(rtol))
+        parts, err = kept
+        return parts, float(np.max(err, initial=0.0))
+
+    def _integrate_rows(self, th_deg, rtol):
         th = np.radians(th_deg)
         surf, bulk = split_terms(self.model)
-        parts, errs = [], []
+        parts, err = [], np.zeros(th_deg.shape)
         for sub in (surf, bulk):
             if sub is None:
                 parts.append(None)
@@ -221,11 +242,12 @@ class InterpolatedMaterial:
             res = hemispherical_reflectance(sub, p, th[None, :], self.reference_wavelengths[:, None],
                                             rtol=rtol)
             parts.append(np.asarray(res.value))          # (m, n_θ, 4)
-            errs.append(float(np.max(np.asarray(res.error))))
+            err = np.maximum(err, np.max(np.asarray(res.error), axis=(0, 2)))
+        cache = self._row_cache
         if len(cache) >= 16:
             cache.pop(next(iter(cache)))
-        cache[key] = (parts, max(errs) if errs else 0.0)
-        return cache[key]
+        cache[(th_deg.tobytes(), rtol)] = (parts, err)
+        return parts, err
 
     def mueller(self, theta_i, theta_r, phi, wavelength, part=None):
         """Mueller BRDF (n, 4, 4) of the interpolated material at 1-D arrays of geometry and λ.
