@@ -849,28 +849,27 @@ def test_pointwise_and_predictions_of_a_batch_equal_those_of_each_point():
     assert not np.isfinite(obj.logpost(outside)[0]) and np.isfinite(obj.loglik(outside))
 
 
-@pytest.mark.parametrize("bulk", ["lambertian", "polarized_bulk", "subsurface_hg"])
+@pytest.mark.parametrize("bulk", ["lambertian", "polarized_bulk"])
 def test_likelihood_predictions_equal_the_model_at_each_row(bulk):
     """The likelihood evaluates a model whose terms are costly per parameter value (the polarized
-    bulk's r_i quadrature, the HG half-space's albedos) with one parameter set per wavelength on
-    the rows grouped per wavelength, then scatters them back; other models row by row. Either way
-    its F00 and normalized elements at every data row are the public ``mueller_brdf`` at that
-    row's angles with that row's wavelength's parameters (two wavelengths with unequal row counts,
-    so the grouped layout is padded)."""
+    bulk's r_i quadrature; the HG half-space, whose per-angle gather test_subsurface checks) with
+    one parameter set per wavelength on the rows grouped per wavelength, then scatters them back;
+    other models row by row. Either way its F00 and normalized elements at every data row are the
+    public ``mueller_brdf`` at that row's angles with that row's wavelength's parameters (two
+    wavelengths with unequal row counts, so the grouped layout is padded)."""
     import pandas as pd
 
     model = pf.model("priest_germer", bulk=(bulk,))
-    truth = {"n": 1.5, "k": 0.01, "sigma": 0.2, "rho_L": 0.6, "rho_B": 0.7, "n_b": 1.4, "omega_b": 0.9,
-             "g_hg": 0.3}
+    truth = {"n": 1.5, "k": 0.01, "sigma": 0.2, "rho_L": 0.6, "rho_B": 0.7}
     truth = {k: v for k, v in truth.items() if k in model.parameters}
     rng = np.random.default_rng(5)
     tables = [synthetic_table(model, truth, wl, rng, elements=ELEMENTS) for wl in (0.5, 0.6328)]
     tables[1] = tables[1].iloc[: len(tables[1]) // 2 + 3]
     data = fit_data(pd.concat(tables))
     priors = {k: {"prior": "uniform", "lower": 0.5 * v, "upper": 1.5 * v + 0.01} for k, v in truth.items()}
-    priors.update({k: {"prior": "uniform", "lower": 1.2, "upper": 2.0} for k in ("n", "n_b") if k in truth})
+    priors["n"] = {"prior": "uniform", "lower": 1.2, "upper": 2.0}
     obj = Objective(model, ParameterSpace(model, data.wavelengths, priors), data, LikelihoodOptions(**FAST))
-    assert obj.model.parameter_heavy == (bulk != "lambertian")
+    assert obj.model.parameter_heavy == (bulk == "polarized_bulk")
     x = np.array([truth[e.param] for e in obj.space.entries])
     U = np.stack([np.asarray(obj.space.to_u(x * (1.0 + 0.1 * rng.uniform(-1, 1, x.size)))) for _ in range(2)])
     f, m = obj.predict_batch(U)
