@@ -143,7 +143,8 @@ def test_package_data_declares_every_non_python_file():
 
 
 # import name -> distribution that provides it, where the two differ
-_DISTRIBUTION = {"colour": "colour-science", "yaml": "pyyaml", "distributed": "dask", "jaxlib": "jax"}
+_DISTRIBUTION = {"colour": "colour-science", "yaml": "pyyaml", "distributed": "dask", "jaxlib": "jax",
+                 "PIL": "pillow"}
 
 
 def _third_party_imports():
