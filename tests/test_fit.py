@@ -880,3 +880,24 @@ def test_likelihood_predictions_equal_the_model_at_each_row(bulk):
         np.testing.assert_allclose(f[k], F[:, 0, 0], rtol=1e-12)
         ref = np.stack([F[:, i, j] / F[:, 0, 0] for i, j in data.element_index()], -1)
         np.testing.assert_allclose(m[k], ref, rtol=1e-10, atol=1e-13)
+
+
+def test_autocorrelation_time_of_a_walker_that_never_moved_is_nan_without_a_warning():
+    """A coordinate one walker kept constant has no autocorrelation estimate (0/0 in emcee):
+    its τ is NaN, silently (the suite turns warnings into errors), the other coordinates keep
+    theirs, and the kept draws' thinning ignores the NaN."""
+    import emcee
+
+    from pbrdf_fit.fit.sample import autocorr_time, burn_thin
+
+    rng = np.random.default_rng(0)
+    chain = rng.standard_normal((400, 6, 2))
+    chain[:, 3, 1] = 0.25                                  # walker 3 never moved in coordinate 1
+    backend = emcee.backends.Backend()
+    backend.reset(6, 2)
+    backend.grow(400, None)
+    for x in chain:
+        backend.save_step(emcee.State(x, log_prob=np.zeros(6)), np.ones(6, bool))
+    tau = autocorr_time(backend, 100)
+    assert np.isfinite(tau[0]) and 0.5 < tau[0] < 2.0 and np.isnan(tau[1])
+    assert burn_thin(tau, 400, 100) == burn_thin(tau[:1], 400, 100)

@@ -41,7 +41,7 @@ from ..errors import FitError, ModelError
 from .moves import MOVES
 
 __all__ = ["SampleResult", "sample_posterior", "initial_ball", "ChainFile", "BufferedChainFile",
-           "MOVES"]
+           "MOVES", "autocorr_time", "burn_thin"]
 
 #: How long a save waits for another process (a report, a progress monitor) to release the chain file.
 LOCK_WAIT_S = 60.0
@@ -318,7 +318,7 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     chain = backend.get_chain()
     move_stats = _move_stats(recorded, chain.shape[:2])
     if chain.shape[0] - adapt >= 2 * check_every and not np.all(np.isfinite(tau)):
-        tau = backend.get_autocorr_time(discard=adapt, tol=0)
+        tau = autocorr_time(backend, adapt)
     return SampleResult(chain=chain, log_prob=backend.get_log_prob(),
                         acceptance=np.asarray(backend.accepted / max(backend.iteration, 1)),
                         tau=np.asarray(tau), converged=converged, steps=int(chain.shape[0]),
@@ -367,7 +367,7 @@ def _run_chain(sampler, start_state, remaining, progress, check_every, tau_facto
         it = sampler.iteration
         if not stop_early or it % check_every or it - discard < check_every:
             continue
-        tau = sampler.get_autocorr_time(discard=discard, tol=0)
+        tau = autocorr_time(sampler, discard)
         if ess_above is not None:      # the convergence rule itself, on the draws it judges
             r_hat, ess = _kept_diagnostics(sampler, tau, discard)
             if r_hat < (1.01 if r_hat_below is None else r_hat_below) and ess >= ess_above:
@@ -396,6 +396,16 @@ def _max_r_hat(sampler, discard):
     chain = sampler.get_chain()
     kept = chain[discard + (chain.shape[0] - discard) // 2:]
     return float(np.max(az.rhat(_walkers_as_chains(kept))["x"].values))
+
+
+def autocorr_time(source, discard) -> np.ndarray:
+    """emcee's integrated autocorrelation time per coordinate of ``source`` (a sampler or a
+    backend) after ``discard`` steps, without its RuntimeWarning: a coordinate that one walker
+    kept constant over the window (a walker that never moved there) has a zero-variance series
+    whose normalized autocorrelation is 0/0; its τ is NaN (no estimate), which the stopping rules
+    read as not converged and :func:`burn_thin` leaves out."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.asarray(source.get_autocorr_time(discard=discard, tol=0), dtype=np.float64)
 
 
 def _kept_diagnostics(sampler, tau, adapt_steps):
