@@ -517,10 +517,10 @@ def band_draws(inputs, n_max=BAND_MAX_DRAWS, per_draw=1):
     return out
 
 
-#: the posterior bands' quadrature orders (fixed order, cheapest first) and the display accuracy
-#: they must reach at the MAP against its adaptive curve: 1e-3, a quarter of a pixel of the DHR
-#: axis. On the main job order 16 has 1.2e-4 (at 89.9°) and costs 7.6 s for 32 draws × 2 λ × 53 θ,
-#: where the adaptive integral at rtol 1e-4 took 49 s (1e-3: 31 s; measured side by side).
+#: the posterior bands' quadrature orders (fixed order, cheapest first, chosen per angle) and the
+#: display accuracy they must reach: 1e-3, a quarter of a pixel of the DHR axis. On the main job
+#: (32 draws × 2 λ × 53 θ) order 16 everywhere (1.0e-4 at the MAP, at 89.9°) cost 3.5-5 s; order
+#: 8 up to 80° and 16 above cost 2 s; the adaptive integral at rtol 1e-4 had taken 49 s.
 BAND_ORDERS = (8, 16, 24, 32)
 BAND_TOL = 1e-3
 #: an angle's order must meet BAND_TOL / BAND_SAFETY at the MAP: the draws are not the MAP
