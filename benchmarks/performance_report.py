@@ -56,11 +56,13 @@ def model_eval(d):
         big = max(r["ours_all_cores"], key=int)
         sm = r.get("scatmech") or {}
         sp = r.get("speedup_all_cores")
+        s1 = r.get("speedup_one_core")
         rows.append([name, sm.get("scatmech_model"), r["ours_all_cores"][big]["us_per_geometry"],
                      r["ours_one_core"][big]["us_per_geometry"], sm.get("us_per_geometry"), sp,
-                     r.get("speedup_one_core"), _mark(sp is not None and sp >= 20)])
+                     s1, _mark(sp is not None and sp >= 20), _mark(s1 is not None and s1 >= 20)])
     lines += _table(["preset", "SCATMECH model", "ours µs/geom (all cores)", "ours µs/geom (1 core)",
-                     "SCATMECH µs/geom", "speed-up", "speed-up 1 core", "≥ 20×"], rows)
+                     "SCATMECH µs/geom", "speed-up", "speed-up 1 core", "≥ 20× (issue #2, all cores)",
+                     "≥ 20× on 1 core (jitted)"], rows)
     sizes = sorted({int(b) for r in d["results"].values() for b in r["ours_all_cores"]})
     lines += ["", f"Batch sizes {', '.join(f'{s:.0e}' for s in sizes)}; the ratio is taken at the largest."]
     return lines
@@ -238,6 +240,33 @@ def sampler_bound(d):
                            "max |Δ log p|"], rows)
 
 
+def public_api(d):
+    """The public ``mueller_brdf`` against a jitted ``Model.evaluate`` (issue #20: within 1.2×),
+    and, with model_eval's one-core ratio, the public path's speed-up over pySCATMECH on one core
+    (issue #20: ≥ 20×); the two benchmarks ran at different times, so that product is indicative."""
+    me = (_load("model_eval") or {}).get("results", {})
+    lines = ["## The public API on one core (`benchmarks/public_api.py`)", "",
+             f"{d['n_geometries']:.0e} geometries, {d['pinned']}, median of {d['repeats']}; target: "
+             f"{d['target']}, and ≥ 20× pySCATMECH on one core through the public path (issue #20). "
+             "The last column divides model_eval's jitted one-core speed-up by this ratio "
+             "(two runs, not side by side).", ""]
+    rows = []
+    for name, r in d["results"].items():
+        ratio = r["ratio_public_over_jitted"]
+        s1 = (me.get(name) or {}).get("speedup_one_core")
+        pub = None if s1 is None else s1 / ratio
+        rows.append([name, r["median_s"]["jitted"], r["median_s"]["public"], ratio, _mark(ratio <= 1.2),
+                     pub, "–" if pub is None else _mark(pub >= 20)])
+    lines += _table(["preset", "jitted (s)", "public (s)", "public / jitted", "≤ 1.2×",
+                     "public speed-up over pySCATMECH, 1 core", "≥ 20×"], rows)
+    missing = [k for k, r in me.items() if r.get("speedup_one_core") is not None
+               and r["speedup_one_core"] < 20]
+    if missing:
+        lines += ["", "Below 20× on one core already when jitted (model_eval): "
+                  + ", ".join(f"{k} {me[k]['speedup_one_core']:.1f}×" for k in missing) + "."]
+    return lines
+
+
 def main_job(d):
     lines = ["## The main job, cold and warm (`benchmarks/main_job.py`)", "",
              f"`{d['config']}` (what `make demo` runs) twice, each in a new process and output folder: "
@@ -275,7 +304,7 @@ def main_job(d):
 SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline", fit_baseline),
             ("scaling", scaling), ("stability", stability), ("batch", batch), ("scene", scene),
             ("scene_accuracy", scene_accuracy), ("sampler_bound", sampler_bound),
-            ("main_job", main_job)]
+            ("public_api", public_api), ("main_job", main_job)]
 
 
 def main():
