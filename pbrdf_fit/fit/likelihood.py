@@ -143,14 +143,17 @@ SAMPLER_CHUNK = sampler_chunk(32)
 GRADIENT_CHUNK = 8
 
 
-def _in_chunks(fn, U, arrays, chunk):
-    """``fn(U[i:i + chunk], arrays)`` over the rows of ``U``, its outputs (any pytree of arrays)
+def _in_chunks(fn, U, args, chunk, fixed=False):
+    """``fn(U[i:i + chunk], *args)`` over the rows of ``U``, its outputs (any pytree of arrays)
     concatenated along the first axis. The last chunk is padded (with its last row) to the
-    chunk's shape, so that ``fn`` compiles once (a second shape cost 5 s on the main job)."""
+    chunk's shape, so that ``fn`` compiles once (a second shape cost 5 s on the main job); a
+    batch smaller than ``chunk`` runs at its own size unless ``fixed`` (then every call has
+    ``chunk`` rows: one kernel whatever the batch)."""
     U = np.atleast_2d(np.asarray(U, dtype=np.float64))
-    n, c = len(U), int(min(chunk, len(U)))
+    n = len(U)
+    c = int(chunk) if fixed else int(min(chunk, n))
     Up = np.concatenate([U, np.repeat(U[-1:], (-n) % c, axis=0)]) if n % c else U
-    parts = [jax.tree_util.tree_map(np.asarray, fn(jnp.asarray(Up[i:i + c]), arrays))
+    parts = [jax.tree_util.tree_map(np.asarray, fn(jnp.asarray(Up[i:i + c]), *args))
              for i in range(0, len(Up), c)]
     return jax.tree_util.tree_map(lambda *a: np.concatenate(a)[:n], *parts)
 
@@ -465,12 +468,7 @@ class Objective:
         batch). On the 5-λ paint, 34 points: 0.57 ms per point in chunks of 4 or 8, 1.0 ms in a
         loop of single points, 1.36 ms in chunks of 17 (one vmapped call of 34 was slower still)."""
         U = np.atleast_2d(np.asarray(U, dtype=np.float64))
-        n = len(U)
-        Up = np.concatenate([U, np.repeat(U[-1:], (-n) % GRADIENT_CHUNK, axis=0)])
-        parts = [self.j_batch_logpost(jnp.asarray(Up[i:i + GRADIENT_CHUNK]), self.arrays)
-                 for i in range(0, len(Up), GRADIENT_CHUNK)]
-        val = np.concatenate([np.asarray(v) for v, _ in parts])[:n]
-        grad = np.concatenate([np.asarray(g) for _, g in parts])[:n]
+        val, grad = _in_chunks(self.j_batch_logpost, U, (self.arrays,), GRADIENT_CHUNK, fixed=True)
         return val + U @ self._log_coordinate, grad + self._log_coordinate
 
     def loglik(self, u) -> float:
@@ -511,16 +509,9 @@ class Objective:
         off = np.zeros(self.n_bound) if bound_offset is None else np.asarray(bound_offset, float)
         if off.shape != (self.n_bound,):
             raise FitError(f"bound_offset has shape {off.shape}; the bound has {self.n_bound} rows")
-        U = np.atleast_2d(np.asarray(U, dtype=np.float64))
-        n, c = len(U), int(chunk)
-        Up = np.concatenate([U, np.repeat(U[-1:], (-n) % c, axis=0)]) if n % c else U
-        off = jnp.asarray(off)
-        vals, nans = [], []
-        for i in range(0, len(Up), c):              # one compiled shape, whatever the batch
-            v, m = self.j_batch(jnp.asarray(Up[i:i + c]), self.arrays, self.bound_slots, off)
-            vals.append(np.asarray(v))
-            nans.append(np.asarray(m))
-        return np.concatenate(vals)[:n], np.concatenate(nans)[:n]
+        # one compiled shape, whatever the batch
+        return _in_chunks(self.j_batch, U, (self.arrays, self.bound_slots, jnp.asarray(off)), chunk,
+                          fixed=True)
 
     def sampler_density(self, bound_offset=None, nwalkers=None) -> SamplerDensity:
         """The density the sampler uses, with the bound correction ``bound_offset`` bound in,
@@ -530,12 +521,12 @@ class Objective:
 
     def predict_batch(self, U, chunk=64):
         """(F00 (k, n), elements (k, n, ne)) for coordinates ``U`` (k, ndim), in chunks."""
-        return _in_chunks(self.j_predict_batch, U, self.arrays, chunk)
+        return _in_chunks(self.j_predict_batch, U, (self.arrays,), chunk)
 
     def pointwise_predict_batch(self, U, chunk=64):
         """(pointwise log-likelihood {part: (k, ...)}, :meth:`predict_batch`) of ``U`` from one
         model evaluation per row (what the posterior's InferenceData needs)."""
-        return _in_chunks(self.j_pointwise_predict_batch, U, self.arrays, chunk)
+        return _in_chunks(self.j_pointwise_predict_batch, U, (self.arrays,), chunk)
 
     def pointwise(self, u) -> dict:
         return {k: np.asarray(v) for k, v in
