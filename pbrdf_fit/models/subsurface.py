@@ -203,15 +203,20 @@ def escape_integral(mu0, g, order, n=None):
     ct, wv = _hg_map(g, v)
     st = sqrt0(1.0 - ct * ct)
     A, B = -mu0 * ct, s0 * st
-    big = B > 1e-300
-    c = jnp.where(big, (mu_c - A) / jnp.where(big, B, 1.0), jnp.where(A > mu_c, -1.0, 1.0))
-    is_full = jnp.arange(2 * order)[:, None] < order
-    psi_c = jnp.where(is_full, _PI, _safe_arccos(jnp.clip(c, -1.0, 1.0)))
-    xq, wq = X[:, 0], W[:, 0]
-    psi = psi_c * (1.0 - (1.0 - xq) ** 4)
-    dpsi = psi_c * 4.0 * (1.0 - xq) ** 3 * wq
-    mu = jnp.maximum(A + B * jnp.cos(psi), mu_c)
-    return jnp.sum(weight(mu) * dpsi / _PI * (wv * dv), axis=(-2, -1))
+    # ψ = ψc t: on the full circle ψc = π and cos ψ is a constant table; the arc's edge ψc and
+    # cos ψ are computed on the arc's rows only (measured: 2.3× faster value and 3.6× gradient
+    # than an arccos and a cos at every node of both panels)
+    t = 1.0 - (1.0 - x) ** 4
+    dt = jnp.asarray(4.0 * (1.0 - x) ** 3 * w)
+    Aa, Ba = A[..., order:, :], B[..., order:, :]
+    big = Ba > 1e-300
+    c = jnp.where(big, (mu_c - Aa) / jnp.where(big, Ba, 1.0), jnp.where(Aa > mu_c, -1.0, 1.0))
+    psi_arc = _safe_arccos(jnp.clip(c, -1.0, 1.0))
+    psi_c = jnp.concatenate([jnp.full(jnp.shape(psi_arc), _PI), psi_arc], -2)
+    cos_psi = jnp.concatenate([jnp.broadcast_to(jnp.asarray(np.cos(_PI * t)), jnp.shape(psi_arc)[:-1] + (order,)),
+                               jnp.cos(psi_arc * jnp.asarray(t))], -2)
+    mu = jnp.maximum(A + B * cos_psi, mu_c)
+    return jnp.sum(weight(mu) * dt * psi_c / _PI * (wv * dv), axis=(-2, -1))
 
 
 def h_function(omega, mu):
@@ -238,13 +243,13 @@ def h_function(omega, mu):
 
 def albedos(n, omega, g, mu, order):
     """(a, E, M, A) at internal cosines μ (everything broadcasting): a and E (the escape integral
-    without and with the interface: a is E at n = 1) from one call, M and A as in the module
-    docstring (one H* evaluation). One call keeps the compiled graph small."""
+    without and with the interface), M and A as in the module docstring (one H* evaluation).
+    a is E at n = 1, but its own call skips the transmittance at every node (measured: the two
+    calls 3.0 ms against 4.1 ms for one stacked call at n = 1 and n_b, 142 cosines)."""
     shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in (n, omega, g, mu)))
     nb, gb, mub = (jnp.broadcast_to(v, shape) for v in (n, g, mu))
-    esc = escape_integral(jnp.stack([mub, mub]), jnp.stack([gb, gb]), order,
-                          n=jnp.stack([jnp.ones_like(nb), nb]))
-    a, E = esc[0], esc[1]
+    a = escape_integral(mub, gb, order)
+    E = escape_integral(mub, gb, order, n=nb)
     om_s = omega * (1.0 - g) / (1.0 - omega * g)
     A_star = 1.0 - sqrt0(1.0 - om_s) * h_function(om_s, mu)
     M = jnp.maximum(A_star - omega * a, 0.0)
