@@ -301,10 +301,39 @@ def main_job(d):
     return lines
 
 
+#: issue #20's target for the PTFE four-line constrained run (``configs/ptfe_nist.yaml``)
+PTFE_TARGET_S = 900.0
+
+
+def ptfe_nist_run(d):
+    """The shipped four-line PTFE run end to end (``benchmarks/ptfe_nist_run.py``) against issue
+    #20's "converged in ≤ 15 min": met only with a converged posterior inside the time."""
+    t, c, p = d.get("timings") or {}, d.get("compilation") or {}, d.get("posterior") or {}
+    wall = d["wall_s"]
+    if not p:
+        why = f"{wall:.0f} s without a posterior (the profile is MAP-only)"
+        ok = False
+    else:
+        ok = wall <= PTFE_TARGET_S and bool(p.get("converged"))
+        why = (f"{wall:.0f} s, posterior {'converged' if p.get('converged') else 'not converged'} "
+               f"after {p.get('steps')} steps (max R-hat {_f(p.get('max_r_hat'), 4)}, min bulk ESS "
+               f"{_f(p.get('min_ess_bulk'))}, stopped by {p.get('stopped_by')})")
+    lines = ["## NIST PTFE, four lines (`benchmarks/ptfe_nist_run.py`)", "",
+             f"`{d['config']}` as a user runs it ({d['date']}): verdict {d['verdict']}, exit "
+             f"{d['exit_code']}, {d.get('exchange_rounds')} exchange round(s).", ""]
+    lines += _table(["wall (s)", "fit (s)", "MAP (s)", "sampling (s)", "spectral (s)", "report (s)",
+                     "compilations", "compile (s)", "cache hits"],
+                    [[wall, t.get("fit_s"), t.get("map_s"), t.get("sample_s"), t.get("spectral_s"),
+                      t.get("report_s"), c.get("compiles"), c.get("compile_s"), c.get("cache_hits")]])
+    lines += ["", f"Target (issue #20): converged in ≤ {PTFE_TARGET_S:g} s: {_mark(ok)}: {why}."]
+    return lines
+
+
 SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline", fit_baseline),
             ("scaling", scaling), ("stability", stability), ("batch", batch), ("scene", scene),
             ("scene_accuracy", scene_accuracy), ("sampler_bound", sampler_bound),
-            ("public_api", public_api), ("main_job", main_job)]
+            ("public_api", public_api), ("main_job", main_job),
+            ("ptfe_nist_run", ptfe_nist_run)]
 
 
 def main():

@@ -1,6 +1,6 @@
 """``configs/ptfe_nist.yaml`` end to end: the recommended physical PTFE material, all four lines.
 
-    .venv/bin/python benchmarks/ptfe_nist_run.py [--out DIR]
+    .venv/bin/python benchmarks/ptfe_nist_run.py [--out DIR] [--posterior MOVES]
 
 Runs the shipped run file as a user would (``pbrdf_fit.run.run``: constrained MAP of GGX +
 ``subsurface_hg`` at 0.351, 0.532, 0.633 and 1.064 µm with the exchange loop, T0 against PTFE's
@@ -8,7 +8,9 @@ literature index, T1 against the Spectralon sphere spectrum, the recommended spe
 T2/T3 of the interpolated material, the export and the report) into ``--out`` (default
 ``reports/runs/ptfe_nist``, not committed), and records what it found: the verdict and headline,
 every suitability test, the MAP per line, the held-out score, the exchange rounds and the time of
-every step, in ``reports/benchmarks/ptfe_nist_run.json``.
+every step, in ``reports/benchmarks/ptfe_nist_run.json``. ``--posterior MOVES`` adds the
+posterior (the run file's profile is MAP-only) with the starter's sampler settings and that move
+set (issue #20's target: the four lines converged in ≤ 15 min), and 16 draw checks.
 """
 
 from __future__ import annotations
@@ -24,11 +26,16 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 OUT = ROOT / "reports" / "benchmarks" / "ptfe_nist_run.json"
 CONFIG = ROOT / "configs" / "ptfe_nist.yaml"
+#: what ``pbrdf-fit init`` writes (pbrdf_fit.starter), less the move set
+POSTERIOR = {"adapt_steps": 400, "max_steps": 4000, "r_hat_below": 1.01, "ess_above": 400,
+             "max_seconds": 1800}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "reports" / "runs" / "ptfe_nist"))
+    ap.add_argument("--posterior", default=None, metavar="MOVES",
+                    help="sample the posterior with this move set (e.g. auto, independence_t)")
     args = ap.parse_args(argv)
     import yaml
 
@@ -41,6 +48,9 @@ def main(argv=None):
     pf.enable_compile_cache()
     raw = yaml.safe_load(CONFIG.read_text())
     raw["output"] = str(Path(args.out).resolve())
+    if args.posterior:
+        raw["fit"]["sampler"] = {**POSTERIOR, "moves": args.posterior}
+        raw["fit"]["n_check_draws"] = 16
     t0 = time.perf_counter()
     summary = run(resolve(raw, source=CONFIG), progress=True)
     wall = time.perf_counter() - t0
@@ -58,7 +68,8 @@ def main(argv=None):
            "exchange_rounds": len(fit.get("exchange", [])),
            "added_angles_deg": [a for r in fit.get("exchange", []) for a in r.get("added_deg", [])],
            "exported": summary["exported"], "timings": summary["timings"],
-           "compilation": summary.get("compilation", {}).get("total")}
+           "compilation": summary.get("compilation", {}).get("total"),
+           "posterior": summary.get("posterior"), "sampler": raw["fit"].get("sampler")}
     write_text_atomic(OUT, json.dumps(doc, indent=1, default=str) + "\n")
     print(json.dumps({k: doc[k] for k in ("wall_s", "exit_code", "verdict", "approach")}, default=str))
 

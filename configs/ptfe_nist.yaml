@@ -17,10 +17,12 @@
 # T0: PTFE's literature index, n 1.30–1.38 (visible to near IR), k ≤ 1e-3, for the surface n, k.
 # MAP-only profile; sampler: {...} adds the posterior (several minutes per wavelength).
 #
-# Measured end to end (benchmarks/ptfe_nist_run.py -> reports/benchmarks/ptfe_nist_run.json): the MAP
-# separates by wavelength (nothing is shared: about 27 min for the four lines on 2 busy cores, plus
-# one exchange re-solve), T2/T3 pass (0.99945 and 0.900 at 71.8°), held-out rms log F00 0.0279 and
-# elements 0.0278 on NIST's random set, approach I. T0 FAILS at every line: the data put the facet
+# Measured end to end (benchmarks/ptfe_nist_run.py -> reports/benchmarks/ptfe_nist_run.json): 256 s
+# on 2 cores (144 compilations, 91 persistent-cache hits), the MAP 173 s of it (27 min before the
+# subsurface escape integral's rewrite): it separates by wavelength
+# (nothing is shared) and the exchange loop re-solves once with 68° added; T2/T3 pass (0.99945 and
+# 0.900 at 71.8°), held-out rms log F00 0.0279 and elements 0.0278 on NIST's random set, approach I.
+# T0 FAILS at every line: the data put the facet
 # n on 1.0001, k ≈ 0.17–0.20 and n_b ≈ 1.03–1.05, far from PTFE's index (the measurement prefers
 # them by 32,924 nats at 0.532 µm, reports/fidelity.md), so the run exits 1 and refuses the export.
 # For a material with PTFE's index, hold n and n_b to [1.30, 1.38] and k to [0, 1e-3]: at 0.532 µm
