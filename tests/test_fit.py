@@ -414,6 +414,17 @@ def test_the_convergence_rule_stops_the_sampler_on_the_draws_the_verdict_judges(
     assert tau_rule.steps > rule.steps
 
 
+
+def test_the_convergence_rule_is_quiet_with_more_walkers_than_kept_draws():
+    """A check of the ess_above rule on fewer kept draws per walker than walkers (NIST PTFE: 32
+    walkers at 16–25 draws each) runs without arviz's "more chains than draws" layout warning,
+    an error under the suite's warning filter (it printed at every check)."""
+    res = sample_posterior(_GaussianObjective(np.eye(2)), np.zeros(2), nwalkers=64, max_steps=40,
+                           check_every=20, progress=False, seed=1, init_scale=0.5, ess_above=400)
+    burn, thin = res.burn_thin()
+    assert res.steps == 40 and not res.converged
+    assert len(res.chain[burn::thin]) < 64          # the case the warning was about was checked
+
 def test_hmc_records_energy_for_bfmi():
     """An HMC run records its energy, leapfrog steps, step size and divergences per step (NaN in
     the pilot's stretch phase); on a Gaussian E-BFMI is near its ideal (iid energies give 2, a sticky

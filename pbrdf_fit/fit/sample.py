@@ -31,6 +31,7 @@ import errno
 import signal
 import threading
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -382,10 +383,14 @@ def _run_chain(sampler, start_state, remaining, progress, check_every, tau_facto
 
 
 def _walkers_as_chains(steps):
-    """An arviz dataset of a chain slice (steps, walkers, ndim), the walkers as chains."""
+    """An arviz dataset of a chain slice (steps, walkers, ndim), the walkers as chains (arviz's
+    "more chains than draws" guess is silenced: the layout is explicit, and a thinned chain of
+    many walkers, e.g. NIST PTFE's 32 walkers at 16–25 kept draws each, warned at every check)."""
     import arviz as az
 
-    return az.convert_to_dataset(np.transpose(steps, (1, 0, 2)))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        return az.convert_to_dataset(np.transpose(steps, (1, 0, 2)))
 
 
 def _max_r_hat(sampler, discard):
