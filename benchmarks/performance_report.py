@@ -317,10 +317,12 @@ def ptfe_nist_run(d):
         ok = wall <= PTFE_TARGET_S and bool(p.get("converged"))
         why = (f"{wall:.0f} s, posterior {'converged' if p.get('converged') else 'not converged'} "
                f"after {p.get('steps')} steps (max R-hat {_f(p.get('max_r_hat'), 4)}, min bulk ESS "
-               f"{_f(p.get('min_ess_bulk'))}, stopped by {p.get('stopped_by')})")
-    lines = ["## NIST PTFE, four lines (`benchmarks/ptfe_nist_run.py`)", "",
+               f"{_f(p.get('min_ess_bulk'))}, moves {p.get('moves')}: {p.get('stop_reason')})")
+    title = "with a posterior" if d.get("sampler") else "the shipped MAP profile"
+    lines = [f"## NIST PTFE, four lines, {title} (`benchmarks/ptfe_nist_run.py`)", "",
              f"`{d['config']}` as a user runs it ({d['date']}): verdict {d['verdict']}, exit "
-             f"{d['exit_code']}, {d.get('exchange_rounds')} exchange round(s).", ""]
+             f"{d['exit_code']}, {d.get('exchange_rounds')} exchange round(s)"
+             + (f"; sampler {d['sampler']}" if d.get("sampler") else "") + ".", ""]
     lines += _table(["wall (s)", "fit (s)", "MAP (s)", "sampling (s)", "spectral (s)", "report (s)",
                      "compilations", "compile (s)", "cache hits"],
                     [[wall, t.get("fit_s"), t.get("map_s"), t.get("sample_s"), t.get("spectral_s"),
@@ -333,7 +335,7 @@ SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline
             ("scaling", scaling), ("stability", stability), ("batch", batch), ("scene", scene),
             ("scene_accuracy", scene_accuracy), ("sampler_bound", sampler_bound),
             ("public_api", public_api), ("main_job", main_job),
-            ("ptfe_nist_run", ptfe_nist_run)]
+            ("ptfe_nist_run", ptfe_nist_run), ("ptfe_nist_run_posterior", ptfe_nist_run)]
 
 
 def main():

@@ -1,6 +1,6 @@
 """``configs/ptfe_nist.yaml`` end to end: the recommended physical PTFE material, all four lines.
 
-    .venv/bin/python benchmarks/ptfe_nist_run.py [--out DIR] [--posterior MOVES]
+    .venv/bin/python benchmarks/ptfe_nist_run.py [--out DIR] [--posterior MOVES [--max-seconds S]]
 
 Runs the shipped run file as a user would (``pbrdf_fit.run.run``: constrained MAP of GGX +
 ``subsurface_hg`` at 0.351, 0.532, 0.633 and 1.064 µm with the exchange loop, T0 against PTFE's
@@ -10,7 +10,8 @@ T2/T3 of the interpolated material, the export and the report) into ``--out`` (d
 every suitability test, the MAP per line, the held-out score, the exchange rounds and the time of
 every step, in ``reports/benchmarks/ptfe_nist_run.json``. ``--posterior MOVES`` adds the
 posterior (the run file's profile is MAP-only) with the starter's sampler settings and that move
-set (issue #20's target: the four lines converged in ≤ 15 min), and 16 draw checks.
+set (issue #20's target: the four lines converged in ≤ 15 min), and 16 draw checks; that record
+goes to ``reports/benchmarks/ptfe_nist_run_posterior.json``.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 OUT = ROOT / "reports" / "benchmarks" / "ptfe_nist_run.json"
+OUT_POSTERIOR = OUT.with_name("ptfe_nist_run_posterior.json")   # with --posterior
 CONFIG = ROOT / "configs" / "ptfe_nist.yaml"
 #: what ``pbrdf-fit init`` writes (pbrdf_fit.starter), less the move set
 POSTERIOR = {"adapt_steps": 400, "max_steps": 4000, "r_hat_below": 1.01, "ess_above": 400,
@@ -36,6 +38,8 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "reports" / "runs" / "ptfe_nist"))
     ap.add_argument("--posterior", default=None, metavar="MOVES",
                     help="sample the posterior with this move set (e.g. auto, independence_t)")
+    ap.add_argument("--max-seconds", type=float, default=POSTERIOR["max_seconds"],
+                    help="the sampler's wall-time budget (e.g. what a 15-min run leaves after its MAP)")
     args = ap.parse_args(argv)
     import yaml
 
@@ -49,7 +53,7 @@ def main(argv=None):
     raw = yaml.safe_load(CONFIG.read_text())
     raw["output"] = str(Path(args.out).resolve())
     if args.posterior:
-        raw["fit"]["sampler"] = {**POSTERIOR, "moves": args.posterior}
+        raw["fit"]["sampler"] = {**POSTERIOR, "moves": args.posterior, "max_seconds": args.max_seconds}
         raw["fit"]["n_check_draws"] = 16
     t0 = time.perf_counter()
     summary = run(resolve(raw, source=CONFIG), progress=True)
@@ -70,7 +74,7 @@ def main(argv=None):
            "exported": summary["exported"], "timings": summary["timings"],
            "compilation": summary.get("compilation", {}).get("total"),
            "posterior": summary.get("posterior"), "sampler": raw["fit"].get("sampler")}
-    write_text_atomic(OUT, json.dumps(doc, indent=1, default=str) + "\n")
+    write_text_atomic(OUT_POSTERIOR if args.posterior else OUT, json.dumps(doc, indent=1, default=str) + "\n")
     print(json.dumps({k: doc[k] for k in ("wall_s", "exit_code", "verdict", "approach")}, default=str))
 
 

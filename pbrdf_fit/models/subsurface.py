@@ -204,8 +204,9 @@ def escape_integral(mu0, g, order, n=None):
     st = sqrt0(1.0 - ct * ct)
     A, B = -mu0 * ct, s0 * st
     # ψ = ψc t: on the full circle ψc = π and cos ψ is a constant table; the arc's edge ψc and
-    # cos ψ are computed on the arc's rows only (measured: 2.3× faster value and 3.6× gradient
-    # than an arccos and a cos at every node of both panels)
+    # cos ψ are computed on the arc's rows only (an arccos and a cos at every node of both panels
+    # cost most of NIST PTFE's log posterior: with the separate call for a in albedos(), its
+    # value + gradient at 0.532 µm went from 84 to 10 ms)
     t = 1.0 - (1.0 - x) ** 4
     dt = jnp.asarray(4.0 * (1.0 - x) ** 3 * w)
     Aa, Ba = A[..., order:, :], B[..., order:, :]
@@ -213,7 +214,8 @@ def escape_integral(mu0, g, order, n=None):
     c = jnp.where(big, (mu_c - Aa) / jnp.where(big, Ba, 1.0), jnp.where(Aa > mu_c, -1.0, 1.0))
     psi_arc = _safe_arccos(jnp.clip(c, -1.0, 1.0))
     psi_c = jnp.concatenate([jnp.full(jnp.shape(psi_arc), _PI), psi_arc], -2)
-    cos_psi = jnp.concatenate([jnp.broadcast_to(jnp.asarray(np.cos(_PI * t)), jnp.shape(psi_arc)[:-1] + (order,)),
+    full_shape = jnp.shape(psi_arc)[:-1] + (order,)
+    cos_psi = jnp.concatenate([jnp.broadcast_to(jnp.asarray(np.cos(_PI * t)), full_shape),
                                jnp.cos(psi_arc * jnp.asarray(t))], -2)
     mu = jnp.maximum(A + B * cos_psi, mu_c)
     return jnp.sum(weight(mu) * dt * psi_c / _PI * (wv * dv), axis=(-2, -1))
@@ -244,8 +246,9 @@ def h_function(omega, mu):
 def albedos(n, omega, g, mu, order):
     """(a, E, M, A) at internal cosines μ (everything broadcasting): a and E (the escape integral
     without and with the interface), M and A as in the module docstring (one H* evaluation).
-    a is E at n = 1, but its own call skips the transmittance at every node (measured: the two
-    calls 3.0 ms against 4.1 ms for one stacked call at n = 1 and n_b, 142 cosines)."""
+    a is E at n = 1, but its own call skips the transmittance at every node (measured on NIST
+    PTFE's log posterior + gradient: 7–10 ms, against 26–28 ms with a and E stacked in one call
+    at n = 1 and n_b)."""
     shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in (n, omega, g, mu)))
     nb, gb, mub = (jnp.broadcast_to(v, shape) for v in (n, g, mu))
     a = escape_integral(mub, gb, order)
