@@ -240,9 +240,10 @@ def test_reciprocity_and_finiteness_at_extremes(g_hg, n_b):
 
 
 def test_gradients_finite_everywhere_and_match_differences():
-    th = jnp.radians(jnp.array([0.0, 60.0, 89.999]))
-    tr = jnp.radians(jnp.array([0.0, 30.0, 89.999]))
-    ph = jnp.array([0.0, 2.0, np.pi])
+    # 90° exactly with n_b = 1: μ' = μ0 = 0 (test_finite_at_exact_grazing_with_no_index_contrast)
+    th = jnp.radians(jnp.array([0.0, 60.0, 89.999, 90.0]))
+    tr = jnp.radians(jnp.array([0.0, 30.0, 89.999, 90.0]))
+    ph = jnp.array([0.0, 2.0, np.pi, 0.0])
 
     def f(q):
         F = BULK.components(q, th, tr, ph)[(0, 0)]
@@ -252,8 +253,8 @@ def test_gradients_finite_everywhere_and_match_differences():
     for n_b, om, g in [(1.0, 1.0, 0.999), (1.0, 0.0, -0.999), (2.5, 1.0, -0.999),
                        (1.35, 0.9, 0.0), (1.35, 0.5, 0.6)]:
         q = dict(n_b=jnp.asarray(n_b), omega_b=jnp.asarray(om), g_hg=jnp.asarray(g))
-        gr = f_and_grad(q)[1]
-        assert all(np.isfinite(float(v)) for v in gr.values()), (n_b, om, g, gr)
+        val, gr = f_and_grad(q)
+        assert np.isfinite(float(val)) and all(np.isfinite(float(v)) for v in gr.values()), (n_b, om, g, gr)
     q = dict(n_b=jnp.asarray(1.35), omega_b=jnp.asarray(0.7), g_hg=jnp.asarray(0.6))
     gr = f_and_grad(q)[1]
     for k in q:
@@ -262,6 +263,19 @@ def test_gradients_finite_everywhere_and_match_differences():
               - float(f_and_grad({**q, k: q[k] - h})[0])) / (2 * h)
         assert abs(float(gr[k]) - fd) < 1e-5 * max(1.0, abs(fd)), (k, float(gr[k]), fd)
 
+
+
+def test_finite_at_exact_grazing_with_no_index_contrast():
+    """n_b = 1 (allowed: ≥ 1) at θ = 90° exactly: μ' = μ0 = 0 and the escape cone is the whole
+    hemisphere, where μ/(μ + μ0) was 0/0 at the collapsed full-circle nodes and the public
+    mueller_brdf was NaN. Now finite, with the limit that holds there: no light enters or leaves
+    at grazing (t(90°) = 0), so F with either direction grazing is 0 (gradients and the first
+    row at exactly 90°: test_gradients_finite_everywhere_and_match_differences)."""
+    half = np.pi / 2
+    F = np.asarray(pf.mueller_brdf(BULK, dict(n_b=1.0, omega_b=0.9, g_hg=0.3), np.array([half, 1.0, half]),
+                                   np.array([0.3, half, half]), np.zeros(3)))
+    assert np.all(np.isfinite(F))
+    np.testing.assert_array_equal(F[:, 0, 0], 0.0)
 
 def test_transmittances_match_fresnel_module():
     n, c0 = 1.37, np.cos(np.radians([0.0, 40.0, 89.0]))

@@ -188,10 +188,13 @@ def escape_integral(mu0, g, order, n=None):
     v1, v2 = _hg_v(g, ct1), _hg_v(g, ct2)  # v1 ≤ v2
 
     def weight(mu):
+        # μ/(μ + μ0) is 0/0 where μ = μ0 = 0 (grazing incidence at n = 1: μ0 = 0, μc = 0, and
+        # the full circle collapses onto μ = 0 with zero weight); 0 there, not NaN
+        w_mu = ratio0(mu, mu + mu0)
         if n is None:
-            return mu / (mu + mu0)
+            return w_mu
         c_out = sqrt0(jnp.maximum(1.0 - nn * nn * (1.0 - mu * mu), 0.0))
-        return transmittances(nn, c_out, jnp.maximum(mu, 0.0))[0] * mu / (mu + mu0)
+        return transmittances(nn, c_out, jnp.maximum(mu, 0.0))[0] * w_mu
 
     # v nodes of both panels in one array (one graph): [v2, 1] full circle (v − v2 ∝ x²: the
     # weight's √ edge where the circle touches the cone), [v1, v2] partial arc (smoothstep for the
