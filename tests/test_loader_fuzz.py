@@ -59,7 +59,12 @@ def corrupt_file(draw):
 
 
 def _data_lines(raw: bytes) -> int:
-    text = raw.decode("utf-8-sig", errors="replace")
+    # decoded as the loaders decode (pbrdf_fit.io._text: UTF-8, else cp1252): a lone 0xA0 byte
+    # is cp1252's no-break space, a blank line to the loader, not a data line (U+FFFD) to count
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = raw.decode("cp1252", errors="replace")
     lines = [s.strip() for s in text.split("\n")]
     lines = [s for s in lines if s and not s.startswith("#")]
     return len(lines) - 1  # header
