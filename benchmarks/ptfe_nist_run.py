@@ -28,9 +28,6 @@ sys.path.insert(0, str(ROOT))
 OUT = ROOT / "reports" / "benchmarks" / "ptfe_nist_run.json"
 OUT_POSTERIOR = OUT.with_name("ptfe_nist_run_posterior.json")   # with --posterior
 CONFIG = ROOT / "configs" / "ptfe_nist.yaml"
-#: what ``pbrdf-fit init`` writes (pbrdf_fit.starter), less the move set
-POSTERIOR = {"adapt_steps": 400, "max_steps": 4000, "r_hat_below": 1.01, "ess_above": 400,
-             "max_seconds": 1800}
 
 
 def main(argv=None):
@@ -38,8 +35,9 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "reports" / "runs" / "ptfe_nist"))
     ap.add_argument("--posterior", default=None, metavar="MOVES",
                     help="sample the posterior with this move set (e.g. auto, independence_t)")
-    ap.add_argument("--max-seconds", type=float, default=POSTERIOR["max_seconds"],
-                    help="the sampler's wall-time budget (e.g. what a 15-min run leaves after its MAP)")
+    ap.add_argument("--max-seconds", type=float, default=None,
+                    help="the sampler's wall-time budget (default the starter's; e.g. what a 15-min "
+                         "run leaves after its MAP)")
     args = ap.parse_args(argv)
     import yaml
 
@@ -47,13 +45,16 @@ def main(argv=None):
     from pbrdf_fit._io_util import write_text_atomic
     from pbrdf_fit.config import resolve
     from pbrdf_fit.run import run
+    from pbrdf_fit.starter import STARTER_SAMPLER
 
     pf.enable_x64()
     pf.enable_compile_cache()
     raw = yaml.safe_load(CONFIG.read_text())
     raw["output"] = str(Path(args.out).resolve())
     if args.posterior:
-        raw["fit"]["sampler"] = {**POSTERIOR, "moves": args.posterior, "max_seconds": args.max_seconds}
+        raw["fit"]["sampler"] = {**STARTER_SAMPLER, "moves": args.posterior}
+        if args.max_seconds is not None:
+            raw["fit"]["sampler"]["max_seconds"] = args.max_seconds
         raw["fit"]["n_check_draws"] = 16
     t0 = time.perf_counter()
     summary = run(resolve(raw, source=CONFIG), progress=True)

@@ -11,7 +11,7 @@ import math
 
 import yaml
 
-__all__ = ["starter_config", "DEFAULT_PRIORS"]
+__all__ = ["starter_config", "DEFAULT_PRIORS", "STARTER_SAMPLER"]
 
 #: name -> prior declaration used by ``init`` (the user is expected to narrow them)
 DEFAULT_PRIORS = {
@@ -20,6 +20,9 @@ DEFAULT_PRIORS = {
     "sigma": {"prior": "log_uniform", "lower": 0.01, "upper": 1.0, "shared": True},
     "alpha": {"prior": "log_uniform", "lower": 0.01, "upper": 1.0, "shared": True},
 }
+#: the sampler settings ``init`` writes: emcee until converged or a budget ends
+STARTER_SAMPLER = {"moves": "auto", "adapt_steps": 400, "max_steps": 4000, "r_hat_below": 1.01,
+                   "ess_above": 400, "max_seconds": 1800}
 
 
 def _prior_for(spec):
@@ -81,8 +84,7 @@ def starter_config(name, preset, options=None, goniometer=("goniometer.csv",), d
         "  optimizer: {n_starts: 4}    # multistart nlopt (SLSQP with JAX gradients)",
         "  # emcee until converged (R-hat < 1.01, bulk ESS >= 400) or a budget ends; moves auto picks",
         "  # independence_t or hmc on the pilot (see pbrdf_fit.fit.moves); false for a MAP-only fit",
-        "  sampler: {moves: auto, adapt_steps: 400, max_steps: 4000, r_hat_below: 1.01, ess_above: 400,",
-        "            max_seconds: 1800}",
+        f"  sampler: {_flow(STARTER_SAMPLER)}",
         "  n_check_draws: 10           # posterior draws re-checked with T1-T3",
         "spectral: {approach: recommend, negative_gain: clamp}   # or I, II, III; negative_gain fail",
         "export: {enabled: true, force: false, material_id: 1}",

@@ -9,13 +9,24 @@ arviz on the thinned chain).
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 
 import arviz as az
 import numpy as np
 
 __all__ = ["bfmi", "to_inference_data", "posterior_draws", "convergence", "posterior_predictive_check",
-           "kept_draws"]
+           "kept_draws", "walkers_as_chains_layout"]
+
+
+@contextlib.contextmanager
+def walkers_as_chains_layout():
+    """Silence arviz's "more chains than draws" guess inside the block: our arrays are laid out
+    explicitly (the walkers as chains), and a thinned chain of many walkers has fewer draws per
+    walker than walkers (NIST PTFE: 32 walkers at 16–25 kept draws each)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+        yield
 
 
 def _posterior_dict(space, X):
@@ -92,9 +103,7 @@ def to_inference_data(objective, sample, max_draws=1000, seed=0) -> az.Inference
     attrs = {"inference_library": "emcee", "inference_library_version": emcee.__version__,
              "creation_library": "pbrdf_fit", "creation_library_version": __version__,
              "moves": sample.moves, "burn_in": int(burn), "thin": int(thin)}
-    with warnings.catch_warnings():
-        # arviz guesses the layout from shapes ("more chains than draws"); ours is explicit
-        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+    with walkers_as_chains_layout():
         # an HMC move's statistics (energy, n_steps, step_size, diverging), walkers as chains
         hmc = {k: np.swapaxes(v, 0, 1) for k, v in getattr(sample, "move_stats", {}).items()}
         idata = az.from_dict(posterior=posterior,
@@ -149,8 +158,7 @@ def posterior_draws(objective, sample) -> az.InferenceData:
     U = np.swapaxes(kept_draws(sample)[0], 0, 1)                    # (chains, draws, ndim)
     X = np.asarray(space.natural(U.reshape(-1, U.shape[-1]))).reshape(U.shape)
     posterior, dims = _posterior_dict(space, X)
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+    with walkers_as_chains_layout():
         return az.from_dict(posterior=posterior, coords={"wavelength": objective.data.wavelengths},
                             dims=dims)
 

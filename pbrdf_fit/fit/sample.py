@@ -31,7 +31,6 @@ import errno
 import signal
 import threading
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -383,13 +382,13 @@ def _run_chain(sampler, start_state, remaining, progress, check_every, tau_facto
 
 
 def _walkers_as_chains(steps):
-    """An arviz dataset of a chain slice (steps, walkers, ndim), the walkers as chains (arviz's
-    "more chains than draws" guess is silenced: the layout is explicit, and a thinned chain of
-    many walkers, e.g. NIST PTFE's 32 walkers at 16–25 kept draws each, warned at every check)."""
+    """An arviz dataset of a chain slice (steps, walkers, ndim), the walkers as chains (without
+    arviz's layout guess, which warned at every check of a many-walker chain)."""
     import arviz as az
 
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="More chains", category=UserWarning)
+    from .diagnostics import walkers_as_chains_layout
+
+    with walkers_as_chains_layout():
         return az.convert_to_dataset(np.transpose(steps, (1, 0, 2)))
 
 
