@@ -38,6 +38,10 @@ def main(argv=None):
     ap.add_argument("--max-seconds", type=float, default=None,
                     help="the sampler's wall-time budget (default the starter's; e.g. what a 15-min "
                          "run leaves after its MAP)")
+    ap.add_argument("--nwalkers", type=int, default=None,
+                    help="walkers of the posterior sampler (default the sampler's: 32 here)")
+    ap.add_argument("--adapt-steps", type=int, default=None,
+                    help="the sampler's pilot (default the starter's: 400)")
     args = ap.parse_args(argv)
     import yaml
 
@@ -55,6 +59,10 @@ def main(argv=None):
         raw["fit"]["sampler"] = {**STARTER_SAMPLER, "moves": args.posterior}
         if args.max_seconds is not None:
             raw["fit"]["sampler"]["max_seconds"] = args.max_seconds
+        if args.nwalkers is not None:
+            raw["fit"]["sampler"]["nwalkers"] = args.nwalkers
+        if args.adapt_steps is not None:
+            raw["fit"]["sampler"]["adapt_steps"] = args.adapt_steps
         raw["fit"]["n_check_draws"] = 16
     t0 = time.perf_counter()
     summary = run(resolve(raw, source=CONFIG), progress=True)

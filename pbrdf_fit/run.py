@@ -170,16 +170,24 @@ def check_run(config) -> RunInputs:
 
 def _check_walkers(cfg, plan, wl):
     """emcee gets at least 2·ndim walkers (ndim from the declarations and the fit wavelengths
-    ``wl``)."""
+    ``wl``), or 2 per coordinate of one wavelength where the move set works per wavelength block
+    and nothing is shared (what :func:`~pbrdf_fit.fit.sample.sample_posterior` requires)."""
+    from .fit.moves import MOVES
+
     sampler = cfg["fit"]["sampler"]
     if sampler is False or not sampler.get("nwalkers"):
         return
-    ndim = sum(0 if p.fixed is not None else 1 if p.shared else len(wl)
-               for p in plan.parameters.values())
-    if sampler["nwalkers"] < 2 * ndim:
+    free = [p for p in plan.parameters.values() if p.fixed is None]
+    ndim = sum(1 if p.shared else len(wl) for p in free)
+    moves = sampler.get("moves", "stretch")
+    blocks = (moves in MOVES and MOVES[moves].blockwise and len(wl) > 1
+              and not any(p.shared for p in free))
+    need, what = ((2 * len(free), f"{len(free)} free coordinates per wavelength block (moves "
+                   f"{moves!r}, nothing shared)") if blocks else
+                  (2 * ndim, f"{ndim} free coordinates over {len(wl)} wavelength(s)"))
+    if sampler["nwalkers"] < need:
         raise ConfigError(f"fit.sampler.nwalkers = {sampler['nwalkers']}: emcee needs at least "
-                          f"2·ndim = {2 * ndim} walkers for this fit ({ndim} free coordinates "
-                          f"over {len(wl)} wavelength(s)); allowed >= {2 * ndim}")
+                          f"2·ndim = {need} walkers for this fit ({what}); allowed >= {need}")
 
 
 def _check_held_out(cfg, wl):

@@ -189,6 +189,23 @@ def test_a_valid_edit_still_validates(tmp_path, capsys):
     assert load_config(again) == got
 
 
+def test_walker_floor_is_per_wavelength_block_for_a_blockwise_move_set(tmp_path, capsys):
+    """With nothing shared, ``independence_t`` moves each wavelength block on its own
+    (``fit.blocks``) and needs 2 walkers per coordinate of a block, as the sampler itself checks;
+    the same count with a joint move set (stretch) is still refused, naming the joint floor."""
+    raw = fast_raw(tmp_path / "out")                    # rho_L alone, at every data wavelength
+    raw["fit"]["sampler"] = {"max_steps": 200, "nwalkers": 2, "moves": "independence_t",
+                             "adapt_steps": 50}
+    cfg = _write(tmp_path, raw)
+    assert main(["validate", str(cfg)]) == 0, capsys.readouterr().err
+    raw["fit"]["sampler"]["moves"] = "stretch"
+    cfg = _write(tmp_path, raw)
+    assert main(["validate", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"nwalkers = 2: emcee needs at least 2·ndim = \d+ walkers for this fit "
+                     r"\(\d+ free coordinates over \d+ wavelength", err), err
+
+
 def test_defaults_of_the_reserved_keys():
     cfg = load_config(FAST)
     assert cfg["compare"] == [] and cfg["data"]["held_out"] == [] and cfg["index_literature"] is None

@@ -728,6 +728,229 @@ def test_independence_t_log_map_samples_a_bound_piled_posterior():
     assert np.all(y[:, 0] > 0)                                     # never outside the box
 
 
+class _WalledObjective:
+    """A unit Gaussian centred 5 σ beyond the oblique wall z = (x0 + x1)/√2 ≤ 0 (a constraint, not
+    a coordinate bound): z is a standard normal truncated above 0 with location 5 (piled on the
+    wall, nearly exponential), the tangential t = (x1 − x0)/√2 a standard normal. ``walls`` is
+    the constraint, linearized exactly, as :func:`sampler_density` gives it."""
+
+    n = np.array([1.0, 1.0]) / np.sqrt(2.0)
+
+    def walls(self):
+        return np.zeros(2), np.zeros(1), self.n[None, :]
+
+    class space:
+        ndim = 2
+
+        @staticmethod
+        def bounds_u():
+            return np.array([-np.inf, -np.inf]), np.array([np.inf, np.inf])
+
+    def batch_logprob(self, U):
+        U = np.atleast_2d(U)
+        z = U @ self.n
+        val = np.where(z <= 0.0, -0.5 * np.sum((U - 5.0 * self.n) ** 2, axis=1), -np.inf)
+        return val, np.zeros(len(U), bool)
+
+    def batch_smooth_logprob(self, U):
+        U = np.atleast_2d(U)
+        return -0.5 * np.sum((U - 5.0 * self.n) ** 2, axis=1), -(U - 5.0 * self.n)
+
+
+def _walled_exact(n, seed):
+    from scipy import stats
+
+    r = np.random.default_rng(seed)
+    z = stats.truncnorm(-np.inf, -5.0, loc=5.0).rvs(n, random_state=r)
+    t = r.normal(size=n)
+    return np.column_stack([z - t, z + t]) / np.sqrt(2.0)
+
+
+def test_wall_coordinate_map_inverts_and_its_jacobian_is_the_determinant():
+    """The wall's map x → y (the slack in log, a bound's log map on another coordinate)
+    inverts by its linear solve, and log|dy/dx| is the finite-difference log-determinant."""
+    from pbrdf_fit.fit.moves import IndependenceT, Walls
+
+    r = np.random.default_rng(0)
+    jac = np.array([[0.3, -1.2, 0.5], [0.0, 0.0, 0.0]])
+    walls = Walls([1], np.array([0.1, 0.2, 0.3]), np.array([-0.05]), jac[:1])
+    q = IndependenceT(np.zeros(3), np.eye(3), edges={0: (0.0, 1.0)}, walls=walls)
+    X = np.column_stack([r.uniform(0.01, 1, 20), r.normal(size=20), r.normal(size=20)])
+    X[:, 1] = walls.solve(X, r.uniform(0.01, 2, (20, 1)))[:, 1]        # inside the wall
+    Y, logjac = q.to_y(X)
+    np.testing.assert_allclose(q.to_x(Y), X, rtol=1e-12, atol=1e-12)
+    h = 1e-6
+    for x, lj in zip(X, logjac):
+        J = np.column_stack([(q.to_y((x + e)[None])[0][0] - q.to_y((x - e)[None])[0][0]) / (2 * h)
+                             for e in np.eye(3) * h])
+        np.testing.assert_allclose(np.linalg.slogdet(J)[1], lj, rtol=0, atol=1e-6)
+    beyond = walls.solve(X[:3], -np.ones((3, 1)))                     # slack −1: q = 0
+    assert np.all(q.log_q(beyond) == -np.inf)
+    assert np.all(walls.slack(q.draw(500, np.random.RandomState(1))) > 0)
+
+
+def test_wall_picks_the_constraint_the_samples_pile_on_and_the_t_then_fits():
+    """On exact samples of a posterior piled on an oblique constraint, the fitted t takes the
+    constraint's slack as a coordinate (a row far from every sample is not picked) and its
+    importance weights have a higher ESS fraction than the plain t's, which puts a fifth of its
+    draws beyond the constraint (on NIST PTFE's 6-D posterior, piled on a curved bound, a
+    Laplace t: 0.42 against 0.009)."""
+    from pbrdf_fit.fit.moves import IndependenceT
+
+    obj = _WalledObjective()
+    X = _walled_exact(4000, 1)
+    far = (np.zeros(2), np.array([0.0, -50.0]), np.vstack([obj.n, [1.0, 0.0]]))
+
+    def ess(q):
+        y = q.draw(4000, np.random.RandomState(2))
+        lw = obj.batch_logprob(y)[0] - q.log_q(y)
+        w = np.exp(lw - np.max(lw[np.isfinite(lw)]))
+        return w.sum() ** 2 / (len(w) * np.sum(w * w)), np.mean(np.isfinite(lw))
+
+    walled = IndependenceT.from_samples(X, obj.space.bounds_u(), walls=far)
+    assert walled.walls is not None and walled.walls.g0.tolist() == [0.0]
+    plain = IndependenceT.from_samples(X, obj.space.bounds_u())
+    (e_wall, in_wall), (e_plain, in_plain) = ess(walled), ess(plain)
+    assert in_wall == 1.0 and in_plain < 0.85, (in_wall, in_plain)     # measured 1.0, 0.81
+    assert e_wall > 0.7 and e_plain < 0.6, (e_wall, e_plain)           # measured 0.77, 0.51
+
+
+def test_independence_t_with_a_wall_samples_a_constraint_piled_posterior():
+    """The chain with the wall coordinate (its Jacobian in the MH ratio, q = 0 beyond the
+    linearized wall) leaves the target exact: z keeps the truncated normal's mean and sd, the
+    tangential coordinate its N(0, 1)."""
+    from scipy import stats
+
+    res = sample_posterior(_WalledObjective(), -0.2 * _WalledObjective.n, nwalkers=16,
+                           max_steps=2500, check_every=100, tau_factor=1e9, progress=False,
+                           seed=5, init_scale=0.05, moves="independence_t", adapt_steps=400)
+    burn, thin = res.burn_thin()
+    X = res.chain[burn::thin].reshape(-1, 2)
+    n = len(X)
+    z, t = X @ _WalledObjective.n, (X[:, 1] - X[:, 0]) / np.sqrt(2.0)
+    truth = stats.truncnorm(-np.inf, -5.0, loc=5.0)
+    assert abs(z.mean() - truth.mean()) < 4 * truth.std() / np.sqrt(n), (z.mean(), truth.mean(), n)
+    np.testing.assert_allclose(z.std(), truth.std(), rtol=0.08)
+    np.testing.assert_allclose([t.mean(), t.std()], [0.0, 1.0], atol=0.08)
+    assert z.max() <= 0.0
+    assert np.mean(res.acceptance) > 0.5, np.mean(res.acceptance)
+
+
+def test_laplace_t_at_a_constrained_map_takes_the_wall_and_the_bound():
+    """At a MAP on a constraint (the walled posterior) the Laplace t proposes the slack in log
+    with the multiplier as its rate (μ = 5: mean −log 5 − γ); at a MAP on a box bound (the
+    exponential against x0 = 0, rate 100) it proposes x0 in log distance with that rate. Both
+    fit their posterior well enough to start an independence chain (IS ESS fraction; measured
+    0.75 and 0.77)."""
+    from pbrdf_fit.fit.moves import laplace_t
+
+    euler = 0.5772156649015329
+    for obj, u, rate, coord in ((_WalledObjective(), np.zeros(2), 5.0, "wall"),
+                                (_BoundedObjective(), np.zeros(2), 100.0, "edge")):
+        q = laplace_t(obj, u)
+        if coord == "wall":
+            assert q.walls is not None and q.edges == {}
+            j = int(q.walls.index[0])
+        else:
+            assert q.walls is None and q.edges == {0: (0.0, 1.0)}
+            j = 0
+        np.testing.assert_allclose(q.mean[j], -np.log(rate) - euler, rtol=1e-6)
+        y = q.draw(4000, np.random.RandomState(2))
+        lw = obj.batch_logprob(y)[0] - q.log_q(y)
+        w = np.exp(lw - lw.max())
+        assert w.sum() ** 2 / (len(w) * np.sum(w * w)) > 0.6, coord
+
+
+class _JointSpace:
+    def __init__(self, *blocks):
+        self.parts = [b.space.bounds_u() for b in blocks]
+        self.ndim = sum(len(lo) for lo, _ in self.parts)
+
+    def bounds_u(self):
+        return (np.concatenate([lo for lo, _ in self.parts]),
+                np.concatenate([hi for _, hi in self.parts]))
+
+
+def _three_blocks():
+    """A BlockDensity of two walled posteriors and a bound-piled one (coordinates 0–1, 2–3,
+    4–5), and the index of each block."""
+    from pbrdf_fit.fit.blocks import BlockDensity
+
+    parts = [_WalledObjective(), _WalledObjective(), _BoundedObjective()]
+    index = [[0, 1], [2, 3], [4, 5]]
+    return BlockDensity(_JointSpace(*parts), index, parts), index
+
+
+def test_block_density_is_the_product_and_remembers_its_factors():
+    """The joint log density is the sum of the blocks' (−inf where one block is outside its
+    support), and the factors of an evaluated point come back without evaluating again."""
+    dens, index = _three_blocks()
+    r = np.random.default_rng(0)
+    U = np.column_stack([r.normal(-1, 0.3, (8, 4)), r.uniform(0, 0.1, 8), r.normal(size=8)])
+    U[3, :2] = [1.0, 1.0]                                   # block 0 beyond its wall
+    val, nan = dens.batch_logprob(U)
+    ref = sum(b.batch_logprob(U[:, i])[0] for b, i in zip(dens.blocks, index))
+    np.testing.assert_array_equal(val, ref)
+    assert val[3] == -np.inf and not nan.any()
+    calls = []
+    for b in dens.blocks:
+        b.batch_logprob = (lambda f: lambda X: calls.append(1) or f(X))(b.batch_logprob)
+    F = dens.factors(U)
+    assert not calls                                        # remembered
+    np.testing.assert_array_equal(dens.total(F), val)
+    F2 = dens.factors(U + 1e-3)                             # new points: evaluated
+    assert len(calls) == 3 and F2.shape == (8, 3)
+
+
+def test_blockwise_independence_t_samples_each_block_exactly_and_accepts_per_block():
+    """independence_t on a BlockDensity (a t per block with its wall or bound map, a test per
+    block) keeps every block's exact marginals, and a walker moves at most steps where a joint
+    proposal (accepted only when all three blocks are) would stay."""
+    from scipy import stats
+
+    dens, index = _three_blocks()
+    start = np.concatenate([-0.2 * _WalledObjective.n, -0.2 * _WalledObjective.n, [0.01, 0.0]])
+    res = sample_posterior(dens, start, nwalkers=16, max_steps=2500, check_every=100,
+                           tau_factor=1e9, progress=False, seed=5, init_scale=0.01,
+                           moves="independence_t", adapt_steps=400)
+    burn, thin = res.burn_thin()
+    X = res.chain[burn::thin].reshape(-1, 6)
+    n = len(X)
+    truth = stats.truncnorm(-np.inf, -5.0, loc=5.0)
+    for idx in index[:2]:
+        z = X[:, idx] @ _WalledObjective.n
+        assert abs(z.mean() - truth.mean()) < 4 * truth.std() / np.sqrt(n), (z.mean(), n)
+        np.testing.assert_allclose(z.std(), truth.std(), rtol=0.08)
+        assert z.max() <= 0.0
+    assert abs(X[:, 4].mean() - 0.01) < 4 * 0.01 / np.sqrt(n) + 5e-4, (X[:, 4].mean(), n)
+    np.testing.assert_allclose(X[:, 4].std(), 0.01, rtol=0.1)
+    np.testing.assert_allclose([X[:, 5].mean(), X[:, 5].std()], [0.0, 1.0], atol=0.1)
+    # measured 0.97 (τ 2.5 steps); the same moves on the joint density: 0.39 (τ 7)
+    assert np.mean(res.acceptance) > 0.8, np.mean(res.acceptance)
+    calls = []
+    for b in dens.blocks:
+        b.batch_logprob = (lambda f: lambda X: calls.append(1) or f(X))(b.batch_logprob)
+    F = dens.factors(res.chain[-1])
+    assert not calls                          # the mixed points' factors were remembered
+    lp = dens.batch_logprob(res.chain[-1])[0]
+    np.testing.assert_array_equal(res.log_prob[-1], lp)     # the move's totals are the density's
+    np.testing.assert_array_equal(dens.total(F), lp)
+
+
+def test_blockwise_moves_need_walkers_per_block_not_per_joint_coordinate():
+    """Per block, 2 walkers per coordinate of a block suffice: 4 walkers sample the 6-D product
+    of three 2-D blocks (emcee's joint linear-independence check of the start would refuse them),
+    and the joint floor still holds for a joint move set."""
+    dens, _ = _three_blocks()
+    start = np.concatenate([-0.2 * _WalledObjective.n, -0.2 * _WalledObjective.n, [0.01, 0.0]])
+    res = sample_posterior(dens, start, nwalkers=4, max_steps=60, check_every=100, tau_factor=1e9,
+                           progress=False, seed=1, init_scale=0.01, moves="independence_t",
+                           adapt_steps=20)
+    assert res.chain.shape == (60, 4, 6) and np.all(np.isfinite(res.log_prob))
+    with pytest.raises(FitError, match="at least 2·ndim = 12 walkers"):
+        sample_posterior(dens, start, nwalkers=4, max_steps=60, progress=False, moves="stretch")
+
+
 def test_vectorized_nanquantile_matches_numpy():
     """The posterior predictive check's one-sort quantile equals np.nanquantile (linear method),
     NaN columns included (numpy warns and gives NaN there; so must we, silently)."""

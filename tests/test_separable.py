@@ -3,7 +3,7 @@
 import numpy as np
 
 from pbrdf_fit.fit.optimize import find_map
-from pbrdf_fit.fit.separable import _joint_index, is_separable, wavelength_objective
+from pbrdf_fit.fit.separable import joint_index, is_separable, wavelength_objective
 from fit_cases import PAINT_PRIORS, two_wavelength_paint
 
 # the fit tests' two-wavelength paint, with σ free per wavelength (nothing shared)
@@ -28,7 +28,7 @@ def test_the_log_posterior_and_constraints_decompose_by_wavelength():
     total, parts = obj.logpost(u)[0], 0.0
     g = obj.constraint_values(u)
     for j in range(2):
-        sub, idx = wavelength_objective(obj, j), _joint_index(obj, j)
+        sub, idx = wavelength_objective(obj, j), joint_index(obj, j)
         parts += sub.logpost(u[idx])[0]
         gj = sub.constraint_values(u[idx])
         np.testing.assert_allclose(gj, g[[j, 2 + j]], rtol=1e-12, atol=1e-15)   # DHR upper, lower

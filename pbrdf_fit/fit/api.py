@@ -18,18 +18,20 @@ import numpy as np
 from .._io_util import write_text_atomic
 from .._json import jsonable as _jsonable
 from ..checks.suitability import run_suitability
-from ..errors import FitError
+from ..errors import FitError, ModelError
 from ..models import Model
 from ..models import model as build_model
 from .data import fit_data, lab_dhr_at
 from .diagnostics import bfmi, convergence, kept_draws, posterior_predictive_check, to_inference_data
 from .exchange import exchange_map
 from .likelihood import LikelihoodOptions, Objective
+from .moves import MOVES
 from .optimize import MapResult, find_map, start_coordinates
 from .parameters import ParameterSpace
 from .result import FitResult
 from .sample import default_nwalkers
 from .sampler_bound import sample_within_reach, sampler_density
+from .separable import is_separable, joint_index
 
 __all__ = ["fit", "prepare", "suitability_of", "t1_reference_conflict"]
 
@@ -203,8 +205,12 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                        "infeasible point. Loosen the priors or check the data.")
     t = time.perf_counter()
     offset = None if calib is None else calib.sampler_offset
-    nwalkers = (sampler or {}).get("nwalkers") or default_nwalkers(space.ndim)
-    density, record = sampler_density(obj, mp.u, offset, obj.options.sampler_angles, nwalkers)
+    blocks = _blockwise(obj, sampler)
+    nwalkers = (sampler or {}).get("nwalkers") or default_nwalkers(
+        max(len(joint_index(obj, j)) for j in range(len(obj.data.wavelengths))) if blocks
+        else space.ndim)
+    density, record = sampler_density(obj, mp.u, offset, obj.options.sampler_angles, nwalkers,
+                                      blocks=blocks)
     timings["sampler_bound_s"] = time.perf_counter() - t
     t = time.perf_counter()
     density.batch_logprob(np.asarray(mp.u)[None, :])     # compiles the sampler's density
@@ -239,6 +245,16 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
         result.draw_checks = _draw_checks(obj, smp, n_check_draws, seed, progress, lab)
         timings["suitability_draws_s"] = time.perf_counter() - t
     return result
+
+
+def _blockwise(obj, sampler) -> bool:
+    """Whether the posterior is sampled per wavelength block (:mod:`~pbrdf_fit.fit.blocks`): it
+    separates by wavelength and the move set works per block (``independence_t``)."""
+    try:
+        schedule = MOVES[(sampler or {}).get("moves", "stretch")]
+    except ModelError:
+        return False                                    # sample_posterior names the error
+    return schedule.blockwise and is_separable(obj)
 
 
 def _problem_key(obj, seed, opt_kw) -> str:

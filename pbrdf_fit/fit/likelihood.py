@@ -513,11 +513,13 @@ class Objective:
         return _in_chunks(self.j_batch, U, (self.arrays, self.bound_slots, jnp.asarray(off)), chunk,
                           fixed=True)
 
-    def sampler_density(self, bound_offset=None, nwalkers=None) -> SamplerDensity:
+    def sampler_density(self, bound_offset=None, nwalkers=None, linearize=None) -> SamplerDensity:
         """The density the sampler uses, with the bound correction ``bound_offset`` bound in,
-        evaluated in chunks that fit an ensemble of ``nwalkers`` (:func:`sampler_chunk`)."""
+        evaluated in chunks that fit an ensemble of ``nwalkers`` (:func:`sampler_chunk`);
+        ``linearize()`` gives its :meth:`SamplerDensity.walls`."""
         return SamplerDensity(self, None if bound_offset is None else np.asarray(bound_offset, float),
-                              SAMPLER_CHUNK if nwalkers is None else sampler_chunk(nwalkers))
+                              SAMPLER_CHUNK if nwalkers is None else sampler_chunk(nwalkers),
+                              linearize)
 
     def predict_batch(self, U, chunk=64):
         """(F00 (k, n), elements (k, n, ne)) for coordinates ``U`` (k, ndim), in chunks."""
@@ -609,6 +611,8 @@ class SamplerDensity:
     objective: Objective
     bound_offset: np.ndarray | None = None
     chunk: int = SAMPLER_CHUNK
+    #: a function of no argument giving :meth:`walls` (None: no walls)
+    linearize: object = None
 
     @property
     def space(self):
@@ -619,3 +623,10 @@ class SamplerDensity:
 
     def batch_smooth_logprob(self, U):
         return self.objective.batch_smooth_logprob(U)
+
+    def walls(self):
+        """(x₀, g₀ (rows,), ∇g (rows, ndim)): the constraints linearized at x₀ (the MAP), whose
+        slacks an independence proposal may take as coordinates
+        (:class:`~pbrdf_fit.fit.moves.Walls`); None when there are none. Computed on demand:
+        the constraint Jacobian may not be compiled yet, and only that proposal needs it."""
+        return None if self.linearize is None else self.linearize()

@@ -38,7 +38,7 @@ import emcee
 import numpy as np
 
 from ..errors import FitError, ModelError
-from .moves import MOVES
+from .moves import MOVES, laplace_ball
 
 __all__ = ["SampleResult", "sample_posterior", "initial_ball", "ChainFile", "BufferedChainFile",
            "MOVES", "autocorr_time", "burn_thin"]
@@ -244,11 +244,23 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     the draws :func:`burn_thin` keeps (those the run's verdict judges), every coordinate's R-hat
     is below ``r_hat_below`` (1.01 when None) and its bulk ESS at least ``ess_above``;
     ``max_seconds`` (wall time of this call) ends sampling after the step in progress, like
-    ``max_steps`` (:attr:`SampleResult.stopped_by` says which ended it)."""
+    ``max_steps`` (:attr:`SampleResult.stopped_by` says which ended it).
+
+    A move set with ``laplace_start`` (``independence_t``) starts its walkers from the Laplace
+    approximation at ``u_map`` (:func:`~pbrdf_fit.fit.moves.laplace_ball`; the small ball
+    ``init_scale`` where there is none); on a :class:`~pbrdf_fit.fit.blocks.BlockDensity` a
+    ``blockwise`` move set moves and accepts each block on its own and needs 2 walkers per
+    coordinate of the largest block, not of the whole problem."""
     ndim = objective.space.ndim
-    nwalkers = int(nwalkers or default_nwalkers(ndim))
-    if nwalkers < 2 * ndim:
-        raise FitError(f"emcee needs at least 2·ndim = {2 * ndim} walkers, got {nwalkers}")
+    try:
+        schedule = MOVES[moves]
+    except ModelError as e:
+        raise FitError(f"sampler.moves: {e}") from e
+    # a move set that works per block (fit.blocks) needs 2 walkers per coordinate of a block
+    move_ndim = getattr(objective, "block_ndim", ndim) if schedule.blockwise else ndim
+    nwalkers = int(nwalkers or default_nwalkers(move_ndim))
+    if nwalkers < 2 * move_ndim:
+        raise FitError(f"emcee needs at least 2·ndim = {2 * move_ndim} walkers, got {nwalkers}")
     rng = np.random.default_rng(seed)
     nan_count = [0]
 
@@ -257,10 +269,6 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
         nan_count[0] += int(np.count_nonzero(nan))
         return val
 
-    try:
-        schedule = MOVES[moves]
-    except ModelError as e:
-        raise FitError(f"sampler.moves: {e}") from e
     adapt = int(adapt_steps) if schedule.adaptive else 0
     if schedule.adaptive and not 0 < adapt < max_steps:
         raise FitError(f"sampler.adapt_steps = {adapt_steps!r}: moves {moves!r} needs a pilot of "
@@ -280,7 +288,12 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
     else:
         backend.reset(nwalkers, ndim)
     if done == 0:
-        start_state = initial_ball(objective, np.asarray(u_map, float), nwalkers, rng, init_scale)
+        if schedule.laplace_start:
+            start_state = laplace_ball(objective, np.asarray(u_map, float), nwalkers,
+                                       np.random.RandomState(int(rng.integers(2**31))))
+        if start_state is None:
+            start_state = initial_ball(objective, np.asarray(u_map, float), nwalkers, rng,
+                                       init_scale)
     t0 = time.perf_counter()
     deadline = None if max_seconds is None else t0 + float(max_seconds)
     converged, tau, stopped_by = False, np.full(ndim, np.nan), "max_steps"
@@ -308,7 +321,8 @@ def sample_posterior(objective, u_map, *, nwalkers=None, max_steps=5000, check_e
             converged, tau, out_of_time = _run_chain(
                 sampler, state, until - backend.iteration, progress, check_every, tau_factor,
                 tau_rtol, ndim, interrupt, adapt, stop_early=until == max_steps,
-                r_hat_below=r_hat_below, deadline=deadline, ess_above=ess_above)
+                r_hat_below=r_hat_below, deadline=deadline, ess_above=ess_above,
+                per_block=move_ndim < ndim)
             start_state = None
             if out_of_time:
                 stopped_by = "max_seconds"
@@ -354,12 +368,15 @@ def _move_stats(recorded, shape) -> dict:
 
 def _run_chain(sampler, start_state, remaining, progress, check_every, tau_factor, tau_rtol, ndim,
                interrupt, discard=0, stop_early=True, r_hat_below=None, deadline=None,
-               ess_above=None):
+               ess_above=None, per_block=False):
     """(stopping rule met, last τ, time budget ran out) of one phase of the chain."""
     tau_old = np.full(ndim, np.inf)
     tau = np.full(ndim, np.nan)
+    # per block, the walkers need to span each block, not the joint space: emcee's check that
+    # they are linearly independent in it (more walkers than coordinates) does not apply
     for _ in sampler.sample(start_state, iterations=remaining, progress=progress,
-                            progress_kwargs={"desc": "emcee", "leave": False}):
+                            progress_kwargs={"desc": "emcee", "leave": False},
+                            skip_initial_state_check=per_block):
         if interrupt["stop"]:          # this step is saved; stop here
             raise KeyboardInterrupt
         if deadline is not None and time.perf_counter() > deadline:

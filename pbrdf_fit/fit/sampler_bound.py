@@ -126,17 +126,70 @@ def sampler_dhr_order(obj, u) -> tuple[int, dict | None]:
     return opt.dhr_order, record
 
 
-def sampler_density(obj, u, offset=None, mode="active", nwalkers=None):
+def sampler_density(obj, u, offset=None, mode="active", nwalkers=None, blocks=False):
     """(the sampler's density, its record) for the MAP ``u`` of ``obj``; ``offset`` is the
     sampler-order bound's error per bound row of ``obj`` (:meth:`Objective.calibrate_margin`),
     ``mode`` one of :data:`SAMPLER_ANGLES`; the reach is the option ``sampler_sigmas``. The DHR
     term is at :func:`sampler_dhr_order` (``record["dhr"]``); the density is evaluated in chunks
-    that fit ``nwalkers``."""
+    that fit ``nwalkers``. Its ``walls()`` are ``obj``'s constraint rows and Jacobian at ``u``,
+    for an independence proposal of a posterior piled against a constraint
+    (:class:`~pbrdf_fit.fit.moves.Walls`).
+
+    ``blocks`` and a problem that separates by wavelength
+    (:func:`~pbrdf_fit.fit.separable.is_separable`): a
+    :class:`~pbrdf_fit.fit.blocks.BlockDensity` of the one-wavelength problems' densities at the
+    angles this rule keeps for the whole problem (``record["dhr"]`` then one record per
+    wavelength): the density is the joint one's, factor by factor. (Each wavelength choosing its
+    own angles was tried first: on NIST PTFE's four lines the check of the draws then found the
+    bound broken at a left-out angle, and the posterior was sampled again with every angle.)"""
+    from .separable import is_separable
+
+    if blocks and is_separable(obj):
+        return _block_density(obj, u, offset, mode, nwalkers)
     sub, offset, record = _reached_angles(obj, u, offset, mode)
     order, record["dhr"] = sampler_dhr_order(obj, u)
     if order != sub.options.dhr_order:
         sub = sub.with_dhr_order(order)
-    return sub.sampler_density(offset, nwalkers), record
+    linearize = None
+    if sub.n_constraints:
+        u = np.asarray(u, dtype=np.float64)
+
+        def linearize():
+            return (u, *obj.constraints(u))
+    return sub.sampler_density(offset, nwalkers, linearize), record
+
+
+def _block_density(obj, u, offset, mode, nwalkers):
+    """The :class:`~pbrdf_fit.fit.blocks.BlockDensity` of ``obj``'s one-wavelength problems, each
+    with the bound at the angles the joint rule keeps (those within reach at some wavelength), its
+    DHR order and its walls."""
+    from .blocks import BlockDensity
+    from .separable import joint_index, wavelength_objective
+
+    u = np.asarray(u, dtype=np.float64)
+    nl = len(obj.data.wavelengths)
+    sub, offset, record = _reached_angles(obj, u, offset, mode)
+    bound = bool(sub.options.bound and sub.n_bound)
+    if offset is not None:
+        offset = np.asarray(offset, dtype=np.float64).reshape(nl, -1)
+    index, parts, dhr = [], [], []
+    for j in range(nl):
+        full, idx = wavelength_objective(obj, j), joint_index(obj, j)
+        part = full if sub is obj else (full.with_theta_grid(record["theta_deg"], bucket=1)
+                                        if bound else full.without_bound())
+        order, rec = sampler_dhr_order(full, u[idx])
+        if order != part.options.dhr_order:
+            part = part.with_dhr_order(order)
+        dhr.append(rec)
+        linearize = None
+        if part.n_constraints:
+            def linearize(full=full, uj=u[idx]):
+                return (uj, *full.constraints(uj))
+        index.append(idx)
+        parts.append(part.sampler_density(None if offset is None or not bound else offset[j],
+                                          nwalkers, linearize))
+    record.update(blocks=nl, dhr=dhr)
+    return BlockDensity(obj.space, index, parts), record
 
 
 def _reached_angles(obj, u, offset, mode):
@@ -198,8 +251,10 @@ def sample_within_reach(obj, u, density, record, offset, **sample_kw):
     record["draws"] = draws = bound_on_draws(obj, kept_draws(smp)[0])
     if not draws["violations"]:
         return smp, record
-    nwalkers = sample_kw.get("nwalkers") or default_nwalkers(obj.space.ndim)
-    density, new = sampler_density(obj, u, offset, "all", nwalkers)
+    nwalkers = sample_kw.get("nwalkers") or default_nwalkers(
+        getattr(density, "block_ndim", obj.space.ndim))
+    density, new = sampler_density(obj, u, offset, "all", nwalkers,
+                                   blocks=hasattr(density, "factors"))
     kw = {**sample_kw, "resume": False}
     if sample_kw.get("max_seconds") is not None:   # one budget for both chains (at least 10% left)
         budget = float(sample_kw["max_seconds"])

@@ -22,7 +22,7 @@ import numpy as np
 
 from .data import FitData
 
-__all__ = ["is_separable", "wavelength_objective", "separable_map"]
+__all__ = ["is_separable", "wavelength_objective", "joint_index", "separable_map"]
 
 
 def is_separable(obj) -> bool:
@@ -61,7 +61,7 @@ def wavelength_objective(obj, j):
     return sub
 
 
-def _joint_index(obj, j):
+def joint_index(obj, j):
     """Joint coordinate index of each coordinate of wavelength ``j``'s problem (same order)."""
     where = {(e.param, e.wl_index): i for i, e in enumerate(obj.space.entries)}
     return np.array([where[(e.param, j)] for e in wavelength_objective(obj, j).space.entries])
@@ -81,7 +81,7 @@ def separable_map(obj, u_start, find, **kw):
     progress = kw.pop("progress", False)
     for j in tqdm(range(len(obj.data.wavelengths)), desc="MAP per wavelength", leave=False,
                   disable=not progress):
-        sub, idx = wavelength_objective(obj, j), _joint_index(obj, j)
+        sub, idx = wavelength_objective(obj, j), joint_index(obj, j)
         mp = find(sub, start=np.asarray(sub.space.natural(u[idx])), separable=False, **kw)
         u[idx] = mp.u
         parts.append(mp)
