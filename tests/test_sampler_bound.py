@@ -166,7 +166,7 @@ def test_the_second_chain_gets_what_is_left_of_the_time_budget(monkeypatch):
     monkeypatch.setattr(sample_mod, "sample_posterior", fake)
     monkeypatch.setattr(sampler_bound, "bound_on_draws",
                         lambda obj, draws: {"violations": 1, "draws_checked": 8, "max_g": 0.1})
-    monkeypatch.setattr(sampler_bound, "sampler_density", lambda *a: (None, {"dropped_deg": []}))
+    monkeypatch.setattr(sampler_bound, "sampler_density", lambda *a, **kw: (None, {"dropped_deg": []}))
     monkeypatch.setattr(importlib.import_module("pbrdf_fit.fit.diagnostics"), "kept_draws",
                         lambda smp: (smp.chain, None))
     obj = types.SimpleNamespace(space=types.SimpleNamespace(ndim=1))

@@ -52,3 +52,17 @@ def test_map_only_run_says_so():
     v = verdict(_report(), _result(sampled=False, draws=None))
     assert v["state"] == "pass" and v["headline"] == "PASS (MAP only, no posterior)"
     assert v["posterior"] is None
+
+
+def test_a_chain_sampled_again_says_so_and_why():
+    """When the draws broke the bound at an angle the sampler had left out and the posterior was
+    sampled again with every angle, the posterior record says it, with the reason and the first
+    chain's cost (that chain is not the one judged)."""
+    res = _result(r_hat=1.3, ess=50.0, rule=False)
+    res.integrals = {"sampler_bound": {"resampled": {
+        "reason": "3 of 128 checked draws broke the bound at an angle the sampler had left out",
+        "first_seconds": 601.0}}}
+    p = verdict(_report(), res)["posterior"]
+    assert p["resampled"] and "sampled again with every bound angle: 3 of 128" in p["stop_reason"]
+    assert "the first chain took 601 s" in p["stop_reason"]
+    assert not verdict(_report(), _result())["posterior"]["resampled"]

@@ -138,10 +138,8 @@ def sampler_density(obj, u, offset=None, mode="active", nwalkers=None, blocks=Fa
     ``blocks`` and a problem that separates by wavelength
     (:func:`~pbrdf_fit.fit.separable.is_separable`): a
     :class:`~pbrdf_fit.fit.blocks.BlockDensity` of the one-wavelength problems' densities at the
-    angles this rule keeps for the whole problem (``record["dhr"]`` then one record per
-    wavelength): the density is the joint one's, factor by factor. (Each wavelength choosing its
-    own angles was tried first: on NIST PTFE's four lines the check of the draws then found the
-    bound broken at a left-out angle, and the posterior was sampled again with every angle.)"""
+    angles and DHR order this rule picks for the whole problem: the density is the joint one's, factor by factor, and :func:`bound_on_draws`
+    checks it as it checks the joint one."""
     from .separable import is_separable
 
     if blocks and is_separable(obj):
@@ -172,15 +170,14 @@ def _block_density(obj, u, offset, mode, nwalkers):
     bound = bool(sub.options.bound and sub.n_bound)
     if offset is not None:
         offset = np.asarray(offset, dtype=np.float64).reshape(nl, -1)
-    index, parts, dhr = [], [], []
+    order, record["dhr"] = sampler_dhr_order(obj, u)     # the joint rule: every wavelength's
+    index, parts = [], []
     for j in range(nl):
         full, idx = wavelength_objective(obj, j), joint_index(obj, j)
         part = full if sub is obj else (full.with_theta_grid(record["theta_deg"], bucket=1)
                                         if bound else full.without_bound())
-        order, rec = sampler_dhr_order(full, u[idx])
         if order != part.options.dhr_order:
             part = part.with_dhr_order(order)
-        dhr.append(rec)
         linearize = None
         if part.n_constraints:
             def linearize(full=full, uj=u[idx]):
@@ -188,7 +185,7 @@ def _block_density(obj, u, offset, mode, nwalkers):
         index.append(idx)
         parts.append(part.sampler_density(None if offset is None or not bound else offset[j],
                                           nwalkers, linearize))
-    record.update(blocks=nl, dhr=dhr)
+    record["blocks"] = nl
     return BlockDensity(obj.space, index, parts), record
 
 
@@ -230,8 +227,14 @@ def bound_on_draws(obj, draws, n_max=DRAWS_CHECKED) -> dict:
     pick = flat[np.unique(np.linspace(0, len(flat) - 1, min(n_max, len(flat))).astype(int))]
     g = np.array([obj.constraint_values(u)[:obj.n_bound] for u in pick]).reshape(len(pick), -1)
     worst = np.max(g, axis=1) if g.size else np.full(len(pick), -np.inf)
-    return {"draws_checked": int(len(pick)), "max_g": float(np.max(worst)) if len(pick) else None,
-            "violations": int(np.count_nonzero(worst > 0.0))}
+    out = {"draws_checked": int(len(pick)), "max_g": float(np.max(worst)) if len(pick) else None,
+           "violations": int(np.count_nonzero(worst > 0.0))}
+    if g.size:                                  # where the worst draw is: (λ, θ slot) of the row
+        m = obj.bound_slots["theta"].size
+        row = int(np.unravel_index(np.argmax(g), g.shape)[1])
+        out.update(worst_wavelength_um=float(obj.data.wavelengths[row // m]),
+                   worst_theta_deg=float(np.degrees(obj.bound_slots["theta"][row % m])))
+    return out
 
 
 def sample_within_reach(obj, u, density, record, offset, **sample_kw):
@@ -259,8 +262,10 @@ def sample_within_reach(obj, u, density, record, offset, **sample_kw):
     if sample_kw.get("max_seconds") is not None:   # one budget for both chains (at least 10% left)
         budget = float(sample_kw["max_seconds"])
         kw["max_seconds"] = max(budget - smp.seconds, RESAMPLE_MIN_BUDGET * budget)
+    where = (f" (worst g = {draws['max_g']:.3g} at θ = {draws['worst_theta_deg']:.4g}°, "
+             f"λ = {draws['worst_wavelength_um']:.4g} µm)" if "worst_theta_deg" in draws else "")
     new["resampled"] = {"reason": f"{draws['violations']} of {draws['draws_checked']} checked "
-                                  "draws broke the bound at an angle the sampler had left out",
+                                  f"draws broke the bound at an angle the sampler had left out{where}",
                         "first": record, "first_seconds": smp.seconds,
                         "max_seconds": kw.get("max_seconds")}
     return sample_posterior(density, u, **kw), new

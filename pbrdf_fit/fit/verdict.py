@@ -44,9 +44,13 @@ def posterior_status(result) -> dict | None:
         why = f"time budget (max_seconds) reached after {s['steps']} steps, before the stopping rule"
     else:
         why = f"step budget reached ({s['steps']} steps) before the stopping rule"
+    again = ((getattr(result, "integrals", None) or {}).get("sampler_bound") or {}).get("resampled")
+    if again:           # the chain judged is a second one: say why and what the first cost
+        why += (f" (sampled again with every bound angle: {again['reason']}; the first chain "
+                f"took {again['first_seconds']:.0f} s)")
     return {"converged": converged, "max_r_hat": max_r, "min_ess_bulk": min_b, "min_ess_tail": min_t,
             "steps": int(s["steps"]), "moves": _moves_run(s), "stop_reason": why,
-            "sampler_rule_met": rule}
+            "sampler_rule_met": rule, "resampled": bool(again)}
 
 
 def _moves_run(sampling):
