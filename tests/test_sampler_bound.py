@@ -165,7 +165,7 @@ def test_the_second_chain_gets_what_is_left_of_the_time_budget(monkeypatch):
 
     monkeypatch.setattr(sample_mod, "sample_posterior", fake)
     monkeypatch.setattr(sampler_bound, "bound_on_draws",
-                        lambda obj, draws: {"violations": 1, "draws_checked": 8, "max_g": 0.1})
+                        lambda obj, draws, **kw: {"violations": 1, "draws_checked": 8, "max_g": 0.1})
     monkeypatch.setattr(sampler_bound, "sampler_density", lambda *a, **kw: (None, {"dropped_deg": []}))
     monkeypatch.setattr(importlib.import_module("pbrdf_fit.fit.diagnostics"), "kept_draws",
                         lambda smp: (smp.chain, None))
@@ -261,3 +261,22 @@ def test_the_sampler_dhr_order_stays_without_a_dhr_term_or_a_tolerance(fitted):
     assert sampler_bound.sampler_dhr_order(paint, v) == (paint.options.dhr_order, None)
     with pytest.raises(FitError, match="sampler_dhr_tol"):
         LikelihoodOptions(sampler_dhr_tol=-1.0)
+
+
+def test_only_a_left_out_angle_counts_as_a_reason_to_sample_again():
+    """A draw over the optimizer's bound at an angle the sampler evaluated (its cheaper order's
+    calibration residual) is recorded, not counted: sampling again with every angle cannot change
+    it. One over it at a left-out angle is counted, with its angle and wavelength."""
+    from types import SimpleNamespace
+
+    theta = np.deg2rad([40.0, 68.0, 70.0, 70.0])             # the last slot: padding
+    g_of = {0: np.array([-0.5, 1e-7, -0.1, -1.0]), 1: np.array([2e-3, -0.2, -0.1, -1.0])}
+    obj = SimpleNamespace(space=SimpleNamespace(ndim=1), n_bound=4,
+                          bound_slots={"theta": theta}, data=SimpleNamespace(wavelengths=np.array([0.633])),
+                          constraint_values=lambda u: g_of[int(u[0])])
+    first = sampler_bound.bound_on_draws(obj, np.zeros((5, 1)), left_out_deg=[40.0])
+    assert first["violations"] == 0 and first["max_g_evaluated"] == 1e-7
+    second = sampler_bound.bound_on_draws(obj, np.ones((5, 1)), left_out_deg=[40.0])
+    assert second["violations"] == 5 and second["worst_theta_deg"] == 40.0
+    assert second["worst_wavelength_um"] == 0.633
+    assert sampler_bound.bound_on_draws(obj, np.zeros((5, 1)))["violations"] == 5   # every angle

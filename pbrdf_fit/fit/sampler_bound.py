@@ -218,22 +218,35 @@ def _reached_angles(obj, u, offset, mode):
     return obj.with_theta_grid(kept, bucket=1), offset, record
 
 
-def bound_on_draws(obj, draws, n_max=DRAWS_CHECKED) -> dict:
+def bound_on_draws(obj, draws, n_max=DRAWS_CHECKED, left_out_deg=None) -> dict:
     """The optimizer's bound rows of ``obj`` (every angle, order ``order``, with the margin:
     ``g ≤ 0`` holds at the MAP) at up to ``n_max`` of ``draws`` (…, ndim), evenly spaced: how a
     sampler that left angles out can be checked on what it drew. Returns ``draws_checked``,
-    ``max_g`` (the largest g) and ``violations`` (draws with some g > 0)."""
+    ``max_g`` (the largest g), ``violations`` (draws with some g > 0) and where the worst one is.
+
+    With ``left_out_deg`` (the angles the sampler did not evaluate), ``violations`` counts only
+    those angles: a draw over the optimizer's bound at an angle the sampler did evaluate is the
+    sampler-order bound's calibration residual away from the MAP (1.3e-7, inside the 1e-3
+    margin, at 68° on NIST PTFE's four lines), which sampling again with every angle cannot
+    change; ``max_g_evaluated`` records it."""
     flat = np.asarray(draws, dtype=np.float64).reshape(-1, obj.space.ndim)
     pick = flat[np.unique(np.linspace(0, len(flat) - 1, min(n_max, len(flat))).astype(int))]
     g = np.array([obj.constraint_values(u)[:obj.n_bound] for u in pick]).reshape(len(pick), -1)
-    worst = np.max(g, axis=1) if g.size else np.full(len(pick), -np.inf)
-    out = {"draws_checked": int(len(pick)), "max_g": float(np.max(worst)) if len(pick) else None,
+    m = obj.bound_slots["theta"].size
+    theta = np.round(np.degrees(np.asarray(obj.bound_slots["theta"])), 9)
+    cols = np.ones(g.shape[1], bool) if left_out_deg is None else \
+        np.isin(theta[np.arange(g.shape[1]) % m], np.round(np.asarray(left_out_deg, float), 9))
+    worst = np.max(g[:, cols], axis=1) if g.size and cols.any() else np.full(len(pick), -np.inf)
+    out = {"draws_checked": int(len(pick)),
+           "max_g": float(np.max(g)) if g.size else None,
            "violations": int(np.count_nonzero(worst > 0.0))}
+    if left_out_deg is not None and g.size:
+        out["max_g_evaluated"] = float(np.max(g[:, ~cols])) if (~cols).any() else None
     if g.size:                                  # where the worst draw is: (λ, θ slot) of the row
-        m = obj.bound_slots["theta"].size
-        row = int(np.unravel_index(np.argmax(g), g.shape)[1])
+        sub = np.where(cols[None, :], g, -np.inf) if cols.any() else g
+        row = int(np.unravel_index(np.argmax(sub), g.shape)[1])
         out.update(worst_wavelength_um=float(obj.data.wavelengths[row // m]),
-                   worst_theta_deg=float(np.degrees(obj.bound_slots["theta"][row % m])))
+                   worst_theta_deg=float(theta[row % m]))
     return out
 
 
@@ -251,7 +264,8 @@ def sample_within_reach(obj, u, density, record, offset, **sample_kw):
     smp = sample_posterior(density, u, **sample_kw)
     if not record["dropped_deg"]:
         return smp, record
-    record["draws"] = draws = bound_on_draws(obj, kept_draws(smp)[0])
+    record["draws"] = draws = bound_on_draws(obj, kept_draws(smp)[0],
+                                             left_out_deg=record["dropped_deg"])
     if not draws["violations"]:
         return smp, record
     nwalkers = sample_kw.get("nwalkers") or default_nwalkers(
@@ -262,7 +276,7 @@ def sample_within_reach(obj, u, density, record, offset, **sample_kw):
     if sample_kw.get("max_seconds") is not None:   # one budget for both chains (at least 10% left)
         budget = float(sample_kw["max_seconds"])
         kw["max_seconds"] = max(budget - smp.seconds, RESAMPLE_MIN_BUDGET * budget)
-    where = (f" (worst g = {draws['max_g']:.3g} at θ = {draws['worst_theta_deg']:.4g}°, "
+    where = (f" (worst at θ = {draws['worst_theta_deg']:.4g}°, "
              f"λ = {draws['worst_wavelength_um']:.4g} µm)" if "worst_theta_deg" in draws else "")
     new["resampled"] = {"reason": f"{draws['violations']} of {draws['draws_checked']} checked "
                                   f"draws broke the bound at an angle the sampler had left out{where}",
