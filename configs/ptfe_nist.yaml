@@ -15,10 +15,14 @@
 # it is neither fitted (dhr: none) nor T1's reference (t1_reference: false): the run says "T1 not
 # computed" and why. With no sphere of the NIST sample itself, this material has no T1.
 # T0: PTFE's literature index, n 1.30–1.38 (visible to near IR), k ≤ 1e-3, for the surface n, k.
-# MAP-only profile; sampler: {...} adds the posterior, which does not converge in minutes yet
-# (measured: 0.532 µm alone with independence_t, 4,000 steps in 864 s, R-hat 1.044; the four lines
-# 320 steps in 10 min, 1.9 s per step: reports/performance.md). Prefer independence_t to auto here:
-# auto's HMC pilot costs ~6 s per step on this model before it decides.
+# MAP-only profile; sampler: {...} adds the posterior. The MAP sits on the physical bound (70°)
+# and n on its prior bound, so use independence_t: its t proposes the bound's slack in log, its
+# walkers start from the Laplace approximation, and the four lines (nothing shared) are sampled
+# per wavelength block. Measured: 0.532 µm alone converged at 1,400 steps (R-hat 1.00997, 32
+# walkers, 319 s of sampling; before: 4,000 steps, R-hat 1.044); the four lines with
+# {moves: independence_t, nwalkers: 16, adapt_steps: 200, max_seconds: 600} 885 s end to end,
+# 1,601 steps, R-hat 1.037, not yet converged (reports/performance.md). Not auto: its HMC pilot
+# costs ~6 s per step on this model before it decides.
 #
 # Measured end to end (benchmarks/ptfe_nist_run.py -> reports/benchmarks/ptfe_nist_run.json): 256 s
 # on 2 cores (144 compilations, 91 persistent-cache hits), the MAP 173 s of it (27 min before the
