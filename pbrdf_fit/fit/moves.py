@@ -315,6 +315,8 @@ def laplace_ball(density, u, nwalkers, random, oversample=8):
         return None
     X, lw = X[good], lw[good]
     w = np.exp(lw - lw.max())
+    if np.count_nonzero(w) < nwalkers:      # weights too uneven to resample: the best draws
+        return X[np.argsort(-lw, kind="stable")[:nwalkers]]
     pick = random.choice(len(X), size=nwalkers, replace=False, p=w / w.sum())
     return X[pick]
 
@@ -351,9 +353,9 @@ class Walls:
         """The walls for samples ``flat`` (n, d) among constraint rows (g₀, ∇g) linearized at
         ``x0``: rows whose slack has a sample mean within ``near`` of its standard deviation from
         0, nearest first, each replacing the free coordinate (not in ``taken``: those with a
-        bound's log map) along which it moves most, |∂g/∂xᵢ| times :func:`wall_scale`; a row sharing a coordinate
-        with a wall already picked (another angle at the same wavelength) is left out. None when
-        no row qualifies."""
+        bound's log map) along which it moves most, |∂g/∂xᵢ| times :func:`wall_scale`; a row
+        sharing a coordinate with a wall already picked (another angle at the same wavelength) is
+        left out. None when no row qualifies."""
         g0, jac = np.asarray(g0, dtype=np.float64), np.atleast_2d(np.asarray(jac, dtype=np.float64))
         if not g0.size:
             return None
