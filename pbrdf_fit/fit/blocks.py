@@ -23,10 +23,16 @@ from collections import OrderedDict
 import emcee
 import numpy as np
 
-__all__ = ["BlockDensity", "BlockIndependence", "BlockStretch", "CACHE_ROWS"]
+__all__ = ["BlockDensity", "BlockIndependence", "BlockStretch", "CACHE_ROWS", "walls_of"]
 
 #: points whose per-block factors :class:`BlockDensity` remembers (the last evaluated)
 CACHE_ROWS = 65536
+
+
+def walls_of(density):
+    """A density's linearized constraints (its ``walls()``: x₀, g₀, ∇g), or None without them."""
+    walls = getattr(density, "walls", None)
+    return None if walls is None else walls()
 
 
 class BlockDensity:
@@ -100,8 +106,7 @@ class BlockDensity:
 
     def walls(self):
         """The blocks' walls in joint coordinates: (x₀, g₀, ∇g) with ∇g zero off each block."""
-        parts = [(idx, d.walls() if hasattr(d, "walls") else None)
-                 for idx, d in zip(self.index, self.blocks)]
+        parts = [(idx, walls_of(d)) for idx, d in zip(self.index, self.blocks)]
         parts = [(idx, w) for idx, w in parts if w is not None]
         if not parts:
             return None

@@ -62,7 +62,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from ..registry import Registry
-from .blocks import BlockDensity, BlockIndependence, BlockStretch
+from .blocks import BlockDensity, BlockIndependence, BlockStretch, walls_of
 from .hmc import HMCMove, Whitened, floored_cholesky, tune_step, whitening
 
 __all__ = ["MOVES", "FixedMoves", "PilotIndependenceT", "IndependenceT", "Walls", "laplace_t",
@@ -222,7 +222,7 @@ def laplace_t(density, u, rel_step=1e-6, active_tol=1e-6, **kw):
     hess = np.array([(G[1 + 2 * i] - G[2 + 2 * i]) / (pts[1 + 2 * i][i] - pts[2 + 2 * i][i])
                      for i in range(d)])
     hess = 0.5 * (hess + hess.T)
-    walls = None if not hasattr(density, "walls") else density.walls()
+    walls = walls_of(density)
     rows, index, mult = [], [], []
     if walls is not None:
         x0, g0, jac = walls
@@ -402,12 +402,6 @@ def _to_x(y, edges):
     return x
 
 
-def _walls_of(density):
-    """The density's linearized constraints (:meth:`SamplerDensity.walls`), or None."""
-    walls = getattr(density, "walls", None)
-    return None if walls is None else walls()
-
-
 class _Schedule:
     """What every move set answers: whether it learns from a pilot, its rounds, its moves, and
     which schedule serves a phase (:meth:`resolve`: itself, except for ``auto``)."""
@@ -473,12 +467,12 @@ class PilotIndependenceT(_PilotRounds):
         if per_block:     # one t per block, each block accepted on its own (fit.blocks)
             lo, hi = objective.space.bounds_u()
             proposals = [IndependenceT.from_samples(half[..., idx], (lo[idx], hi[idx]), df=self.df,
-                                                    scale=self.scale, walls=_walls_of(block))
+                                                    scale=self.scale, walls=walls_of(block))
                          for idx, block in zip(objective.index, objective.blocks)]
             return [(BlockIndependence(objective, proposals), self.weight),
                     (BlockStretch(objective), 1.0 - self.weight)]
         proposal = IndependenceT.from_samples(half, objective.space.bounds_u(), df=self.df,
-                                              scale=self.scale, walls=_walls_of(objective))
+                                              scale=self.scale, walls=walls_of(objective))
         return [(emcee.moves.MHMove(proposal), self.weight),
                 (emcee.moves.StretchMove(), 1.0 - self.weight)]
 
@@ -573,7 +567,7 @@ def weight_ess_fraction(objective, samples, n=AUTO_PROPOSALS, seed=20261217) -> 
     ``objective.batch_logprob`` (a proposal at zero density has w = 0); 0 when none has w > 0."""
     sched = MOVES["independence_t"]
     q = IndependenceT.from_samples(samples, objective.space.bounds_u(), df=sched.df,
-                                   scale=sched.scale, walls=_walls_of(objective))
+                                   scale=sched.scale, walls=walls_of(objective))
     y = q.draw(n, np.random.RandomState(seed))
     lw = np.asarray(objective.batch_logprob(y)[0], dtype=np.float64) - q.log_q(y)
     lw = lw[np.isfinite(lw)]
