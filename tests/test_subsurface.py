@@ -286,6 +286,21 @@ def test_transmittances_match_fresnel_module():
     np.testing.assert_allclose(np.asarray(t1), MT[:, 1, 0], atol=1e-14)
 
 
+
+def test_transmittances_at_zero_cosines_are_zero_with_finite_gradient():
+    """Both cosines 0 (grazing at n = 1) is 0/0 in Ts and Tp: 0, with a finite gradient; away
+    from it the one-guard form equals the textbook Ts = 4n c0 c1/(c0 + n c1)², Tp likewise."""
+    t0, t1 = ss.transmittances(1.0, 0.0, 0.0)
+    assert float(t0) == 0.0 and float(t1) == 0.0
+    grad = jax.grad(lambda c: ss.transmittances(1.0, c, c)[0])(0.0)
+    assert np.isfinite(float(grad))
+    rng = np.random.default_rng(3)
+    n, c0, c1 = 1.0 + 2.0 * rng.random(50), rng.random(50), rng.random(50)
+    ts, tp = 4 * n * c0 * c1 / (c0 + n * c1) ** 2, 4 * n * c0 * c1 / (n * c0 + c1) ** 2
+    t0, t1 = ss.transmittances(n, c0, c1)
+    np.testing.assert_allclose(np.asarray(t0), (ts + tp) / 2, rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(t1), (ts - tp) / 2, rtol=1e-12, atol=1e-16)
+
 def _normalized(F):
     return F[:, [0, 1, 1], [1, 0, 1]] / F[:, :1, 0]
 

@@ -70,7 +70,8 @@ from ..physics.geometry import COS_FLOOR, Geometry
 from .terms import Term
 
 __all__ = ["SubsurfaceHG", "hg_phase", "escape_integral", "h_function", "transmittances",
-           "internal_kernel_parts", "albedos", "first_pass", "loop_escape", "ALBEDO_ORDER"]
+           "internal_kernel_parts", "albedos", "plane_albedos", "first_pass", "loop_escape",
+           "ALBEDO_ORDER"]
 
 _PI = math.pi
 # nodes per panel axis for a(μ), E(μ) inside the model; measured errors (tests): a ≤ 4e-9 for
@@ -145,12 +146,17 @@ def transmittances(n, c_out, c_in):
     """((Ts + Tp)/2, (Ts − Tp)/2) of a real-index interface from the two cosines (regular at 0).
 
     Ts = 4 n c0 c1/(c0 + n c1)², Tp = 4 n c0 c1/(n c0 + c1)²: the power transmittances of
-    :func:`~pbrdf_fit.physics.fresnel.transmission_mueller` with c0 outside, c1 inside.
+    :func:`~pbrdf_fit.physics.fresnel.transmission_mueller` with c0 outside, c1 inside; both 0
+    where either denominator is ≤ 1e-200 (both cosines ~0: grazing at n = 1). One guard for both
+    (double-where): written as two ``ratio0`` it made the escape integral E three times slower
+    (NIST PTFE's 16-walker E at 96 cosines: 27–32 ms against 8–10 ms; values agree to 4e-16).
     """
-    q = 4.0 * n * c_out * c_in
-    ts = ratio0(q, (c_out + n * c_in) ** 2)  # both cosines 0 (grazing at n = 1): 0
-    tp = ratio0(q, (n * c_out + c_in) ** 2)
-    return 0.5 * (ts + tp), 0.5 * (ts - tp)
+    d_s = (c_out + n * c_in) ** 2
+    d_p = (n * c_out + c_in) ** 2
+    ok = (d_s > 1e-200) & (d_p > 1e-200)
+    h = 2.0 * n * c_out * c_in
+    r_s, r_p = 1.0 / jnp.where(ok, d_s, 1.0), 1.0 / jnp.where(ok, d_p, 1.0)
+    return jnp.where(ok, h * (r_s + r_p), 0.0), jnp.where(ok, h * (r_s - r_p), 0.0)
 
 
 def _safe_arccos(c):
@@ -253,13 +259,24 @@ def albedos(n, omega, g, mu, order):
     PTFE's log posterior + gradient: 7–10 ms, against 26–28 ms with a and E stacked in one call
     at n = 1 and n_b)."""
     shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in (n, omega, g, mu)))
-    nb, gb, mub = (jnp.broadcast_to(v, shape) for v in (n, g, mu))
-    a = escape_integral(mub, gb, order)
-    E = escape_integral(mub, gb, order, n=nb)
+    a, M, A = plane_albedos(omega, g, mu, order)
+    E = escape_integral(jnp.broadcast_to(mu, shape), jnp.broadcast_to(g, shape), order,
+                        n=jnp.broadcast_to(n, shape))
+    return a, E, M, A
+
+
+def plane_albedos(omega, g, mu, order):
+    """(a, M, A) of :func:`albedos` (no interface: no E) at internal cosines μ.
+
+    H* is solved once per (ω, g), at their own shape, and extended to every μ (broadcast to the
+    cosines first, the fixed point ran once per cosine: 16 walkers at NIST PTFE's 46 data
+    angles, 8.7 ms against 0.44 ms)."""
+    shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in (omega, g, mu)))
+    a = escape_integral(jnp.broadcast_to(mu, shape), jnp.broadcast_to(g, shape), order)
     om_s = omega * (1.0 - g) / (1.0 - omega * g)
     A_star = 1.0 - sqrt0(1.0 - om_s) * h_function(om_s, mu)
     M = jnp.maximum(A_star - omega * a, 0.0)
-    return a, E, M, omega * a + M
+    return a, M, omega * a + M
 
 
 def _cone_nodes(n, order):
@@ -283,12 +300,18 @@ def internal_kernel_parts(n, omega, g, order=ALBEDO_ORDER, n_cone=None):
     each (part of the model's definition). With ``n_cone``, also (m_T, q_T) at ``n_cone`` cone
     nodes, q from the model's m_T (used by the hemispherical rule). The extra cone nodes are a
     separate call on top of the model's own: inside one jitted density (likelihood + bound) the
-    model's part is then the same computation twice, which XLA computes once."""
+    model's part is then the same computation twice, which XLA computes once (checked: the cost
+    analysis of NIST PTFE's density is the same with the constants computed once and passed)."""
     x, w = _gl01(_H_NODES)
     n_, om, gg = (jnp.asarray(v)[..., None] for v in (n, omega, g))
     mu_t, w_t = _cone_nodes(n_, _H_NODES)
-    a, E, M, A = albedos(n_, om, gg, jnp.concatenate([jnp.broadcast_to(jnp.asarray(x), jnp.shape(mu_t)),
-                                                      mu_t], -1), order)
+    # a, M, A on both node sets; E (the costly integrand: a transmittance per node) on the cone
+    # only, where q_T needs it (stacked on both, its unused half cost 60% of this function:
+    # 16 PTFE walkers 22-41 ms -> 15 ms, the gradient 0.22 -> 0.11 s, values bit for bit)
+    nodes = jnp.concatenate([jnp.broadcast_to(jnp.asarray(x), jnp.shape(mu_t)), mu_t], -1)
+    a, M, A = plane_albedos(om, gg, nodes, order)
+    E = escape_integral(mu_t, jnp.broadcast_to(gg, jnp.shape(mu_t)), order,
+                        n=jnp.broadcast_to(n_, jnp.shape(mu_t)))
     k = _H_NODES
     mu = jnp.asarray(x)
     Mbar = 2.0 * jnp.sum(M[..., :k] * mu * w, axis=-1)
@@ -296,7 +319,7 @@ def internal_kernel_parts(n, omega, g, order=ALBEDO_ORDER, n_cone=None):
     m_T = jnp.sum(M[..., k:] * w_t, axis=-1)
     a_T = jnp.sum(A[..., k:] * w_t, axis=-1)
     frac = _fraction(m_T, Mbar)[..., None]
-    q_T = jnp.sum(jnp.maximum(A[..., k:] - (om * E[..., k:] + M[..., k:] * frac), 0.0) * w_t, axis=-1)
+    q_T = jnp.sum(jnp.maximum(A[..., k:] - (om * E + M[..., k:] * frac), 0.0) * w_t, axis=-1)
     out = (Mbar, m_T, Abar, a_T, q_T)
     if n_cone is not None:
         mu_o, w_o = _cone_nodes(n_, n_cone)
