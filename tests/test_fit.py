@@ -353,6 +353,50 @@ def test_stalled_local_run_returns_its_best_feasible_point():
     np.testing.assert_allclose(cut.logpost, pinned.logpost(cut.u)[0], rtol=1e-12)
 
 
+
+@pytest.mark.parametrize("slack", [True, False])
+def test_roundoff_limited_slsqp_away_from_every_constraint_is_continued_by_mma(monkeypatch, slack):
+    """SLSQP "roundoff limited" with every constraint slack stopped at no constrained optimum
+    (NIST PTFE 1.064 µm: 73 nats below the MAP); MMA continues from SLSQP's point and the better
+    feasible point is kept. At an active constraint the result stands (no MMA run)."""
+    import nlopt
+
+    from pbrdf_fit.fit import optimize
+
+    class _Obj:
+        n_constraints = 1
+
+        @staticmethod
+        def constraint_values(u):
+            return np.array([u[0] - 1.0])
+
+        @staticmethod
+        def logpost(u):
+            return -(u[0] - 0.9) ** 2, None
+
+    end = np.array([0.0 if slack else 1.0])
+    calls = []
+
+    def fake_local(objective, u0, lo, hi, algorithm, **kw):
+        calls.append((algorithm, np.array(u0)))
+        if algorithm == "LD_SLSQP":
+            return end.copy(), nlopt.ROUNDOFF_LIMITED, 17, ""
+        return np.array([0.9]), nlopt.FTOL_REACHED, 89, ""
+
+    monkeypatch.setattr(optimize, "_local", fake_local)
+    tol = dict(xtol_rel=1e-9, ftol_rel=1e-12, maxeval=100, constraint_tol=1e-9, stall_nats=1e-3,
+               stall_window=50)
+    u, code, nev, msg, label = optimize._refine(_Obj(), np.array([0.5]), np.array([-2.0]),
+                                                np.array([2.0]), "LD_SLSQP", False, tol)
+    if slack:
+        assert [c[0] for c in calls] == ["LD_SLSQP", "LD_MMA"]
+        assert calls[1][1][0] == 0.0                       # from SLSQP's point, not the start
+        assert u[0] == 0.9 and code == nlopt.FTOL_REACHED and nev == 106
+        assert label == "LD_SLSQP->LD_MMA"
+    else:
+        assert [c[0] for c in calls] == ["LD_SLSQP"]
+        assert u[0] == 1.0 and code == nlopt.ROUNDOFF_LIMITED and label == "LD_SLSQP"
+
 class _GaussianObjective:
     """A correlated 2-D Gaussian posterior in the sampler's interface (closed-form moments)."""
 

@@ -296,7 +296,23 @@ def _refine(objective, u0, lo, hi, algorithm, unconstrained_first, tol):
         nev, label = nev + nev2, f"{label}->LD_MMA"
         if code == nlopt.FAILURE or _better(objective, u2, u, tol["constraint_tol"]):
             u, code, msg = u2, code2, msg2
+    elif (algorithm != "LD_MMA" and code == nlopt.ROUNDOFF_LIMITED and objective.n_constraints
+          and _violation(objective, u) < -ROUNDOFF_SLACK):
+        # SLSQP "roundoff limited" with every constraint slack: no constrained optimum stops
+        # there, the badly scaled problem stopped SLSQP (NIST PTFE at 1.064 µm, the exchange
+        # loop's re-solve: 73 nats below the MAP, max g −7e-5, ∂/∂ω_b 5e6, and SLSQP restarted
+        # from it stops again after 17 evaluations). MMA continues from SLSQP's point (there:
+        # the MAP in 89 evaluations, 15 s); the better feasible result is kept.
+        u2, code2, nev2, msg2 = _local(objective, u, lo, hi, "LD_MMA", **tol)
+        nev, label = nev + nev2, f"{label}->LD_MMA"
+        if _better(objective, u2, u, tol["constraint_tol"]):
+            u, code, msg = u2, code2, msg2
     return u, code, nev0 + nev, msg, label
+
+
+#: a constrained local run that ends "roundoff limited" with every constraint below −this (no
+#: constraint active) is continued by ``LD_MMA`` (see :func:`_refine`)
+ROUNDOFF_SLACK = 1e-6
 
 
 def _violation(objective, u) -> float:
