@@ -20,13 +20,14 @@
 # walkers start from the Laplace approximation, and the four lines (nothing shared) are sampled
 # per wavelength block. Measured: 0.532 µm alone converged at 1,400 steps (R-hat 1.00997, 32
 # walkers, 319 s of sampling; before: 4,000 steps, R-hat 1.044); the four lines with
-# {moves: independence_t, nwalkers: 16, adapt_steps: 200, max_seconds: 600} 885 s end to end,
-# 1,601 steps, R-hat 1.037, not yet converged (reports/performance.md). Not auto: its HMC pilot
-# costs ~6 s per step on this model before it decides.
+# {moves: independence_t, nwalkers: 16, adapt_steps: 200, max_seconds: 600} converged in 706 s
+# end to end (MAP 115 s, 2,100 steps in 475 s, max R-hat 1.009, min bulk ESS 1,218;
+# reports/performance.md). Not auto: its HMC pilot costs ~6 s per step on this model before it
+# decides.
 #
-# Measured end to end (benchmarks/ptfe_nist_run.py -> reports/benchmarks/ptfe_nist_run.json): 256 s
-# on 2 cores (144 compilations, 91 persistent-cache hits), the MAP 173 s of it (27 min before the
-# subsurface escape integral's rewrite): it separates by wavelength
+# Measured end to end (benchmarks/ptfe_nist_run.py -> reports/benchmarks/ptfe_nist_run.json): 149 s
+# on 2 cores (144 compilations, all persistent-cache hits), the MAP 116 s of it (173 s with 91
+# hits before the subsurface term's 2x; 27 min before the escape integral's rewrite): it separates by wavelength
 # (nothing is shared) and the exchange loop re-solves once with 68° added; T2/T3 pass (0.99945 and
 # 0.900 at 71.8°), held-out rms log F00 0.0279 and elements 0.0278 on NIST's random set, approach I.
 # T0 FAILS at every line: the data put the facet

@@ -8,7 +8,8 @@ the constraints are reported as (probably) infeasible before any long computatio
 alone: ~10 ms an evaluation on the 5-λ paint, against ~0.3 s for the constraint Jacobian); when
 that optimum is feasible it is the answer. Otherwise nlopt ``LD_SLSQP`` (inequality constraints
 with JAX gradients; ``LD_MMA`` as a fallback when SLSQP fails) continues from it and maximizes
-the natural-space log posterior in the prior's coordinates. The returned point is the best
+the natural-space log posterior in the prior's coordinates (and ``LD_MMA`` continues a SLSQP run
+that ended "roundoff limited" with no constraint active: :func:`_refine`). The returned point is the best
 *feasible* local result; :attr:`MapResult.feasible` says whether it satisfies every constraint to
 ``constraint_tol`` — nlopt can stop on an infeasible point, and the result never hides that.
 
