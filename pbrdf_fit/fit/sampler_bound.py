@@ -36,6 +36,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .blocks import BlockDensity
+
 __all__ = ["SAMPLER_ANGLES", "DHR_ORDERS", "DRAWS_CHECKED", "RESAMPLE_MIN_BUDGET", "laplace_bound_sigma",
            "sampler_dhr_order", "sampler_density", "bound_on_draws", "sample_within_reach"]
 
@@ -148,20 +150,21 @@ def sampler_density(obj, u, offset=None, mode="active", nwalkers=None, blocks=Fa
     order, record["dhr"] = sampler_dhr_order(obj, u)
     if order != sub.options.dhr_order:
         sub = sub.with_dhr_order(order)
-    linearize = None
-    if sub.n_constraints:
-        u = np.asarray(u, dtype=np.float64)
-
-        def linearize():
-            return (u, *obj.constraints(u))
+    linearize = _linearized(obj, u) if sub.n_constraints else None
     return sub.sampler_density(offset, nwalkers, linearize), record
+
+
+def _linearized(obj, u):
+    """A function of no argument giving ``obj``'s constraints linearized at ``u``: (u, g, ∇g), a
+    sampler density's ``walls()`` (computed on demand)."""
+    u = np.asarray(u, dtype=np.float64)
+    return lambda: (u, *obj.constraints(u))
 
 
 def _block_density(obj, u, offset, mode, nwalkers):
     """The :class:`~pbrdf_fit.fit.blocks.BlockDensity` of ``obj``'s one-wavelength problems, each
     with the bound at the angles the joint rule keeps (those within reach at some wavelength), its
     DHR order and its walls."""
-    from .blocks import BlockDensity
     from .separable import joint_index, wavelength_objective
 
     u = np.asarray(u, dtype=np.float64)
@@ -178,13 +181,10 @@ def _block_density(obj, u, offset, mode, nwalkers):
                                         if bound else full.without_bound())
         if order != part.options.dhr_order:
             part = part.with_dhr_order(order)
-        linearize = None
-        if part.n_constraints:
-            def linearize(full=full, uj=u[idx]):
-                return (uj, *full.constraints(uj))
         index.append(idx)
         parts.append(part.sampler_density(None if offset is None or not bound else offset[j],
-                                          nwalkers, linearize))
+                                          nwalkers,
+                                          _linearized(full, u[idx]) if part.n_constraints else None))
     record["blocks"] = nl
     return BlockDensity(obj.space, index, parts), record
 
@@ -271,7 +271,7 @@ def sample_within_reach(obj, u, density, record, offset, **sample_kw):
     nwalkers = sample_kw.get("nwalkers") or default_nwalkers(
         getattr(density, "block_ndim", obj.space.ndim))
     density, new = sampler_density(obj, u, offset, "all", nwalkers,
-                                   blocks=hasattr(density, "factors"))
+                                   blocks=isinstance(density, BlockDensity))
     kw = {**sample_kw, "resume": False}
     if sample_kw.get("max_seconds") is not None:   # one budget for both chains (at least 10% left)
         budget = float(sample_kw["max_seconds"])
