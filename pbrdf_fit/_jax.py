@@ -65,34 +65,50 @@ def enable_compile_cache(path=None, min_compile_seconds=0.0) -> str:
     return str(path)
 
 
-# running totals of JAX compilation in this process, fed by jax.monitoring (registered on first use)
-_STATS = {"compiles": 0, "compile_s": 0.0, "cache_hits": 0, "trace_s": 0.0}
+# running totals of JAX compilation, per thread (jax.monitoring calls its listeners in the thread
+# that compiles), fed by listeners registered on first use
+_STATS: dict[int, dict] = {}
 _LISTENING = []
+
+
+def _stats_here() -> dict:
+    import threading
+
+    return _STATS.setdefault(threading.get_ident(),
+                             {"compiles": 0, "compile_s": 0.0, "cache_hits": 0, "trace_s": 0.0})
 
 
 def _on_duration(event, seconds, **_):
     if event == "/jax/core/compile/backend_compile_duration":
-        _STATS["compiles"] += 1
-        _STATS["compile_s"] += float(seconds)
+        s = _stats_here()
+        s["compiles"] += 1
+        s["compile_s"] += float(seconds)
     elif event in ("/jax/core/compile/jaxpr_trace_duration",
                    "/jax/core/compile/jaxpr_to_mlir_module_duration"):
-        _STATS["trace_s"] += float(seconds)
+        _stats_here()["trace_s"] += float(seconds)
 
 
 def _on_event(event, **_):
     if event == "/jax/compilation_cache/cache_hits":
-        _STATS["cache_hits"] += 1
+        _stats_here()["cache_hits"] += 1
 
 
-def compile_stats() -> dict:
+def compile_stats(this_thread=False) -> dict:
     """Totals since the first call: XLA compilations (``compiles``, ``compile_s``), kernels
     loaded from the persistent cache instead (``cache_hits``) and tracing/lowering time
-    (``trace_s``). The first call registers the :mod:`jax.monitoring` listeners; differences of
-    two calls count what happened between them."""
+    (``trace_s``), of the whole process or (``this_thread``) of the calling thread only. The
+    first call registers the :mod:`jax.monitoring` listeners; differences of two calls count what
+    happened between them."""
     if not _LISTENING:
         import jax.monitoring
 
         jax.monitoring.register_event_duration_secs_listener(_on_duration)
         jax.monitoring.register_event_listener(_on_event)
         _LISTENING.append(True)
-    return dict(_STATS)
+    if this_thread:
+        return dict(_stats_here())
+    out = {"compiles": 0, "compile_s": 0.0, "cache_hits": 0, "trace_s": 0.0}
+    for s in list(_STATS.values()):
+        for k in out:
+            out[k] += s[k]
+    return out

@@ -52,7 +52,8 @@ __all__ = ["run", "check_run", "RunInputs", "preflight", "RunPlan", "SpectralCho
 
 class StepTimer:
     """Wall time of named steps: ``with timer("fit"): ...`` records ``fit_s``, and the JAX
-    compilations each step caused (:func:`~pbrdf_fit._jax.compile_stats`) in ``compilation``."""
+    compilations each step caused (:func:`~pbrdf_fit._jax.compile_stats` of the thread that runs
+    the step: a step on a worker thread counts its own) in ``compilation``."""
 
     def __init__(self):
         self.t0 = time.perf_counter()
@@ -62,12 +63,12 @@ class StepTimer:
 
     @contextlib.contextmanager
     def __call__(self, name):
-        t, c = time.perf_counter(), compile_stats()
+        t, c = time.perf_counter(), compile_stats(this_thread=True)
         try:
             yield
         finally:
             self.seconds[f"{name}_s"] = time.perf_counter() - t
-            self.compilation[name] = _delta(compile_stats(), c)
+            self.compilation[name] = _delta(compile_stats(this_thread=True), c)
 
     def total(self) -> float:
         return time.perf_counter() - self.t0
@@ -272,7 +273,7 @@ def _check_scene_range(specs, tables, wavelengths):
 
 
 # ---------------------------------------------------------------------------- steps
-def _fit_step(cfg, plan, tables, sd, out, progress):
+def _fit_step(cfg, plan, tables, sd, out, progress, on_map=None):
     from .fit import fit
 
     f = cfg["fit"]
@@ -282,7 +283,7 @@ def _fit_step(cfg, plan, tables, sd, out, progress):
                t1_reference=cfg["data"]["dhr"]["t1_reference"], likelihood=f["likelihood"],
                optimizer=f["optimizer"], sampler=sampler, n_check_draws=f["n_check_draws"],
                seed=cfg["seed"], progress=progress, map_checkpoint=out / "map.json",
-               backend_path=None if sampler is False else out / "chain.h5")
+               backend_path=None if sampler is False else out / "chain.h5", on_map=on_map)
 
 
 def _spectral_step(cfg, res, sd, echo) -> SpectralChoice:
@@ -303,13 +304,15 @@ def _spectral_step(cfg, res, sd, echo) -> SpectralChoice:
                           {"choice": rec["choice"], "why": rec["why"], "reasons": rec["reasons"]})
 
 
-def _render_scenes(specs, material, out, echo, progress=False):
+def _render_scenes(specs, material, out, echo, progress=False, stop=None):
     from tqdm import tqdm
 
     from .scene import render, write_scene
 
     scenes = {}
     for spec in tqdm(specs, desc="scenes", leave=False, disable=not progress or not specs):
+        if stop is not None and stop.is_set():
+            break
         t = time.perf_counter()
         images = render(material, spec)
         paths = write_scene(images, out / "scenes" / spec.name)
@@ -317,6 +320,67 @@ def _render_scenes(specs, material, out, echo, progress=False):
         echo(f"[scene {spec.name}] {', '.join(spec.effects)} ({spec.polarization}) rendered in "
              f"{time.perf_counter() - t:.1f} s → {out / 'scenes' / spec.name}")
     return scenes
+
+
+class AfterMap:
+    """The ``spectral`` and ``scenes`` steps, which need only the MAP: started by the fit's
+    ``on_map`` on one worker thread, they run while the posterior is sampled and checked. XLA
+    releases the GIL while it computes, so on 2 cores the two overlap. Their messages are kept
+    and echoed after the fit's, in the order of a sequential run; their step timings and
+    compilations are their own, and :attr:`overlapped` names them for the summary's timings.
+    Never started, :meth:`result` runs them in the calling thread."""
+
+    STEPS = ("spectral", "scenes")
+
+    def __init__(self, cfg, plan, sd, out, timer):
+        import threading
+
+        self._args = (cfg, plan, sd, out, timer)
+        self._stop = threading.Event()
+        self._pool = self._future = None
+        self._lines: list[str] = []
+        self.overlapped: list[str] = []
+
+    def _work(self, res, echo, progress):
+        cfg, plan, sd, out, timer = self._args
+        with timer("spectral"):
+            spectral = _spectral_step(cfg, res, sd, echo)
+        scenes = {}
+        if plan.scenes and not self._stop.is_set():
+            with timer("scenes"):
+                scenes = _render_scenes(plan.scenes, spectral.material, out, echo, progress,
+                                        self._stop)
+        return spectral, scenes
+
+    def start(self, res):
+        """Start both steps on a worker thread (their progress bars off: the sampler's shows)."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="pbrdf-after-map")
+        self._future = self._pool.submit(self._work, res, self._lines.append, False)
+
+    def cancel(self):
+        """Stop before the next scene and wait for the worker (the fit failed or was interrupted)."""
+        self._stop.set()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def result(self, res, echo, progress):
+        """(SpectralChoice, {scene: scene.json}): the worker's (its messages echoed now) or, if
+        it was never started, computed here."""
+        if self._future is None:
+            return self._work(res, echo, progress)
+        try:
+            out = self._future.result()
+        finally:
+            self._pool.shutdown(wait=True)
+        for line in self._lines:
+            echo(line)
+        seconds = self._args[4].seconds
+        self.overlapped = [k for k in self.STEPS if f"{k}_s" in seconds]
+        for k in self.overlapped:            # listed after the fit, as a sequential run lists them
+            seconds[f"{k}_s"] = seconds.pop(f"{k}_s")
+        return out
 
 
 def _literature_step(cfg, res) -> list:
@@ -515,16 +579,16 @@ def _steps(cfg, plan, tables, sd, out, timer, progress, echo) -> dict:
     write_text_atomic(out / "resolved_config.yaml", dump_config(cfg))
     echo(f"[{cfg['name']}] loaded {sum(len(t) for t in tables)} goniometer rows"
          + (f" and a {len(sd.wavelength_um)}-point DHR spectrum" if sd is not None else ""))
+    after = AfterMap(cfg, plan, sd, out, timer)
     with timer("fit"):
-        res = _fit_step(cfg, plan, tables, sd, out, progress)
-        res.save(out / "fit.nc")
+        try:
+            res = _fit_step(cfg, plan, tables, sd, out, progress, on_map=after.start)
+            res.save(out / "fit.nc")
+        except BaseException:
+            after.cancel()
+            raise
     echo(res.summary())
-    with timer("spectral"):
-        spectral = _spectral_step(cfg, res, sd, echo)
-    scenes = {}
-    if plan.scenes:
-        with timer("scenes"):
-            scenes = _render_scenes(plan.scenes, spectral.material, out, echo, progress)
+    spectral, scenes = after.result(res, echo, progress)
     comparison = None
     # held-out data alone (no candidates) still score the run's own model: never silently unused
     if cfg.get("compare") or cfg["data"].get("held_out"):
@@ -536,7 +600,8 @@ def _steps(cfg, plan, tables, sd, out, timer, progress, echo) -> dict:
     verdict = run_verdict(report, res)
     exported, export_error = _export_step(cfg, out, spectral.material, report, res, sd, verdict)
     summary = _summary(cfg, res, spectral, report, verdict, scenes, exported, export_error,
-                       {**timer.seconds, **res.timings, "total_s": timer.total()})
+                       {**timer.seconds, **res.timings, "total_s": timer.total(),
+                        **({"overlapped": after.overlapped} if after.overlapped else {})})
     if comparison is not None:
         summary["comparison"] = comparison
     if cfg["report"]["enabled"]:

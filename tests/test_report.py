@@ -235,3 +235,35 @@ def test_figures_are_cropped_like_savefig_tight_from_one_draw():
         assert differ.mean() < 0.05, (outside, differ.mean())
         if not outside:   # margins cut: far smaller than the 480 × 320 px canvas
             assert ours.shape[0] < 0.75 * 4.0 * DPI and ours.shape[1] < 0.85 * 6.0 * DPI
+
+
+def test_a_figures_prepare_runs_on_a_worker_and_its_failure_names_the_figure(monkeypatch):
+    """``Figure.prepare`` computes on a worker thread (not the thread that draws) and hands its
+    numbers to ``make``; a prepare that raises costs only its figure, named in ``failed``."""
+    import threading
+
+    from pbrdf_fit.report import html
+    from pbrdf_fit.report.figures import Figure, _subplots
+
+    threads = {}
+
+    def prepare(inputs):
+        threads["prepare"] = threading.current_thread().name
+        return 42.0
+
+    def make(inputs, value=None):
+        threads["make"] = threading.current_thread().name
+        fig, ax = _subplots(1, 1, figsize=(2, 2))
+        ax.plot([0, 1], [0, value])
+        return fig
+
+    def broken(inputs):
+        raise ValueError("no numbers today")
+
+    monkeypatch.setattr(html, "FIGURES", {
+        "good": Figure("S", "good", "c", make, prepare),
+        "bad": Figure("S", "bad", "c", make, broken)})
+    sections, seconds, failed = html._figures(object(), None)
+    assert threads["prepare"].startswith("pbrdf-report") and threads["make"] == threading.current_thread().name
+    assert [f["key"] for f in sections["S"]] == ["good"] and sections["S"][0]["uri"].startswith("data:image/png")
+    assert failed == {"bad": "ValueError: no numbers today"} and set(seconds) == {"good", "bad"}

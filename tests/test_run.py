@@ -269,3 +269,108 @@ def test_every_shipped_config_validates_and_passes_preflight(path, request):
 
     inputs = check_run(path)
     assert inputs.cfg["name"] == path.stem
+
+
+def test_compile_stats_of_one_thread_leave_out_the_others():
+    import threading
+
+    import jax
+    import jax.numpy as jnp
+
+    from pbrdf_fit._jax import compile_stats
+
+    x = jnp.arange(5.0).block_until_ready()
+    here, total = compile_stats(this_thread=True), compile_stats()
+    worker = threading.Thread(target=lambda: jax.jit(lambda x: x * 7.0 - 2.0)(x).block_until_ready())
+    worker.start()
+    worker.join()
+    assert compile_stats(this_thread=True)["compiles"] == here["compiles"]
+    assert compile_stats()["compiles"] == total["compiles"] + 1
+
+
+def _after_map(monkeypatch, tmp_path, spectral_wait=None):
+    """An AfterMap over stand-in spectral and scene steps that record their thread and echo."""
+    import threading
+    from types import SimpleNamespace
+
+    import importlib
+
+    import jax
+    import jax.numpy as jnp
+
+    run_module = importlib.import_module("pbrdf_fit.run")    # pbrdf_fit.run is also the function
+    calls, x = [], jnp.ones(3).block_until_ready()
+
+    def spectral(cfg, res, sd, echo):
+        calls.append(("spectral", threading.current_thread().name))
+        if spectral_wait is not None:
+            spectral_wait()
+        jax.jit(lambda x: x * 11.0 + res)(x).block_until_ready()    # one compilation
+        echo("spectral message")
+        return SimpleNamespace(material="material")
+
+    def scenes(specs, material, out, echo, progress=False, stop=None):
+        calls.append(("scenes", threading.current_thread().name))
+        echo(f"scene message {material}")
+        return {"s": {}}
+
+    monkeypatch.setattr(run_module, "_spectral_step", spectral)
+    monkeypatch.setattr(run_module, "_render_scenes", scenes)
+    timer = run_module.StepTimer()
+    plan = SimpleNamespace(scenes=["one"])
+    return run_module.AfterMap({}, plan, None, tmp_path, timer), timer, calls
+
+
+def test_spectral_and_scenes_run_on_a_worker_and_echo_after_the_fit(monkeypatch, tmp_path):
+    """The steps that need only the MAP run on a worker thread from ``on_map``; their messages
+    wait for the fit's (the order of a sequential run), their timings follow the fit's, and
+    their compilations are their own step's, not the fit's that ran meanwhile."""
+    import threading
+
+    after, timer, calls = _after_map(monkeypatch, tmp_path)
+    lines = []
+    with timer("fit"):
+        after.start(0.5)
+        after._future.result()                          # the worker is done before the fit
+    assert lines == []
+    spectral, scenes = after.result(0.5, lines.append, False)
+    assert lines == ["spectral message", "scene message material"]
+    assert [c[0] for c in calls] == ["spectral", "scenes"]
+    assert all(c[1].startswith("pbrdf-after-map") for c in calls)
+    assert threading.current_thread().name not in {c[1] for c in calls}
+    assert spectral.material == "material" and scenes == {"s": {}}
+    assert after.overlapped == ["spectral", "scenes"]
+    timer.seconds["later_s"] = 0.0
+    assert list(timer.seconds) == ["fit_s", "spectral_s", "scenes_s", "later_s"]
+    assert timer.compilation["spectral"]["compiles"] == 1
+    assert timer.compilation["fit"]["compiles"] == 0
+
+
+def test_never_started_after_map_runs_in_order_here(monkeypatch, tmp_path):
+    import threading
+
+    after, timer, calls = _after_map(monkeypatch, tmp_path)
+    lines = []
+    after.result(0.25, lines.append, False)
+    assert lines == ["spectral message", "scene message material"] and after.overlapped == []
+    assert {c[1] for c in calls} == {threading.current_thread().name}
+
+
+def test_a_failed_fit_stops_the_worker_before_its_scenes(monkeypatch, tmp_path):
+    """``cancel`` (the fit raised or was interrupted) lets the running step finish, skips the
+    scenes and returns only when the worker is done."""
+    import threading
+
+    started, release = threading.Event(), threading.Event()
+
+    def wait():
+        started.set()
+        assert release.wait(30)
+
+    after, timer, calls = _after_map(monkeypatch, tmp_path, spectral_wait=wait)
+    after.start(0.75)
+    assert started.wait(30)
+    threading.Timer(0.2, release.set).start()
+    after.cancel()
+    assert after._future.done() and [c[0] for c in calls] == ["spectral"]
+    assert "scenes_s" not in timer.seconds

@@ -125,7 +125,7 @@ def lab_dhr(objective, dhr=None, dhr_theta_deg=None, t1_reference=True):
 def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=None,
         dhr_theta_deg=None, t1_reference=True, likelihood=None, elements=True, optimizer=None,
         sampler=None, n_check_draws=20, seed=0, progress=True, backend_path=None,
-        map_checkpoint=None) -> FitResult:
+        map_checkpoint=None, on_map=None) -> FitResult:
     """Fit a pBRDF model to goniometer tables (and a sphere DHR spectrum).
 
     Parameters
@@ -159,6 +159,11 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
         JSON file of the MAP. When it exists and was written for the same problem (model,
         parameters, data, likelihood, optimizer settings and seed — compared by a SHA-256 key), the
         optimizer is skipped; otherwise the MAP is found and the file written (atomically).
+    on_map : callable, optional
+        Called with the :class:`FitResult` as it stands after the MAP and its suitability tests,
+        before any sampling (``map_params``, ``wavelengths`` and ``model()`` are final then), to
+        start work that needs only the MAP; not called when the sampler refuses an infeasible
+        MAP.
     """
     timings = {}
     t = time.perf_counter()
@@ -197,12 +202,14 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                       "t1": {"lab_dhr": None if lab is None else np.asarray(lab[0]).tolist(),
                              "in_likelihood": obj.data.dhr is not None, "note": t1_note}},
         suitability=report, timings=timings)
-    if sampler is False:
-        return result
-    if not mp.feasible:
+    if sampler is not False and not mp.feasible:
         raise FitError(f"the MAP violates a constraint by {mp.max_violation:.3g} "
                        f"(termination: {mp.termination}); the posterior is not sampled from an "
                        "infeasible point. Loosen the priors or check the data.")
+    if on_map is not None:
+        on_map(result)
+    if sampler is False:
+        return result
     t = time.perf_counter()
     offset = None if calib is None else calib.sampler_offset
     blocks = _blockwise(obj, sampler)

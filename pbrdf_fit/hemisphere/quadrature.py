@@ -404,13 +404,19 @@ def integrate_tiled(model, params, theta_i, rule: str, order: int, terms: tuple[
     per_tile = max(1, node_count(model, rule, TILE) if terms != ("lambertian",) else 1)
     chunk = max(1, MAX_NODES_PER_CHUNK // per_tile)
     chunk = min(n, 1 << (chunk.bit_length() - 1))
+    # slices on the host, each piece sent once: an eager slice of a JAX array per tile cost
+    # ~1.7 ms (2.4 s of a warm main job)
+    ti_h = np.asarray(ti)
+    p_h = {k: np.asarray(v) for k, v in params.items()}
+    tiles = [tuple(jax.device_put(a) for a in (xa_t, wa_t, xb_t, wb_t))
+             for xa_t, wa_t in zip(*ta) for xb_t, wb_t in zip(*tb)]
     parts = []
     for start, stop in _pieces(n, chunk, n_real):
         sl = slice(start, stop)
-        p = {k: (v[sl] if jnp.ndim(v) == 1 else v) for k, v in params.items()}
-        acc = np.zeros((stop - start, 4))
-        for xa_t, wa_t in zip(*ta):
-            for xb_t, wb_t in zip(*tb):
-                acc = _tile_jit(model, rule, acc, p, ti[sl], xa_t, wa_t, xb_t, wb_t, terms)
+        p = {k: jax.device_put(v[sl] if v.ndim == 1 else v) for k, v in p_h.items()}
+        t_sl = jax.device_put(ti_h[sl])
+        acc = jax.device_put(np.zeros((stop - start, 4)))
+        for tile in tiles:
+            acc = _tile_jit(model, rule, acc, p, t_sl, *tile, terms)
         parts.append(acc)
     return parts[0] if len(parts) == 1 else jnp.concatenate(parts, 0)

@@ -32,20 +32,25 @@ THETA_CURVE_DEG = np.concatenate([np.linspace(0, 80, 41), np.linspace(81, 89.9, 
 @dataclass(frozen=True)
 class Figure:
     """One report figure: ``make(inputs)`` returns a matplotlib figure, None (nothing to draw
-    for this run), or (figure, a sentence the caption gains: how this drawing was made)."""
+    for this run), or (figure, a sentence the caption gains: how this drawing was made).
+
+    A figure whose numbers are costly has ``prepare(inputs)``: it computes them without touching
+    matplotlib, so the report runs it on a worker thread while the figures before it draw (XLA
+    releases the GIL; matplotlib is not thread-safe), and calls ``make(inputs, prepared)``."""
 
     section: str
     title: str
     caption: str
     make: Callable
+    prepare: Callable | None = None
 
 
 FIGURES = Registry("report figure")
 
 
-def figure(key, section, title, caption):
+def figure(key, section, title, caption, prepare=None):
     def deco(fn):
-        FIGURES.register(key, Figure(section, title, caption, fn))
+        FIGURES.register(key, Figure(section, title, caption, fn, prepare))
         return fn
     return deco
 
@@ -438,14 +443,10 @@ def fig_pairs(inputs):
 
 
 # ---------------------------------------------------------------------------- hemispherical
-@figure("dhr_theta", "Hemispherical checks", "DHR(θ) at the reference wavelengths (paper Fig. 4)",
-        "Directional-hemispherical reflectance r0(θ) of the fitted (not interpolated) model at each "
-        "reference wavelength (solid) and the polarized-input bound r0 + |r⃗| (dashed), against the "
-        "integrating-sphere value at its incidence angle (point with ±σ). Right: the emission DoLP "
-        "(Kirchhoff) at the same wavelengths; where e0 ≤ 0 (DoLP undefined, itself a T3 failure) "
-        "it is drawn at the top of the axis. With a posterior, the shaded bands are the 5–95% range "
-        "of each curve over posterior draws. Above the grey line is non-physical.")
-def fig_dhr_theta(inputs):
+def dhr_theta_curves(inputs):
+    """The numbers of the DHR(θ) figure, without matplotlib: (the MAP's first row (n_λ, n_θ, 4)
+    on :data:`THETA_CURVE_DEG`, adaptive at rtol 1e-5; the posterior bands and how they were
+    integrated, from :func:`_dhr_bands`)."""
     from ..hemisphere import hemispherical_reflectance
 
     res, model = inputs.result, inputs.result.model()
@@ -453,7 +454,21 @@ def fig_dhr_theta(inputs):
     wl = np.asarray(res.wavelengths, float)[:, None]
     p = {k: np.asarray(v, float)[:, None] for k, v in res.map_params.items()}
     R = np.asarray(hemispherical_reflectance(model, p, np.radians(th)[None, :], wl, rtol=1e-5).value)
-    bands, how = _dhr_bands(inputs, model, th, R)
+    return (R, *_dhr_bands(inputs, model, th, R))
+
+
+@figure("dhr_theta", "Hemispherical checks", "DHR(θ) at the reference wavelengths (paper Fig. 4)",
+        "Directional-hemispherical reflectance r0(θ) of the fitted (not interpolated) model at each "
+        "reference wavelength (solid) and the polarized-input bound r0 + |r⃗| (dashed), against the "
+        "integrating-sphere value at its incidence angle (point with ±σ). Right: the emission DoLP "
+        "(Kirchhoff) at the same wavelengths; where e0 ≤ 0 (DoLP undefined, itself a T3 failure) "
+        "it is drawn at the top of the axis. With a posterior, the shaded bands are the 5–95% range "
+        "of each curve over posterior draws. Above the grey line is non-physical.",
+        prepare=dhr_theta_curves)
+def fig_dhr_theta(inputs, curves=None):
+    res = inputs.result
+    th = THETA_CURVE_DEG
+    R, bands, how = dhr_theta_curves(inputs) if curves is None else curves
     fig, (ax, ax2) = _subplots(1, 2, figsize=(11.0, 4))
     d_map = dolp(emissivity_from_first_row(R))                               # (nλ, nθ)
     top = max(1.2, float(np.max(np.where(np.isfinite(d_map), d_map, 0.0))) * 1.05)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import jinja2
@@ -91,19 +92,23 @@ def _scene_images(scenes):
     return out
 
 
-def render_report(inputs, progress=None) -> tuple[str, dict]:
-    """(HTML text, info) of the report for ``inputs`` (a ReportInputs).
+def _figures(inputs, progress):
+    """(sections, seconds per figure, failed): every figure of :data:`FIGURES` drawn in order.
+    The ``prepare`` of those that have one runs first, on a worker thread, while the figures
+    before them draw; a figure's seconds count its wait for them."""
+    with ThreadPoolExecutor(1, thread_name_prefix="pbrdf-report") as pool:
+        prepared = {key: pool.submit(fig.prepare, inputs) for key, fig in FIGURES.items()
+                    if fig.prepare is not None}
+        return _draw(inputs, prepared, progress)
 
-    ``info`` has ``seconds`` (per figure) and ``failed`` (figure key → error message); a figure that
-    cannot be drawn is named at the top of the report instead of costing the whole report.
-    """
-    res, summary = inputs.result, inputs.summary
+
+def _draw(inputs, prepared, progress):
     sections, seconds, failed = {}, {}, {}
     for key, fig in FIGURES.items():
         t0 = time.perf_counter()
         caption = fig.caption
         try:
-            f = fig.make(inputs)
+            f = fig.make(inputs, prepared[key].result()) if key in prepared else fig.make(inputs)
             if isinstance(f, tuple):            # (figure, what this drawing adds to the caption)
                 f, extra = f
                 caption = f"{caption} {extra}"
@@ -116,6 +121,17 @@ def render_report(inputs, progress=None) -> tuple[str, dict]:
                 {"key": key, "title": fig.title, "caption": caption, "uri": to_data_uri(f)})
         if progress is not None:
             progress(key)
+    return sections, seconds, failed
+
+
+def render_report(inputs, progress=None) -> tuple[str, dict]:
+    """(HTML text, info) of the report for ``inputs`` (a ReportInputs).
+
+    ``info`` has ``seconds`` (per figure) and ``failed`` (figure key → error message); a figure that
+    cannot be drawn is named at the top of the report instead of costing the whole report.
+    """
+    res, summary = inputs.result, inputs.summary
+    sections, seconds, failed = _figures(inputs, progress)
     suit = summary["suitability"]
     html = _ENV.get_template("report.html.j2").render(
         name=inputs.name, passed=summary["passed"], exit_code=summary.get("exit_code"),
