@@ -280,3 +280,21 @@ def test_only_a_left_out_angle_counts_as_a_reason_to_sample_again():
     assert second["violations"] == 5 and second["worst_theta_deg"] == 40.0
     assert second["worst_wavelength_um"] == 0.633
     assert sampler_bound.bound_on_draws(obj, np.zeros((5, 1)))["violations"] == 5   # every angle
+
+
+def test_the_laplace_start_reads_the_maps_kernel_and_gets_the_batched_values(fitted):
+    """The sampler density's smooth points come from the MAP objective's own value-and-gradient
+    kernel, one point per call: the same values and gradients as the batched smooth density, and
+    nothing new compiled when the MAP's kernel is loaded."""
+    from pbrdf_fit._jax import compile_stats
+
+    obj, u = fitted
+    density, _ = sampler_bound.sampler_density(obj, u)
+    U = u[None, :] + 1e-3 * np.random.default_rng(1).standard_normal((2 * u.size + 1, u.size))
+    obj.logpost(u)                                        # the MAP's kernel, as after find_map
+    before = compile_stats()["compiles"]
+    val, grad = density.smooth_logprob_points(U)
+    assert compile_stats()["compiles"] == before
+    bval, bgrad = density.batch_smooth_logprob(U)
+    np.testing.assert_allclose(val, bval, rtol=1e-12)
+    np.testing.assert_allclose(grad, bgrad, rtol=1e-10, atol=1e-10 * np.max(np.abs(bgrad)))

@@ -96,10 +96,16 @@ class BlockDensity:
         return out
 
     def batch_smooth_logprob(self, U):
+        return self._smooth(U, "batch_smooth_logprob")
+
+    def smooth_logprob_points(self, U):
+        return self._smooth(U, "smooth_logprob_points")
+
+    def _smooth(self, U, method):
         U = np.atleast_2d(np.asarray(U, dtype=np.float64))
         val, grad = np.zeros(len(U)), np.zeros(U.shape)
         for idx, d in zip(self.index, self.blocks):
-            v, g = d.batch_smooth_logprob(U[:, idx])
+            v, g = getattr(d, method)(U[:, idx])
             val = val + v
             grad[:, idx] = g
         return val, grad

@@ -471,6 +471,16 @@ class Objective:
         val, grad = _in_chunks(self.j_batch_logpost, U, (self.arrays,), GRADIENT_CHUNK, fixed=True)
         return val + U @ self._log_coordinate, grad + self._log_coordinate
 
+    def smooth_logprob_points(self, U):
+        """:meth:`batch_smooth_logprob` at a few rows by the MAP's own value-and-gradient kernel
+        (:meth:`logpost`), one call per row: on the objective the optimizer used, nothing new to
+        trace or load (the Laplace start's 2·ndim + 1 points; on the main job the sampler
+        objective's vmapped kernel cost 1.1-1.6 s to trace and load, 0.05 s to run)."""
+        U = np.atleast_2d(np.asarray(U, dtype=np.float64))
+        vg = [self.logpost(u) for u in U]
+        val, grad = np.array([v for v, _ in vg]), np.array([g for _, g in vg]).reshape(U.shape)
+        return val + U @ self._log_coordinate, grad + self._log_coordinate
+
     def loglik(self, u) -> float:
         """The (tempered) log-likelihood at ``u``: the MAP objective less the log prior, from
         kernels the MAP has compiled (a kernel of its own compiled for 4 s on the main job, to be
@@ -513,13 +523,15 @@ class Objective:
         return _in_chunks(self.j_batch, U, (self.arrays, self.bound_slots, jnp.asarray(off)), chunk,
                           fixed=True)
 
-    def sampler_density(self, bound_offset=None, nwalkers=None, linearize=None) -> SamplerDensity:
+    def sampler_density(self, bound_offset=None, nwalkers=None, linearize=None,
+                        smooth_points=None) -> SamplerDensity:
         """The density the sampler uses, with the bound correction ``bound_offset`` bound in,
         evaluated in chunks that fit an ensemble of ``nwalkers`` (:func:`sampler_chunk`);
-        ``linearize()`` gives its :meth:`SamplerDensity.walls`."""
+        ``linearize()`` gives its :meth:`SamplerDensity.walls`, ``smooth_points`` its
+        :meth:`SamplerDensity.smooth_logprob_points`."""
         return SamplerDensity(self, None if bound_offset is None else np.asarray(bound_offset, float),
                               SAMPLER_CHUNK if nwalkers is None else sampler_chunk(nwalkers),
-                              linearize)
+                              linearize, smooth_points)
 
     def predict_batch(self, U, chunk=64):
         """(F00 (k, n), elements (k, n, ne)) for coordinates ``U`` (k, ndim), in chunks."""
@@ -613,6 +625,10 @@ class SamplerDensity:
     chunk: int = SAMPLER_CHUNK
     #: a function of no argument giving :meth:`walls` (None: no walls)
     linearize: object = None
+    #: U → (value, gradient) of the MAP objective's smooth density at a few points, by the
+    #: kernel its optimizer loaded (:meth:`Objective.smooth_logprob_points`); None: this
+    #: density's own :meth:`batch_smooth_logprob`
+    smooth_points: object = None
 
     @property
     def space(self):
@@ -623,6 +639,11 @@ class SamplerDensity:
 
     def batch_smooth_logprob(self, U):
         return self.objective.batch_smooth_logprob(U)
+
+    def smooth_logprob_points(self, U):
+        """The smooth density and its gradient at a few rows (the Laplace start's): by
+        ``smooth_points`` when given, else :meth:`batch_smooth_logprob`."""
+        return (self.smooth_points or self.batch_smooth_logprob)(U)
 
     def walls(self):
         """(x₀, g₀ (rows,), ∇g (rows, ndim)): the constraints linearized at x₀ (the MAP), whose

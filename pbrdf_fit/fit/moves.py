@@ -217,7 +217,8 @@ def laplace_t(density, u, rel_step=1e-6, active_tol=1e-6, **kw):
         e = np.zeros(d)
         e[i] = h[i]
         pts += [u if at_hi[i] else u + e, u if at_lo[i] else u - e]
-    _, G = density.batch_smooth_logprob(np.array(pts))
+    # a density's smooth_logprob_points (the MAP's kernel, already loaded) where it has one
+    _, G = getattr(density, "smooth_logprob_points", density.batch_smooth_logprob)(np.array(pts))
     grad = G[0]
     hess = np.array([(G[1 + 2 * i] - G[2 + 2 * i]) / (pts[1 + 2 * i][i] - pts[2 + 2 * i][i])
                      for i in range(d)])

@@ -151,7 +151,8 @@ def sampler_density(obj, u, offset=None, mode="active", nwalkers=None, blocks=Fa
     if order != sub.options.dhr_order:
         sub = sub.with_dhr_order(order)
     linearize = _linearized(obj, u) if sub.n_constraints else None
-    return sub.sampler_density(offset, nwalkers, linearize), record
+    # the Laplace start's curvature from obj, as the walls: its kernels are the MAP's, loaded
+    return sub.sampler_density(offset, nwalkers, linearize, obj.smooth_logprob_points), record
 
 
 def _linearized(obj, u):
