@@ -286,6 +286,10 @@ def main_job(d):
     lines += _table(["run", "wall (s)", "MAP", "sampling", "spectral", "scenes", "report",
                      "compilations", "compile (s)", "cache hits", "tracing (s)", "steps",
                      "max R-hat", "min bulk ESS", "converged", "target"], rows)
+    overlapped = sorted({s for r in d["runs"].values() for s in (r["timings"] or {}).get("overlapped", [])})
+    if overlapped:
+        lines += ["", f"{' and '.join(overlapped)} ran on a worker thread while the posterior was "
+                  "sampled (their seconds overlap the sampling's; each thread slows the other)."]
     for name, r in d["runs"].items():
         target, t, c = d["targets_s"][name], r["timings"] or {}, r["compilation"] or {}
         if r["wall_s"] <= target:
