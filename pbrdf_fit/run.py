@@ -526,6 +526,7 @@ def _summary(cfg, res, spectral, report, verdict, scenes, exported, export_error
         "suitability": report.to_dict(), "sphere_agreement": spectral.agreement,
         "wavelengths": list(res.wavelengths),
         "fit_feasible": res.feasible, "map_termination": res.map["termination"],
+        "map_mode_check": res.map.get("mode_check"),
         "scenes": {k: v.get("summary") for k, v in scenes.items()},
         "sampler_resumed_from": (res.sampling or {}).get("resumed_from"),
         "draw_checks": res.draw_checks, "map_params": res.map_params, "exported": exported,

@@ -64,6 +64,21 @@ def test_report_text_is_escaped(fast_run):
     assert info["failed"] == {}
 
 
+def test_report_says_whether_the_map_is_the_mode(fast_run):
+    """The run's own check (a posterior draw against the MAP, in the MAP objective) is in the
+    report, and a MAP short of a feasible draw is said in amber, with the draw."""
+    out, summary = fast_run
+    check = summary["map_mode_check"]
+    assert check["mode"] and check["checked"] > 0
+    html = (out / "report.html").read_text(encoding="utf-8")
+    assert "the MAP is the mode (within 1 nat)" in html
+    inputs = ReportInputs.from_run_folder(out)
+    inputs.result.map["mode_check"] = dict(check, mode=False, gap_nats=73.25, step=812, walker=3)
+    html, _ = render_report(inputs)
+    assert ('class="verdict warn"><b>The MAP is not the mode: a feasible posterior draw (step 812, '
+            'walker 3) is 73.25 nats higher') in html
+
+
 def _chromium():
     for name in ("chromium", "chromium-browser", "google-chrome"):
         path = shutil.which(name)

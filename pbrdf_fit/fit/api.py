@@ -25,8 +25,9 @@ from .data import fit_data, lab_dhr_at
 from .diagnostics import bfmi, convergence, kept_draws, posterior_predictive_check, to_inference_data
 from .exchange import exchange_map
 from .likelihood import LikelihoodOptions, Objective
+from .mode import mode_check
 from .moves import MOVES
-from .optimize import MapResult, find_map, start_coordinates
+from .optimize import CONSTRAINT_TOL, MapResult, find_map, start_coordinates
 from .parameters import ParameterSpace
 from .result import FitResult
 from .sample import default_nwalkers
@@ -245,6 +246,8 @@ def fit(tables, model, parameters, *, model_options=None, wavelengths=None, dhr=
                                   "step_size": (float(np.nanmedian(ss["step_size"].values))
                                                 if np.isfinite(ss["step_size"].values).any() else None)}
     result.convergence = convergence(idata)             # every kept draw (fit.nc holds them)
+    result.map["mode_check"] = mode_check(obj, mp.u, smp.chain, smp.log_prob,
+                                          constraint_tol=opt_kw.get("constraint_tol", CONSTRAINT_TOL))
     result.ppc = posterior_predictive_check(idata)
     timings["diagnostics_s"] = time.perf_counter() - t
     if n_check_draws:

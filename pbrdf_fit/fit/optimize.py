@@ -46,6 +46,8 @@ RESULT_CODES = {
 }
 #: the termination recorded when the stall rule stopped a local run (module docstring)
 STALLED = "stalled"
+#: largest constraint value a point may have and count as feasible (find_map's default)
+CONSTRAINT_TOL = 1e-9
 
 
 # nlopt ≥ 2.8 raises its own ``nlopt.runtime_error`` (not a RuntimeError) for a generic failure
@@ -184,7 +186,7 @@ def _local(objective, u0, lo, hi, algorithm, xtol_rel, ftol_rel, maxeval, constr
 
 
 def find_map(objective, *, start=None, n_starts=4, n_screen=64, algorithm="LD_SLSQP",
-             xtol_rel=1e-9, ftol_rel=1e-12, maxeval=3000, constraint_tol=1e-9, seed=0,
+             xtol_rel=1e-9, ftol_rel=1e-12, maxeval=3000, constraint_tol=CONSTRAINT_TOL, seed=0,
              unconstrained_first=True, stall_nats=1e-3, stall_window=50, separable=True,
              progress=False) -> MapResult:
     """Find the MAP of ``objective`` (a :class:`~pbrdf_fit.fit.likelihood.Objective`).

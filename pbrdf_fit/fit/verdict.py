@@ -9,7 +9,9 @@ states:
     stopping rule met *and* max R-hat < :data:`R_HAT_MAX`, min bulk ESS ≥ :data:`ESS_MIN` over
     every coordinate, judged on all kept draws) and every checked draw passes.
 ``warn`` (amber)
-    The tests pass at the MAP, but the posterior did not converge or some checked draws fail.
+    The tests pass at the MAP, but the posterior did not converge, some checked draws fail, or a
+    feasible posterior draw is well above the MAP (:func:`~pbrdf_fit.fit.mode.mode_check`: the
+    optimizer stopped short, so the material is not the best fit).
 ``fail`` (red)
     A test fails at the MAP.
 
@@ -76,6 +78,10 @@ def verdict(report, result) -> dict:
         if post is not None and not post["converged"]:
             notes.append(f"posterior not converged: R-hat {post['max_r_hat']:.3g}, "
                          f"bulk ESS {post['min_ess_bulk']:.0f}")
+        mode = (getattr(result, "map", None) or {}).get("mode_check") or {}
+        if mode.get("mode") is False:
+            notes.append(f"the MAP is not the mode: a feasible posterior draw is "
+                         f"{mode['gap_nats']:.3g} nats higher")
         if draws and draws.get("n") and draws["pass_fraction"] < 1.0:
             notes.append(f"{draws['n'] - round(draws['pass_fraction'] * draws['n'])} posterior "
                          "draw(s) fail the tests")
