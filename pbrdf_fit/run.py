@@ -45,7 +45,7 @@ from .fit.verdict import verdict as run_verdict
 from .io import EXPORT_FORMATS
 from .io.run_data import load_run_data
 
-__all__ = ["run", "check_run", "RunInputs", "preflight", "RunPlan", "SpectralChoice", "StepTimer",
+__all__ = ["run", "check_run", "RunInputs", "preflight", "RunPlan", "SpectralChoice", "StepTimer", "AfterMap",
            "run_folder_lock",
            "export_from_folder", "EXPORT_FORMATS", "export_formats"]
 
