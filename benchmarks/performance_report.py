@@ -316,7 +316,6 @@ def ptfe_nist_run(d):
     wall = d["wall_s"]
     if not p:
         why = f"{wall:.0f} s without a posterior (the profile is MAP-only)"
-        ok = False
     else:
         ok = wall <= PTFE_TARGET_S and bool(p.get("converged"))
         why = (f"{wall:.0f} s, posterior {'converged' if p.get('converged') else 'not converged'} "
@@ -331,7 +330,11 @@ def ptfe_nist_run(d):
                      "compilations", "compile (s)", "cache hits"],
                     [[wall, t.get("fit_s"), t.get("map_s"), t.get("sample_s"), t.get("spectral_s"),
                       t.get("report_s"), c.get("compiles"), c.get("compile_s"), c.get("cache_hits")]])
-    lines += ["", f"Target (issue #20): converged in ≤ {PTFE_TARGET_S:g} s: {_mark(ok)}: {why}."]
+    if p:
+        lines += ["", f"Target (issue #20): converged in ≤ {PTFE_TARGET_S:g} s: {_mark(ok)}: {why}."]
+    else:               # the target is about a posterior: the run with one (below) is judged
+        lines += ["", f"{why}: issue #20's target (converged in ≤ {PTFE_TARGET_S:g} s) is judged on "
+                  "the run with a posterior."]
     return lines
 
 
