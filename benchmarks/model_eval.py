@@ -6,8 +6,10 @@ Writes reports/benchmarks/model_eval.json. For each preset: median wall time of 
 evaluation (compile excluded, reported separately) on random batches of 1e4, 1e5, 1e6 and 1e7
 geometries (1e7 as ten consecutive 1e6 calls), using the whole machine (XLA's threads) and pinned to one core (a child
 process); and the per-geometry time of the closest SCATMECH model called through pySCATMECH
-(one geometry per call — its API — single-threaded). Presets without a SCATMECH counterpart are
-compared with the nearest one, named in the JSON ("scatmech_model").
+(one geometry per call — its API — single-threaded; 4,000 geometries, median of 5). Presets
+without a SCATMECH counterpart are compared with the nearest one, named in the JSON
+("scatmech_model"); presets sharing one SCATMECH configuration share its one timing
+("shared_with").
 """
 
 from __future__ import annotations
@@ -50,6 +52,9 @@ SCATMECH_EQUIV = {
     "beard_maxwell": [_MB, _LAMBERT],
     "beard_maxwell_polarized": [_MB, _LAMBERT],
 }
+
+
+SCATMECH_REPEATS = 5
 
 
 def time_ours(sizes, repeats):
@@ -107,20 +112,27 @@ def time_scatmech(n_geom):
         return None
     rng = np.random.default_rng(1)
     g = rng.uniform(0, 1.45, (n_geom, 3))
-    out = {}
+    out, timed = {}, {}
     for name, parts in SCATMECH_EQUIV.items():
-        models = [BRDF_Model(mn, wavelength=0.6328, substrate=1.5 + 0.02j, type=0, **kw)
-                  for mn, kw in parts]
-        ts = []
-        for _ in range(3):
-            t = time.perf_counter()
-            for ti, tr, ph in g:
-                for mod in models:
-                    mod.MuellerBRDF(ti, tr, ph)
-            ts.append(time.perf_counter() - t)
-        med = statistics.median(ts)
+        # one SCATMECH configuration is timed once and shared by the presets it stands for
+        # (beckmann_smith and ggx_smith: timed apart, the same model measured 9.8 and 10.2 µs)
+        key = repr(parts)
+        if key not in timed:
+            models = [BRDF_Model(mn, wavelength=0.6328, substrate=1.5 + 0.02j, type=0, **kw)
+                      for mn, kw in parts]
+            ts = []
+            for _ in range(SCATMECH_REPEATS):
+                t = time.perf_counter()
+                for ti, tr, ph in g:
+                    for mod in models:
+                        mod.MuellerBRDF(ti, tr, ph)
+                ts.append(time.perf_counter() - t)
+            timed[key] = (statistics.median(ts), [x / n_geom * 1e6 for x in ts])
+        med, per = timed[key]
         out[name] = dict(scatmech_model=" + ".join(mn for mn, _ in parts),
-                         us_per_geometry=med / n_geom * 1e6, n_geometries=n_geom)
+                         us_per_geometry=med / n_geom * 1e6, n_geometries=n_geom,
+                         repeats_us_per_geometry=per,
+                         shared_with=[n for n, q in SCATMECH_EQUIV.items() if repr(q) == key and n != name])
     return out
 
 
@@ -140,7 +152,7 @@ def main(argv=None):
 
     import pbrdf_fit as pf
 
-    sm = time_scatmech(500 if args.quick else 2000)
+    sm = time_scatmech(500 if args.quick else 4000)
     ours = time_ours(sizes, repeats)
     child = subprocess.run([sys.executable, __file__, "--child-single-core"]
                            + (["--quick"] if args.quick else []),

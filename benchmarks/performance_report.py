@@ -64,7 +64,10 @@ def model_eval(d):
                      "SCATMECH µs/geom", "speed-up", "speed-up 1 core", "≥ 20× (issue #2, all cores)",
                      "≥ 20× on 1 core (jitted)"], rows)
     sizes = sorted({int(b) for r in d["results"].values() for b in r["ours_all_cores"]})
-    lines += ["", f"Batch sizes {', '.join(f'{s:.0e}' for s in sizes)}; the ratio is taken at the largest."]
+    lines += ["", f"Batch sizes {', '.join(f'{s:.0e}' for s in sizes)}; the ratio is taken at the largest "
+              "(1e7 as ten jitted calls of 1e6: one call's intermediates leave the cache; the public "
+              "`pf.mueller_brdf` evaluates large batches in chunks of 65,536 and is the one-core "
+              "target's path, in the public-API section)."]
     return lines
 
 
@@ -241,29 +244,24 @@ def sampler_bound(d):
 
 
 def public_api(d):
-    """The public ``mueller_brdf`` against a jitted ``Model.evaluate`` (issue #20: within 1.2×),
-    and, with model_eval's one-core ratio, the public path's speed-up over pySCATMECH on one core
-    (issue #20: ≥ 20×); the two benchmarks ran at different times, so that product is indicative."""
-    me = (_load("model_eval") or {}).get("results", {})
+    """The public ``mueller_brdf`` against a jitted ``Model.evaluate`` (issue #20: within 1.2×)
+    and against pySCATMECH (issue #20: ≥ 20× on one core), side by side in one pinned process."""
     lines = ["## The public API on one core (`benchmarks/public_api.py`)", "",
-             f"{d['n_geometries']:.0e} geometries, {d['pinned']}, median of {d['repeats']}; target: "
-             f"{d['target']}, and ≥ 20× pySCATMECH on one core through the public path (issue #20). "
-             "The last column divides model_eval's jitted one-core speed-up by this ratio "
-             "(two runs, not side by side).", ""]
+             f"{d['n_geometries']:.0e} geometries, {d['pinned']}, median of {d['repeats']}; targets: "
+             "the public path within 1.2× of one jitted call, and ≥ 20× pySCATMECH on one core "
+             "(issue #20). pySCATMECH (its closest model, one geometry per call) is timed in the "
+             "same pinned process. The public path evaluates a batch this large in chunks of "
+             "65,536 geometries, whose intermediates stay in cache, so it beats one jitted call on "
+             "the whole batch.", ""]
     rows = []
     for name, r in d["results"].items():
         ratio = r["ratio_public_over_jitted"]
-        s1 = (me.get(name) or {}).get("speedup_one_core")
-        pub = None if s1 is None else s1 / ratio
+        pub = r.get("public_speedup_over_scatmech")
+        sm = (r.get("scatmech") or {}).get("us_per_geometry")
         rows.append([name, r["median_s"]["jitted"], r["median_s"]["public"], ratio, _mark(ratio <= 1.2),
-                     pub, "–" if pub is None else _mark(pub >= 20)])
+                     sm, pub, "–" if pub is None else _mark(pub >= 20)])
     lines += _table(["preset", "jitted (s)", "public (s)", "public / jitted", "≤ 1.2×",
-                     "public speed-up over pySCATMECH, 1 core", "≥ 20×"], rows)
-    missing = [k for k, r in me.items() if r.get("speedup_one_core") is not None
-               and r["speedup_one_core"] < 20]
-    if missing:
-        lines += ["", "Below 20× on one core already when jitted (model_eval): "
-                  + ", ".join(f"{k} {me[k]['speedup_one_core']:.1f}×" for k in missing) + "."]
+                     "pySCATMECH µs/geom", "public speed-up over pySCATMECH, 1 core", "≥ 20×"], rows)
     return lines
 
 

@@ -35,6 +35,17 @@ def to_device(a):
     return jax.device_put(np.asarray(a))
 
 
+def aligned_empty(shape, align=64):
+    """An uninitialized float64 array whose data start on an ``align``-byte boundary: XLA's CPU
+    client then takes it in ``jax.device_put`` without a copy (128 MB: 0.1 ms instead of 85)."""
+    import numpy as np
+
+    n = int(np.prod(shape))
+    buf = np.empty(n + align // 8, np.float64)
+    off = (-buf.ctypes.data % align) // 8
+    return buf[off:off + n].reshape(shape)
+
+
 def padded_flat(a, shape, bucket):
     """``a`` broadcast to ``shape``, flattened and padded to ``bucket`` points by repeating its
     last point (which stays in every domain), on the device: host-side, so that batches of any

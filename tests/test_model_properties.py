@@ -92,6 +92,33 @@ def test_public_calls_of_different_sizes_share_one_compiled_kernel():
     assert pf.mueller_brdf(m, p, np.zeros(0), np.zeros(0), np.zeros(0)).shape == (0, 4, 4)
 
 
+def test_a_large_public_batch_runs_in_chunks_of_one_kernel_with_the_same_values():
+    """Above PUBLIC_MAX_PADDED geometries pf.mueller_brdf evaluates chunk by chunk (the last
+    padded): the values of one jitted call on the whole batch, broadcast parameters and
+    wavelengths included, and a second size compiles nothing."""
+    from pbrdf_fit._jax import compile_stats
+    from pbrdf_fit.models.pbrdf import PUBLIC_MAX_PADDED
+
+    m = pf.model("priest_germer", bulk=("lambertian",))
+    p = params_for(m)
+    rng = np.random.default_rng(11)
+    n = 2 * PUBLIC_MAX_PADDED + 123
+    ti, tr, ph = rng.uniform(0, 1.5, (3, n))
+    p_arr = dict(p, n=rng.uniform(1.3, 1.7, (n,)))       # one parameter varying with geometry
+    wl = rng.uniform(0.4, 1.0, (n,))
+    F = np.asarray(pf.mueller_brdf(m, p_arr, ti, tr, ph, wavelength=wl))
+    ref = np.asarray(jax.jit(m.evaluate)({k: jnp.asarray(v) for k, v in p_arr.items()}, ti, tr, ph, wl))
+    assert F.shape == (n, 4, 4)
+    assert np.all(np.abs(F - ref) <= JIT_EAGER_REL * np.abs(ref).max(axis=(-1, -2), keepdims=True))
+    grid = rng.uniform(0, 1.5, (3, 300, 400))                  # another size and shape
+    p_grid, wl_grid = dict(p, n=rng.uniform(1.3, 1.7, (300, 1))), rng.uniform(0.4, 1.0, (400,))
+    before = compile_stats()["compiles"]
+    G = np.asarray(pf.mueller_brdf(m, p_grid, *grid, wavelength=wl_grid))
+    assert G.shape == (300, 400, 4, 4) and compile_stats()["compiles"] == before
+    ref = np.asarray(jax.jit(m.evaluate)({k: jnp.asarray(v) for k, v in p_grid.items()}, *grid, wl_grid))
+    assert np.all(np.abs(G - ref) <= JIT_EAGER_REL * np.abs(ref).max(axis=(-1, -2), keepdims=True))
+
+
 def _lobe_integral(m, p, theta_i, scale, n_nodes=96, width=9.0):
     """∫ F cos θr dΩr over the specular lobe, in facet-slope space (numpy/JAX, no package quadrature).
 
