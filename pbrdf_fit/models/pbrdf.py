@@ -220,7 +220,7 @@ def mueller_brdf(model: Model, params, theta_i, theta_r, phi, wavelength=0.55):
     if size == 0:
         return _evaluate_jit(model, p, ti, tr, ph, wl)
     if size > PUBLIC_MAX_PADDED:
-        return _in_chunks(model, p, ti, tr, ph, wl, shape)
+        return _chunked_evaluate(model, p, ti, tr, ph, wl, shape)
     bucket = public_bucket(size)
 
     def flat(a):
@@ -241,7 +241,7 @@ def mueller_brdf(model: Model, params, theta_i, theta_r, phi, wavelength=0.55):
 PUBLIC_MAX_PADDED = 1 << 16
 
 
-def _in_chunks(model, p, ti, tr, ph, wl, shape):
+def _chunked_evaluate(model, p, ti, tr, ph, wl, shape):
     """:func:`mueller_brdf` of a batch larger than :data:`PUBLIC_MAX_PADDED`, chunk by chunk on
     the host (scalar parameters and wavelength stay scalars; the last chunk is padded by
     repeating its last point, which stays in every domain)."""
