@@ -20,9 +20,9 @@
 # walkers start from the Laplace approximation, and the four lines (nothing shared) are sampled
 # per wavelength block. Measured: 0.532 µm alone converged at 1,400 steps (R-hat 1.00997, 32
 # walkers, 319 s of sampling; before: 4,000 steps, R-hat 1.044); the four lines with
-# {moves: independence_t, nwalkers: 16, adapt_steps: 200, max_seconds: 600} converged in 706 s
-# end to end (MAP 115 s, 2,100 steps in 475 s, max R-hat 1.009, min bulk ESS 1,218;
-# reports/performance.md). Not auto: its HMC pilot costs ~6 s per step on this model before it
+# {moves: independence_t, nwalkers: 16, adapt_steps: 200, max_seconds: 600} converged in 611 s
+# end to end (MAP 118 s, 2,100 steps in 377 s, max R-hat 1.009, min bulk ESS 1,218; the MAP is
+# the mode: the best posterior draw lies 4.8 nats below it; reports/performance.md). Not auto: its HMC pilot costs ~6 s per step on this model before it
 # decides.
 #
 # Measured end to end (benchmarks/ptfe_nist_run.py -> reports/benchmarks/ptfe_nist_run.json): 149 s
