@@ -320,7 +320,7 @@ def ptfe_nist_run(d):
                f"after {p.get('steps')} steps (max R-hat {_f(p.get('max_r_hat'), 4)}, min bulk ESS "
                f"{_f(p.get('min_ess_bulk'))}, moves {p.get('moves')}: {p.get('stop_reason')})")
     title = "with a posterior" if d.get("sampler") else "the shipped MAP profile"
-    lines = [f"## NIST PTFE, four lines, {title} (`benchmarks/ptfe_nist_run.py`)", "",
+    lines = [f"## NIST PTFE, four lines, `{Path(d['config']).name}`, {title} (`benchmarks/ptfe_nist_run.py`)", "",
              f"`{d['config']}` as a user runs it ({d['date']}): verdict {d['verdict']}, exit "
              f"{d['exit_code']}, {d.get('exchange_rounds')} exchange round(s)"
              + (f"; sampler {d['sampler']}" if d.get("sampler") else "") + ".", ""]
@@ -340,7 +340,8 @@ SECTIONS = [("model_eval", model_eval), ("dhr_vs_scatmech", dhr), ("fit_baseline
             ("scaling", scaling), ("stability", stability), ("batch", batch), ("scene", scene),
             ("scene_accuracy", scene_accuracy), ("sampler_bound", sampler_bound),
             ("public_api", public_api), ("main_job", main_job),
-            ("ptfe_nist_run", ptfe_nist_run), ("ptfe_nist_run_posterior", ptfe_nist_run)]
+            ("ptfe_nist_run", ptfe_nist_run), ("ptfe_nist_run_posterior", ptfe_nist_run),
+            ("ptfe_nist_physical_run", ptfe_nist_run), ("ptfe_nist_physical_run_posterior", ptfe_nist_run)]
 
 
 def main():

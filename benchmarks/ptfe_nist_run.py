@@ -1,6 +1,6 @@
 """``configs/ptfe_nist.yaml`` end to end: the recommended physical PTFE material, all four lines.
 
-    .venv/bin/python benchmarks/ptfe_nist_run.py [--out DIR] [--posterior MOVES [--max-seconds S]]
+    .venv/bin/python benchmarks/ptfe_nist_run.py [--config FILE] [--out DIR] [--posterior MOVES [--max-seconds S]]
 
 Runs the shipped run file as a user would (``pbrdf_fit.run.run``: constrained MAP of GGX +
 ``subsurface_hg`` at 0.351, 0.532, 0.633 and 1.064 µm with the exchange loop, T0 against PTFE's
@@ -11,7 +11,8 @@ every suitability test, the MAP per line, the held-out score, the exchange round
 every step, in ``reports/benchmarks/ptfe_nist_run.json``. ``--posterior MOVES`` adds the
 posterior (the run file's profile is MAP-only) with the starter's sampler settings and that move
 set (issue #20's target: the four lines converged in ≤ 15 min), and 16 draw checks; that record
-goes to ``reports/benchmarks/ptfe_nist_run_posterior.json``.
+goes to ``reports/benchmarks/ptfe_nist_run_posterior.json``. ``--config configs/ptfe_nist_physical.yaml``
+runs the variant held to PTFE's index and records to ``ptfe_nist_physical_run[_posterior].json``.
 """
 
 from __future__ import annotations
@@ -26,13 +27,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 OUT = ROOT / "reports" / "benchmarks" / "ptfe_nist_run.json"
-OUT_POSTERIOR = OUT.with_name("ptfe_nist_run_posterior.json")   # with --posterior
 CONFIG = ROOT / "configs" / "ptfe_nist.yaml"
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(ROOT / "reports" / "runs" / "ptfe_nist"))
+    ap.add_argument("--config", default=str(CONFIG),
+                    help="the run file (default configs/ptfe_nist.yaml; configs/ptfe_nist_physical.yaml "
+                         "records to ptfe_nist_physical_run[_posterior].json)")
+    ap.add_argument("--out", default=None, help="output folder (default reports/runs/<config name>)")
     ap.add_argument("--posterior", default=None, metavar="MOVES",
                     help="sample the posterior with this move set (e.g. auto, independence_t)")
     ap.add_argument("--max-seconds", type=float, default=None,
@@ -53,7 +56,10 @@ def main(argv=None):
 
     pf.enable_x64()
     pf.enable_compile_cache()
-    raw = yaml.safe_load(CONFIG.read_text())
+    config = Path(args.config).resolve()
+    out_json = OUT.with_name(f"{config.stem}_run{'_posterior' if args.posterior else ''}.json")
+    args.out = args.out or str(ROOT / "reports" / "runs" / config.stem)
+    raw = yaml.safe_load(config.read_text())
     raw["output"] = str(Path(args.out).resolve())
     if args.posterior:
         raw["fit"]["sampler"] = {**STARTER_SAMPLER, "moves": args.posterior}
@@ -65,11 +71,11 @@ def main(argv=None):
             raw["fit"]["sampler"]["adapt_steps"] = args.adapt_steps
         raw["fit"]["n_check_draws"] = 16
     t0 = time.perf_counter()
-    summary = run(resolve(raw, source=CONFIG), progress=True)
+    summary = run(resolve(raw, source=config), progress=True)
     wall = time.perf_counter() - t0
     fit = json.loads((Path(args.out) / "map.json").read_text()) if (Path(args.out) / "map.json").is_file() else {}
     doc = {"machine": f"{platform.node()} {platform.machine()}, pbrdf_fit {pf.__version__}",
-           "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "config": str(CONFIG.relative_to(ROOT)),
+           "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "config": str(config.relative_to(ROOT)),
            "wall_s": wall, "exit_code": summary["exit_code"], "verdict": summary.get("verdict"),
            "approach": summary["approach"], "wavelengths": summary["wavelengths"],
            "map_params": summary["map_params"], "fit_feasible": summary["fit_feasible"],
@@ -83,7 +89,7 @@ def main(argv=None):
            "exported": summary["exported"], "timings": summary["timings"],
            "compilation": summary.get("compilation", {}).get("total"),
            "posterior": summary.get("posterior"), "sampler": raw["fit"].get("sampler")}
-    write_text_atomic(OUT_POSTERIOR if args.posterior else OUT, json.dumps(doc, indent=1, default=str) + "\n")
+    write_text_atomic(out_json, json.dumps(doc, indent=1, default=str) + "\n")
     print(json.dumps({k: doc[k] for k in ("wall_s", "exit_code", "verdict", "approach")}, default=str))
 
 

@@ -3,8 +3,9 @@
 # are held to PTFE's literature range 1.30-1.38 and k to [0, 1e-3] (T0's range), where the
 # unconstrained fit puts n on 1.0001 and k near 0.2.
 #
-# Measured (`pbrdf-fit run configs/ptfe_nist_physical.yaml`, 2 cores, compile cache mostly warm:
-# 240 s end to end, the MAP 196 s): PASS at all four lines, exported. T0 passes for n (1.372,
+# Measured (benchmarks/ptfe_nist_run.py --config this file -> reports/benchmarks/
+# ptfe_nist_physical_run.json: 153 s end to end on 2 cores with the compile cache warm, the MAP
+# 126 s; 240 s the first time): PASS at all four lines, exported. T0 passes for n (1.372,
 # 1.348, 1.345, 1.332 at 0.351/0.532/0.633/1.064 µm), k and n_b; T2 worst 0.999 at 54.15°
 # (0.351 µm), T3 worst 0.963; approach I, whose sphere check is now χ²/n 1.32 (max |Δ| 0.0066
 # at 0.853 µm; the unconstrained profile: 21.1). The price: held-out rms log F00 0.0442 and
@@ -14,7 +15,11 @@
 # fits the measurement less well; what it buys is a material a scene simulator can trust to be
 # PTFE-like in index as well as physical (T2/T3) everywhere. Each line's local runs end
 # "stalled" (< 1e-3 nats gained over 50 evaluations) on the prior bounds. MAP-only, like
-# ptfe_nist.yaml; its sampler note applies.
+# ptfe_nist.yaml. With its sampler settings ({moves: independence_t, nwalkers: 16,
+# adapt_steps: 200, max_seconds: 600}; benchmarks/ptfe_nist_run.py --config this file
+# --posterior independence_t ...): PASS (MAP and 16/16 draws), green — the posterior converged
+# at 1,500 steps (max R-hat 1.009, min bulk ESS 1,501), the MAP is its mode (the best draw 6.5
+# nats below), 525 s end to end (MAP 131 s, sampling 266 s).
 name: ptfe_nist_physical
 output: ../reports/runs/ptfe_nist_physical
 seed: 0
