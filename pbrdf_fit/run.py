@@ -372,6 +372,9 @@ class AfterMap:
             return self._work(res, echo, progress)
         try:
             out = self._future.result()
+        except BaseException:       # Ctrl-C while waiting: no further scene, then the worker ends
+            self._stop.set()
+            raise
         finally:
             self._pool.shutdown(wait=True)
         for line in self._lines:

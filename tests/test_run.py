@@ -374,3 +374,30 @@ def test_a_failed_fit_stops_the_worker_before_its_scenes(monkeypatch, tmp_path):
     after.cancel()
     assert after._future.done() and [c[0] for c in calls] == ["spectral"]
     assert "scenes_s" not in timer.seconds
+
+
+def test_an_interrupt_while_waiting_for_the_worker_stops_its_scenes(monkeypatch, tmp_path):
+    """Ctrl-C while the run waits for the worker (the fit done): the stop flag is set, so no
+    further scene renders, and the interrupt propagates once the worker has ended."""
+    import threading
+
+    started, release = threading.Event(), threading.Event()
+
+    def wait():
+        started.set()
+        assert release.wait(30)
+
+    after, timer, calls = _after_map(monkeypatch, tmp_path, spectral_wait=wait)
+    after.start(0.5)
+    assert started.wait(30)
+    real = after._future
+
+    class Interrupted:
+        def result(self):
+            threading.Timer(0.2, release.set).start()
+            raise KeyboardInterrupt
+
+    after._future = Interrupted()
+    with pytest.raises(KeyboardInterrupt):
+        after.result(0.5, lambda *a: None, False)
+    assert real.done() and [c[0] for c in calls] == ["spectral"]
