@@ -335,21 +335,20 @@ class AfterMap:
     def __init__(self, cfg, plan, sd, out, timer):
         import threading
 
-        self._args = (cfg, plan, sd, out, timer)
+        self.cfg, self.plan, self.sd, self.out, self.timer = cfg, plan, sd, out, timer
         self._stop = threading.Event()
         self._pool = self._future = None
         self._lines: list[str] = []
         self.overlapped: list[str] = []
 
     def _work(self, res, echo, progress):
-        cfg, plan, sd, out, timer = self._args
-        with timer("spectral"):
-            spectral = _spectral_step(cfg, res, sd, echo)
+        with self.timer("spectral"):
+            spectral = _spectral_step(self.cfg, res, self.sd, echo)
         scenes = {}
-        if plan.scenes and not self._stop.is_set():
-            with timer("scenes"):
-                scenes = _render_scenes(plan.scenes, spectral.material, out, echo, progress,
-                                        self._stop)
+        if self.plan.scenes and not self._stop.is_set():
+            with self.timer("scenes"):
+                scenes = _render_scenes(self.plan.scenes, spectral.material, self.out, echo,
+                                        progress, self._stop)
         return spectral, scenes
 
     def start(self, res):
@@ -379,7 +378,7 @@ class AfterMap:
             self._pool.shutdown(wait=True)
         for line in self._lines:
             echo(line)
-        seconds = self._args[4].seconds
+        seconds = self.timer.seconds
         self.overlapped = [k for k in self.STEPS if f"{k}_s" in seconds]
         for k in self.overlapped:            # listed after the fit, as a sequential run lists them
             seconds[f"{k}_s"] = seconds.pop(f"{k}_s")

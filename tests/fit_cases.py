@@ -31,6 +31,33 @@ def synthetic_table(model, params, wavelength, rng, geo=None, rel=0.03, m_sigma=
     return t
 
 
+# a glossy GGX coat over a white Lambertian base: r0 + |r⃗| rises from ~0.83 at normal incidence
+# to its limit at grazing, where the constraint is active at the MAP; the small angles are far
+GLOSSY = ("ggx_smith", dict(bulk=("lambertian",)))
+GLOSSY_TRUTH = dict(n=1.5, k=0.05, alpha=0.3, rho_L=0.8)
+GLOSSY_PRIORS = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.2},
+                     k={"prior": "uniform", "lower": 0.0, "upper": 0.3},
+                     alpha={"prior": "log_uniform", "lower": 0.02, "upper": 1.0},
+                     rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
+
+
+def glossy_fit(priors=GLOSSY_PRIORS, **options):
+    """(objective, MAP u) of the glossy coat at 0.6328 µm with three Mueller elements, the bound
+    on, ``options`` (LikelihoodOptions keys) over order 8 / sampler order 4 and no DHR."""
+    from pbrdf_fit.fit import LikelihoodOptions, Objective, ParameterSpace, fit_data
+    from pbrdf_fit.fit.optimize import find_map
+
+    model = pf.model(GLOSSY[0], **GLOSSY[1])
+    table = synthetic_table(model, GLOSSY_TRUTH, 0.6328, np.random.default_rng(5), rel=0.02,
+                            elements=("m01", "m22", "m23"))
+    data = fit_data(table)
+    obj = Objective(model, ParameterSpace(model, data.wavelengths, priors), data,
+                    LikelihoodOptions(**{"dhr": "none", "order": 8, "sampler_order": 4, **options}))
+    mp = find_map(obj, n_starts=1, seed=0)
+    assert mp.feasible
+    return obj, np.asarray(mp.u)
+
+
 # DESIGN §7's glossy paint: the fit tests' reference case
 PAINT = ("priest_germer", dict(bulk=("lambertian",)))
 PAINT_TRUTH = dict(n=1.52, k=0.01, sigma=0.15, rho_L=0.6)

@@ -5,34 +5,13 @@ the MAP only by breaking a constraint does not count."""
 import numpy as np
 import pytest
 
-import pbrdf_fit as pf
-from pbrdf_fit.fit.data import fit_data
-from pbrdf_fit.fit.likelihood import LikelihoodOptions, Objective
 from pbrdf_fit.fit.mode import MODE_GAP_NATS, mode_check
-from pbrdf_fit.fit.optimize import find_map
-from pbrdf_fit.fit.parameters import ParameterSpace
 from pbrdf_fit.fit.verdict import verdict
-from fit_cases import synthetic_table
-
-# a glossy coat over a white base: the physical bound is active at the MAP (near grazing)
-MODEL = pf.model("ggx_smith", bulk=("lambertian",))
-TRUTH = dict(n=1.5, k=0.05, alpha=0.3, rho_L=0.8)
-PRIORS = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.2},
-              k={"prior": "uniform", "lower": 0.0, "upper": 0.3},
-              alpha={"prior": "log_uniform", "lower": 0.02, "upper": 1.0},
-              rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
-
+from fit_cases import glossy_fit
 
 @pytest.fixture(scope="module")
 def fitted():
-    table = synthetic_table(MODEL, TRUTH, 0.6328, np.random.default_rng(5), rel=0.02,
-                            elements=("m01", "m22", "m23"))
-    data = fit_data(table)
-    obj = Objective(MODEL, ParameterSpace(MODEL, data.wavelengths, PRIORS), data,
-                    LikelihoodOptions(dhr="none", order=8, sampler_order=4))
-    mp = find_map(obj, n_starts=1, seed=0)
-    assert mp.feasible
-    return obj, np.asarray(mp.u)
+    return glossy_fit()      # the physical bound is active at the MAP (near grazing)
 
 
 def _chain(points):

@@ -356,9 +356,8 @@ def test_never_started_after_map_runs_in_order_here(monkeypatch, tmp_path):
     assert {c[1] for c in calls} == {threading.current_thread().name}
 
 
-def test_a_failed_fit_stops_the_worker_before_its_scenes(monkeypatch, tmp_path):
-    """``cancel`` (the fit raised or was interrupted) lets the running step finish, skips the
-    scenes and returns only when the worker is done."""
+def _held_after_map(monkeypatch, tmp_path):
+    """:func:`_after_map` whose spectral step signals ``started`` and waits for ``release``."""
     import threading
 
     started, release = threading.Event(), threading.Event()
@@ -367,7 +366,15 @@ def test_a_failed_fit_stops_the_worker_before_its_scenes(monkeypatch, tmp_path):
         started.set()
         assert release.wait(30)
 
-    after, timer, calls = _after_map(monkeypatch, tmp_path, spectral_wait=wait)
+    return (*_after_map(monkeypatch, tmp_path, spectral_wait=wait), started, release)
+
+
+def test_a_failed_fit_stops_the_worker_before_its_scenes(monkeypatch, tmp_path):
+    """``cancel`` (the fit raised or was interrupted) lets the running step finish, skips the
+    scenes and returns only when the worker is done."""
+    import threading
+
+    after, timer, calls, started, release = _held_after_map(monkeypatch, tmp_path)
     after.start(0.75)
     assert started.wait(30)
     threading.Timer(0.2, release.set).start()
@@ -381,13 +388,7 @@ def test_an_interrupt_while_waiting_for_the_worker_stops_its_scenes(monkeypatch,
     further scene renders, and the interrupt propagates once the worker has ended."""
     import threading
 
-    started, release = threading.Event(), threading.Event()
-
-    def wait():
-        started.set()
-        assert release.wait(30)
-
-    after, timer, calls = _after_map(monkeypatch, tmp_path, spectral_wait=wait)
+    after, timer, calls, started, release = _held_after_map(monkeypatch, tmp_path)
     after.start(0.5)
     assert started.wait(30)
     real = after._future

@@ -6,39 +6,14 @@ import jax
 import numpy as np
 import pytest
 
-import pbrdf_fit as pf
 from pbrdf_fit.errors import FitError
 from pbrdf_fit.fit import sampler_bound
-from pbrdf_fit.fit.data import fit_data
-from pbrdf_fit.fit.likelihood import LikelihoodOptions, Objective
-from pbrdf_fit.fit.optimize import find_map
-from pbrdf_fit.fit.parameters import ParameterSpace
-from fit_cases import synthetic_table
-
-# a glossy GGX coat over a white Lambertian base: r0 + |r⃗| rises from ~0.83 at normal incidence
-# to its limit at grazing, where the constraint is active at the MAP; the small angles are far
-MODEL = pf.model("ggx_smith", bulk=("lambertian",))
-TRUTH = dict(n=1.5, k=0.05, alpha=0.3, rho_L=0.8)
-PRIORS = dict(n={"prior": "uniform", "lower": 1.2, "upper": 2.2},
-              k={"prior": "uniform", "lower": 0.0, "upper": 0.3},
-              alpha={"prior": "log_uniform", "lower": 0.02, "upper": 1.0},
-              rho_L={"prior": "uniform", "lower": 0.0, "upper": 1.0})
-
-
-def _fit(priors, **options):
-    table = synthetic_table(MODEL, TRUTH, 0.6328, np.random.default_rng(5), rel=0.02,
-                            elements=("m01", "m22", "m23"))
-    data = fit_data(table)
-    obj = Objective(MODEL, ParameterSpace(MODEL, data.wavelengths, priors), data,
-                    LikelihoodOptions(**{"dhr": "none", "order": 8, "sampler_order": 4, **options}))
-    mp = find_map(obj, n_starts=1, seed=0)
-    assert mp.feasible
-    return obj, mp.u
-
+from pbrdf_fit.fit.likelihood import LikelihoodOptions
+from fit_cases import GLOSSY_PRIORS, glossy_fit
 
 @pytest.fixture(scope="module")
 def fitted():
-    return _fit(PRIORS)
+    return glossy_fit()
 
 
 def _dense(obj, u):
@@ -62,7 +37,7 @@ def test_laplace_sigma_of_the_bound_matches_the_dense_computation(fitted):
 def test_a_coordinate_pinned_on_its_prior_bound_spreads_by_its_gradient():
     """ρ_L's prior ends below the truth: the MAP sits on it, the gradient pushing outwards. Its
     truncated spread is 1/|∂ log p/∂ρ_L|; the other coordinates keep their Laplace covariance."""
-    obj, u = _fit({**PRIORS, "rho_L": {"prior": "uniform", "lower": 0.0, "upper": 0.45}})
+    obj, u = glossy_fit({**GLOSSY_PRIORS, "rho_L": {"prior": "uniform", "lower": 0.0, "upper": 0.45}})
     i = [e.param for e in obj.space.entries].index("rho_L")
     assert u[i] == 0.45
     grad = obj.logpost(u)[1]
@@ -134,7 +109,7 @@ def test_draws_that_break_a_left_out_angle_are_caught_and_sampled_again(monkeypa
     the kept draws finds draws beyond it, and the posterior is sampled again with every angle.
     (The fit's default orders: at the fixture's order 8 the MAP is infeasible for the sampler's
     order-4 bound even after its correction, so no walker could start.)"""
-    obj, u = _fit(PRIORS, order=16, sampler_order=8)
+    obj, u = glossy_fit(GLOSSY_PRIORS, order=16, sampler_order=8)
     offset = obj.calibrate_margin(u).sampler_offset
     _out_of_reach(monkeypatch)
     density, rec = sampler_bound.sampler_density(obj, u, offset, nwalkers=8)
